@@ -1,0 +1,234 @@
+"""The EnvFamily protocol: a parameterized environment family (the UPOMDP's Θ).
+
+A family knows its parameter space Θ, how a teacher's action maps to a θ, how to build
+vectorized student environments for many θ at once, how to run a batched evaluation rollout, and
+how to turn raw returns into a normalized score in [0, 1] (1 = optimal).
+
+θ is always a 1-D ``numpy`` float array of length ``theta_dim`` inside utsd; families with integer
+parameters round and check them in :meth:`EnvFamily.validate`.
+"""
+
+from __future__ import annotations
+
+import abc
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
+
+from utsd.errors import UTSDError
+
+Theta = np.ndarray
+#: A batched policy: observations ``(N, *obs_shape)`` -> actions ``(N, *act_shape)``.
+PolicyFn = Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass
+class RolloutResult:
+    """Per-episode outcomes of a batched evaluation rollout.
+
+    Arrays have shape ``(len(thetas), episodes)``. ``extras`` holds family-specific per-episode
+    arrays of the same shape (e.g. Bit-Flipping's initial Hamming distance), used by
+    :meth:`EnvFamily.score` and by behaviour measures for the QD validation set.
+    """
+
+    thetas: list[Theta]
+    returns: np.ndarray
+    lengths: np.ndarray
+    successes: np.ndarray
+    extras: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+class EnvFamily(abc.ABC):
+    """A parameterized environment family. Subclass it to bring your own domain."""
+
+    #: Registry name (``bitflip``, ``lunar``, ...).
+    name: str = "family"
+
+    # ----------------------------------------------------------------- parameter space
+    @property
+    @abc.abstractmethod
+    def teacher_action_space(self) -> gym.Space:
+        """The teacher's action space; :meth:`decode` maps its elements to θ."""
+
+    @property
+    @abc.abstractmethod
+    def theta_low(self) -> np.ndarray:
+        """Lower bound of the teacher's range of θ (inclusive)."""
+
+    @property
+    @abc.abstractmethod
+    def theta_high(self) -> np.ndarray:
+        """Upper bound of the teacher's range of θ (inclusive)."""
+
+    @property
+    def theta_dim(self) -> int:
+        return int(np.asarray(self.theta_low).shape[0])
+
+    #: True where θ takes integer values only (Bit-Flipping's m).
+    integer_theta: bool = False
+
+    def validate(self, theta: Any, *, bounds: str = "teacher") -> Theta:
+        """Return θ as a float array, or raise :class:`UTSDError` naming the problem.
+
+        ``bounds="teacher"`` checks the teacher's range; ``bounds="any"`` checks the wider range
+        the family accepts at all (e.g. out-of-distribution test θ).
+        """
+        try:
+            arr = np.asarray(theta, dtype=np.float64).reshape(-1) if np.ndim(theta) <= 1 else None
+        except (TypeError, ValueError):
+            raise UTSDError(f"{self.name}: θ={theta!r} is not numeric") from None
+        if arr is None or arr.shape != (self.theta_dim,):
+            raise UTSDError(
+                f"{self.name}: θ={theta!r} has the wrong shape; expected {self.theta_dim} value(s)"
+            )
+        if not np.all(np.isfinite(arr)):
+            raise UTSDError(f"{self.name}: θ={theta!r} is not finite")
+        if self.integer_theta:
+            if not np.allclose(arr, np.round(arr)):
+                raise UTSDError(f"{self.name}: θ={theta!r} must be integer")
+            arr = np.round(arr)
+        low, high = self.bounds(bounds)
+        if np.any(arr < low - 1e-9) or np.any(arr > high + 1e-9):
+            raise UTSDError(
+                f"{self.name}: θ={self.theta_to_json(arr)} is outside the range "
+                f"[{self.theta_to_json(low)}, {self.theta_to_json(high)}]"
+            )
+        return arr
+
+    def bounds(self, which: str = "teacher") -> tuple[np.ndarray, np.ndarray]:
+        """(low, high) of the teacher range or of every θ the family accepts."""
+        if which == "teacher":
+            return np.asarray(self.theta_low, float), np.asarray(self.theta_high, float)
+        return self.accepted_bounds()
+
+    def accepted_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Widest range of θ the family can build (defaults to the teacher range)."""
+        return np.asarray(self.theta_low, float), np.asarray(self.theta_high, float)
+
+    @abc.abstractmethod
+    def decode(self, action: Any) -> Theta:
+        """Map a teacher action to θ (validated)."""
+
+    @abc.abstractmethod
+    def encode(self, theta: Theta) -> Any:
+        """Map θ to the teacher action that decodes to it (inverse of :meth:`decode`)."""
+
+    def sample(self, rng: np.random.Generator) -> Theta:
+        """Draw θ uniformly from the teacher range (Domain Randomization)."""
+        low, high = self.bounds("teacher")
+        if self.integer_theta:
+            return rng.integers(low.astype(int), high.astype(int) + 1).astype(float)
+        return rng.uniform(low, high)
+
+    @abc.abstractmethod
+    def mutate(self, theta: Theta, rng: np.random.Generator) -> Theta:
+        """A small random edit of θ that stays in the teacher range (ACCEL)."""
+
+    @abc.abstractmethod
+    def test_set(self) -> list[Theta]:
+        """θ of the held-out test environments used to measure generalization."""
+
+    def default_validation_set(self) -> list[Theta]:
+        """A fixed validation set used until a QD-selected one is given."""
+        return self.test_set()
+
+    def human_sequence(self) -> list[Theta]:
+        """The human-designed training sequence (the ``fixed`` teacher's default)."""
+        raise UTSDError(f"{self.name} defines no human-designed sequence; give one explicitly")
+
+    def student_defaults(self, algo: str) -> dict[str, Any]:
+        """Calibrated student settings for this family and algorithm (a spec overrides them)."""
+        return {}
+
+    def theta_to_json(self, theta: Theta) -> Any:
+        """θ as a JSON value: a scalar for 1-D families, a list otherwise."""
+        arr = np.asarray(theta, dtype=float).reshape(-1)
+        vals = [int(round(v)) if self.integer_theta else float(v) for v in arr]
+        return vals[0] if len(vals) == 1 else vals
+
+    # ----------------------------------------------------------------- student environments
+    @property
+    @abc.abstractmethod
+    def observation_space(self) -> gym.Space:
+        """The student's observation space (shared by every θ)."""
+
+    @property
+    @abc.abstractmethod
+    def action_space(self) -> gym.Space:
+        """The student's action space (shared by every θ)."""
+
+    @abc.abstractmethod
+    def make_env(self, theta: Theta) -> gym.Env:
+        """One plain ``gymnasium.Env`` for θ."""
+
+    def make_vec(self, thetas: Sequence[Theta], seed: int | None = None) -> VecEnv:
+        """A vectorized env with one sub-env per θ, supporting ``set_thetas``.
+
+        The default builds a :class:`ThetaDummyVecEnv` of single envs; natively batched families
+        override it.
+        """
+        return ThetaDummyVecEnv(self, [self.validate(t, bounds="any") for t in thetas], seed)
+
+    def rollout(
+        self, policy: PolicyFn, thetas: Sequence[Theta], episodes: int, seed: int
+    ) -> RolloutResult:
+        """Run ``episodes`` episodes on every θ, all in lockstep, with one policy call per step.
+
+        The default steps a list of single envs; natively batched families override it.
+        """
+        thetas = [self.validate(t, bounds="any") for t in thetas]
+        envs = [self.make_env(t) for t in thetas for _ in range(episodes)]
+        n = len(envs)
+        rng = np.random.default_rng(seed)
+        seeds = rng.integers(0, 2**31 - 1, size=n)
+        obs = np.stack([env.reset(seed=int(s))[0] for env, s in zip(envs, seeds)])
+        returns = np.zeros(n)
+        lengths = np.zeros(n, dtype=np.int64)
+        successes = np.zeros(n, dtype=bool)
+        alive = np.ones(n, dtype=bool)
+        while alive.any():
+            actions = policy(obs)
+            for i in np.flatnonzero(alive):
+                o, r, term, trunc, info = envs[i].step(actions[i])
+                obs[i] = o
+                returns[i] += r
+                lengths[i] += 1
+                if term or trunc:
+                    alive[i] = False
+                    successes[i] = bool(info.get("is_success", term))
+        for env in envs:
+            env.close()
+        shape = (len(thetas), episodes)
+        return RolloutResult(
+            thetas, returns.reshape(shape), lengths.reshape(shape), successes.reshape(shape)
+        )
+
+    @abc.abstractmethod
+    def score(self, result: RolloutResult) -> np.ndarray:
+        """Normalized score per θ in [0, 1] (1 = optimal), averaged over episodes."""
+
+
+class ThetaDummyVecEnv(DummyVecEnv):
+    """A ``DummyVecEnv`` of a family's single envs whose θ can be changed in place."""
+
+    def __init__(self, family: EnvFamily, thetas: Sequence[Theta], seed: int | None = None):
+        self.family = family
+        self.thetas = list(thetas)
+        self._rng = np.random.default_rng(seed)
+        super().__init__([(lambda t=t: family.make_env(t)) for t in self.thetas])
+        self.seed(int(self._rng.integers(2**31 - 1)))
+
+    def set_thetas(self, thetas: Sequence[Theta]) -> np.ndarray:
+        """Rebuild every sub-env for new θ and return the reset observations."""
+        thetas = [self.family.validate(t, bounds="any") for t in thetas]
+        if len(thetas) != self.num_envs:
+            raise UTSDError(f"expected {self.num_envs} θ, got {len(thetas)}")
+        for env in self.envs:
+            env.close()
+        self.thetas = thetas
+        self.envs = [self.family.make_env(t) for t in thetas]
+        self.seed(int(self._rng.integers(2**31 - 1)))
+        return self.reset()

@@ -1,0 +1,343 @@
+"""Bit-Flipping (Andrychowicz et al. 2017), parameterized by the number of free bits m.
+
+Task m ∈ {1..n}: the first m bits of the start and target vectors are uniformly random, the
+other n − m bits are random too but equal in both; the student flips one bit per step, gets
+reward −1 per step and 0 on the step that reaches the target, which ends the episode; at most
+``max_steps`` (= n) steps. Start and target always differ: if the draw makes them equal, one
+random free bit of the start is flipped.
+
+Observation: current ‖ target ‖ (current ⊕ target), as float32 in {0, 1}. The ⊕ block is the
+calibration choice documented in docs/results.md: without it no SB3 student learned the task,
+with or without a curriculum.
+
+Normalized score of one episode (``bitflip_score``): with d the initial Hamming distance, a
+success after k flips has return R = −(k − 1), the optimum is R* = −(d − 1) and a failure gives
+R_min = −max_steps, so s = (R − R_min) / (R* − R_min) = (max_steps − k + 1) / (max_steps − d + 1):
+1 when the student flips exactly the differing bits, 0 when it never reaches the target.
+
+Everything is batched in numpy: one :class:`BitFlipVecEnv` holds many envs, each with its own
+m, so training and evaluation never create one Python env per episode.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from stable_baselines3.common.vec_env import VecEnv
+
+from utsd.domains.base import EnvFamily, PolicyFn, RolloutResult, Theta
+from utsd.errors import UTSDError
+
+
+def bitflip_score(lengths: np.ndarray, successes: np.ndarray, distances: np.ndarray,
+                  max_steps: int) -> np.ndarray:
+    """Normalized episode score s = (max_steps − k + 1) / (max_steps − d + 1) on success, else 0.
+
+    ``lengths`` = k (flips taken), ``distances`` = d (initial Hamming distance, ≥ 1).
+    """
+    k = np.asarray(lengths, dtype=float)
+    d = np.asarray(distances, dtype=float)
+    s = (max_steps - k + 1.0) / (max_steps - d + 1.0)
+    return np.where(np.asarray(successes, bool), np.clip(s, 0.0, 1.0), 0.0)
+
+
+class BitFlipCore:
+    """Batched Bit-Flipping state for ``num_envs`` envs, each with its own number of free bits."""
+
+    def __init__(self, n_bits: int, m: np.ndarray, max_steps: int, rng: np.random.Generator,
+                 xor_features: bool = True):
+        self.n_bits = n_bits
+        self.max_steps = max_steps
+        self.xor_features = xor_features
+        self.rng = rng
+        self.m = np.asarray(m, dtype=np.int64).copy()
+        num = self.m.shape[0]
+        self.current = np.zeros((num, n_bits), dtype=np.int8)
+        self.target = np.zeros((num, n_bits), dtype=np.int8)
+        self.t = np.zeros(num, dtype=np.int64)
+        self.distance = np.zeros(num, dtype=np.int64)
+        self.touched = np.zeros((num, n_bits), dtype=bool)
+        self._cols = np.arange(n_bits)
+
+    @property
+    def obs_dim(self) -> int:
+        return self.n_bits * (3 if self.xor_features else 2)
+
+    def reset_idx(self, idx: np.ndarray) -> None:
+        """Start new episodes in the envs ``idx``."""
+        k = idx.shape[0]
+        if k == 0:
+            return
+        n = self.n_bits
+        target = self.rng.integers(0, 2, size=(k, n), dtype=np.int8)
+        noise = self.rng.integers(0, 2, size=(k, n), dtype=np.int8)
+        free = self._cols[None, :] < self.m[idx, None]
+        start = np.where(free, noise, target).astype(np.int8)
+        same = np.flatnonzero((start == target).all(axis=1))
+        if same.size:
+            j = (self.rng.random(same.size) * self.m[idx[same]]).astype(np.int64)
+            start[same, j] ^= 1
+        self.current[idx] = start
+        self.target[idx] = target
+        self.t[idx] = 0
+        self.distance[idx] = (start != target).sum(axis=1)
+        self.touched[idx] = False
+
+    def obs(self) -> np.ndarray:
+        parts = [self.current, self.target]
+        if self.xor_features:
+            parts.append(self.current ^ self.target)
+        return np.concatenate(parts, axis=1).astype(np.float32)
+
+    def step(self, actions: np.ndarray, idx: np.ndarray | None = None
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Flip one bit in each env (or only in envs ``idx``); return (reward, terminated,
+        truncated) for those envs."""
+        a = np.asarray(actions, dtype=np.int64).reshape(-1)
+        rows = np.arange(a.shape[0]) if idx is None else idx
+        self.current[rows, a] ^= 1
+        self.touched[rows, a] = True
+        self.t[rows] += 1
+        reached = (self.current[rows] == self.target[rows]).all(axis=1)
+        reward = np.where(reached, 0.0, -1.0).astype(np.float32)
+        truncated = (self.t[rows] >= self.max_steps) & ~reached
+        return reward, reached, truncated
+
+
+class BitFlipEnv(gym.Env):
+    """A single Bit-Flipping env (plain ``gymnasium.Env``), sharing :class:`BitFlipCore`."""
+
+    metadata = {"render_modes": ["ansi"]}
+
+    def __init__(self, n_bits: int = 12, m: int = 12, max_steps: int | None = None,
+                 xor_features: bool = True, render_mode: str | None = None):
+        if not 1 <= m <= n_bits:
+            raise UTSDError(f"bitflip: m={m} must lie in 1..{n_bits}")
+        self.n_bits, self.m = n_bits, int(m)
+        self.max_steps = max_steps or n_bits
+        self.xor_features = xor_features
+        self.render_mode = render_mode
+        self.observation_space = spaces.Box(0.0, 1.0, (n_bits * (3 if xor_features else 2),),
+                                            dtype=np.float32)
+        self.action_space = spaces.Discrete(n_bits)
+        self._core: BitFlipCore | None = None
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        self._core = BitFlipCore(self.n_bits, np.array([self.m]), self.max_steps,
+                                 self.np_random, self.xor_features)
+        self._core.reset_idx(np.array([0]))
+        return self._core.obs()[0], {"distance": int(self._core.distance[0])}
+
+    def step(self, action):
+        if self._core is None:
+            raise RuntimeError("call reset() before step()")
+        reward, term, trunc = self._core.step(np.array([int(action)]))
+        info = {"is_success": bool(term[0])}
+        return self._core.obs()[0], float(reward[0]), bool(term[0]), bool(trunc[0]), info
+
+    def render(self):
+        if self._core is None:
+            return ""
+        c, g = self._core.current[0], self._core.target[0]
+        return f"current {''.join(map(str, c))}\ntarget  {''.join(map(str, g))}"
+
+
+class BitFlipVecEnv(VecEnv):
+    """A natively batched SB3 ``VecEnv`` of Bit-Flipping envs with per-env m and auto-reset."""
+
+    def __init__(self, family: "BitFlipFamily", thetas: Sequence[Theta], seed: int | None = None):
+        self.family = family
+        m = np.array([int(family.validate(t, bounds="any")[0]) for t in thetas], dtype=np.int64)
+        self.core = BitFlipCore(family.n_bits, m, family.max_steps,
+                                np.random.default_rng(seed), family.xor_features)
+        self.render_mode = None
+        super().__init__(len(m), family.observation_space, family.action_space)
+        self._actions: np.ndarray | None = None
+        self._returns = np.zeros(len(m))
+
+    def set_thetas(self, thetas: Sequence[Theta]) -> np.ndarray:
+        """Give every env a new m (one θ per env) and start new episodes."""
+        m = np.array([int(self.family.validate(t, bounds="any")[0]) for t in thetas])
+        if m.shape[0] != self.num_envs:
+            raise UTSDError(f"expected {self.num_envs} θ, got {m.shape[0]}")
+        self.core.m[:] = m
+        return self.reset()
+
+    def reset(self) -> np.ndarray:
+        self.core.reset_idx(np.arange(self.num_envs))
+        self._returns[:] = 0.0
+        return self.core.obs()
+
+    def seed(self, seed: int | None = None) -> list[int | None]:
+        self.core.rng = np.random.default_rng(seed)
+        return [seed] * self.num_envs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = actions
+
+    def step_wait(self):
+        core = self.core
+        reward, term, trunc = core.step(self._actions)
+        self._returns += reward
+        done = term | trunc
+        obs = core.obs()
+        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        idx = np.flatnonzero(done)
+        if idx.size:
+            for i in idx:
+                infos[i] = {
+                    "terminal_observation": obs[i].copy(),
+                    "TimeLimit.truncated": bool(trunc[i]),
+                    "is_success": bool(term[i]),
+                    "episode": {"r": float(self._returns[i]), "l": int(core.t[i])},
+                }
+            core.reset_idx(idx)
+            self._returns[idx] = 0.0
+            obs[idx] = core.obs()[idx]
+        return obs, reward, done, infos
+
+    def close(self) -> None:
+        pass
+
+    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        return [getattr(self, attr_name)] * len(list(self._get_indices(indices)))
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        setattr(self, attr_name, value)
+
+    def env_method(self, method_name: str, *args, indices=None, **kwargs) -> list[Any]:
+        raise AttributeError(f"BitFlipVecEnv has no per-env method {method_name!r}")
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        return [False] * len(list(self._get_indices(indices)))
+
+
+#: Calibrated student settings per algorithm (see docs/results.md, "Calibration").
+STUDENT_DEFAULTS: dict[str, dict[str, Any]] = {
+    "ppo": {"net": [64, 64], "lr": 1e-3, "n_envs": 8, "n_steps": 64, "batch_size": 128,
+            "n_epochs": 10},
+    "dqn": {"net": [64, 64], "lr": 1e-3, "n_envs": 1, "train_freq": 1,
+            "target_update_interval": 250, "learning_starts": 100, "explore_steps": 6000,
+            "exploration_final_eps": 0.05},
+    "a2c": {"net": [64, 64], "lr": 1e-3, "n_envs": 8},
+}
+
+
+class BitFlipFamily(EnvFamily):
+    """The Bit-Flipping family: θ = (m,), the number of free bits, in 1..n_bits."""
+
+    name = "bitflip"
+    integer_theta = True
+
+    def __init__(self, n_bits: int = 12, max_steps: int | None = None, xor_features: bool = True):
+        if n_bits < 1:
+            raise UTSDError(f"bitflip: n_bits={n_bits} must be ≥ 1")
+        self.n_bits = int(n_bits)
+        self.max_steps = int(max_steps or n_bits)
+        if self.max_steps < 1:
+            raise UTSDError(f"bitflip: max_steps={max_steps} must be ≥ 1")
+        self.xor_features = bool(xor_features)
+        self._obs_space = spaces.Box(0.0, 1.0, (self.n_bits * (3 if xor_features else 2),),
+                                     dtype=np.float32)
+        self._act_space = spaces.Discrete(self.n_bits)
+        self._teacher_space = spaces.Discrete(self.n_bits)
+
+    @property
+    def teacher_action_space(self) -> spaces.Discrete:
+        """Action a ∈ {0..n−1} picks m = a + 1."""
+        return self._teacher_space
+
+    @property
+    def theta_low(self) -> np.ndarray:
+        return np.array([1.0])
+
+    @property
+    def theta_high(self) -> np.ndarray:
+        return np.array([float(self.n_bits)])
+
+    @property
+    def observation_space(self) -> spaces.Box:
+        return self._obs_space
+
+    @property
+    def action_space(self) -> spaces.Discrete:
+        return self._act_space
+
+    def decode(self, action: Any) -> Theta:
+        a = np.asarray(action)
+        if a.size != 1 or not np.allclose(a, np.round(a)):
+            raise UTSDError(f"bitflip: teacher action {action!r} must be one integer in "
+                            f"0..{self.n_bits - 1}")
+        a = int(np.round(a).reshape(-1)[0])
+        if not 0 <= a < self.n_bits:
+            raise UTSDError(f"bitflip: teacher action {a} is outside 0..{self.n_bits - 1}")
+        return np.array([float(a + 1)])
+
+    def encode(self, theta: Theta) -> int:
+        return int(self.validate(theta)[0]) - 1
+
+    def mutate(self, theta: Theta, rng: np.random.Generator) -> Theta:
+        """±1 free bit, reflected at the ends of 1..n."""
+        m = int(self.validate(theta)[0])
+        step = 1 if rng.random() < 0.5 else -1
+        if not 1 <= m + step <= self.n_bits:
+            step = -step
+        return np.array([float(min(max(m + step, 1), self.n_bits))])
+
+    def test_set(self) -> list[Theta]:
+        return [np.array([float(m)]) for m in range(1, self.n_bits + 1)]
+
+    def human_sequence(self) -> list[Theta]:
+        return [np.array([float(m)]) for m in range(1, self.n_bits + 1)]
+
+    def student_defaults(self, algo: str) -> dict[str, Any]:
+        """The calibrated defaults (docs/results.md, "Calibration")."""
+        return dict(STUDENT_DEFAULTS.get(algo.lower(), {}))
+
+    def make_env(self, theta: Theta) -> BitFlipEnv:
+        m = int(self.validate(theta, bounds="any")[0])
+        return BitFlipEnv(self.n_bits, m, self.max_steps, self.xor_features)
+
+    def make_vec(self, thetas: Sequence[Theta], seed: int | None = None) -> BitFlipVecEnv:
+        return BitFlipVecEnv(self, thetas, seed)
+
+    def rollout(self, policy: PolicyFn, thetas: Sequence[Theta], episodes: int,
+                seed: int) -> RolloutResult:
+        """All episodes of all θ in one batch; extras: ``distance`` (d) and ``distinct_bits``."""
+        thetas = [self.validate(t, bounds="any") for t in thetas]
+        if episodes < 1:
+            raise UTSDError(f"episodes={episodes} must be ≥ 1")
+        m = np.repeat([int(t[0]) for t in thetas], episodes)
+        core = BitFlipCore(self.n_bits, m, self.max_steps, np.random.default_rng(seed),
+                           self.xor_features)
+        n = m.shape[0]
+        core.reset_idx(np.arange(n))
+        distance = core.distance.copy()
+        returns = np.zeros(n)
+        lengths = np.zeros(n, dtype=np.int64)
+        successes = np.zeros(n, dtype=bool)
+        alive = np.ones(n, dtype=bool)
+        while alive.any():
+            idx = np.flatnonzero(alive)
+            actions = np.asarray(policy(core.obs()[idx])).reshape(-1)
+            reward, term, trunc = core.step(actions, idx)
+            returns[idx] += reward
+            lengths[idx] += 1
+            successes[idx] = term
+            alive[idx[term | trunc]] = False
+        shape = (len(thetas), episodes)
+        touched = core.touched.sum(axis=1)
+        return RolloutResult(
+            thetas, returns.reshape(shape), lengths.reshape(shape), successes.reshape(shape),
+            extras={"distance": distance.reshape(shape), "distinct_bits": touched.reshape(shape)},
+        )
+
+    def score(self, result: RolloutResult) -> np.ndarray:
+        s = bitflip_score(result.lengths, result.successes, result.extras["distance"],
+                          self.max_steps)
+        return s.mean(axis=1)
+

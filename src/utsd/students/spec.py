@@ -1,0 +1,236 @@
+"""Student specs: which RL algorithm, network, hyper-parameters, pre-training and seed.
+
+A spec is written on the command line as ``ALGO[:key=value,...]``, e.g.
+``ppo:net=128x128,lr=3e-4,pretrain=5000``, or as a YAML mapping
+(``{algo: ppo, net: [128, 128], lr: 3.0e-4, pretrain: 5000}``), or as the path of a YAML file
+holding such a mapping. Our own keys are:
+
+==============  ==========================================================================
+``net``         hidden layer sizes, ``64x64`` or a list
+``lr``          learning rate
+``pretrain``    student steps on Domain-Randomized tasks before the sequence starts
+``n_envs``      parallel envs the student collects experience from
+``explore_steps``  DQN-style algorithms: ε decays linearly from ``exploration_initial_eps``
+                to ``exploration_final_eps`` over this many steps of the whole sequence
+``seed``        the student's seed
+==============  ==========================================================================
+
+Every other key is a constructor argument of the SB3 algorithm (``n_steps``, ``batch_size``,
+``n_epochs``, ``gamma``, ``train_freq``, ...; aliases ``batch`` and ``epochs``) and is checked
+against that algorithm's signature, so a typo is rejected with a message that names it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import inspect
+import os
+from typing import Any, Callable, Mapping
+
+import yaml
+
+from utsd.errors import UTSDError, unknown_name
+
+#: Algorithm names the CLI knows; any SB3-compatible class also works as ``module:Class``.
+ALGORITHMS = {
+    "ppo": "stable_baselines3:PPO",
+    "a2c": "stable_baselines3:A2C",
+    "dqn": "stable_baselines3:DQN",
+    "sac": "stable_baselines3:SAC",
+    "td3": "stable_baselines3:TD3",
+    "ddpg": "stable_baselines3:DDPG",
+}
+
+OWN_KEYS = ("net", "lr", "pretrain", "n_envs", "explore_steps", "seed")
+ALIASES = {"batch": "batch_size", "epochs": "n_epochs", "learning_rate": "lr"}
+#: SB3 constructor arguments a spec may not set (utsd owns them).
+RESERVED = {"policy", "env", "seed", "policy_kwargs", "verbose", "device", "tensorboard_log",
+            "_init_setup_model", "learning_rate"}
+
+
+def resolve_algorithm(algo: str) -> type:
+    """Return the SB3 algorithm class for a registry name or ``module:Class``."""
+    target = ALGORITHMS.get(algo.lower()) if ":" not in algo else algo
+    if target is None:
+        raise unknown_name("algorithm", algo, list(ALGORITHMS))
+    module, _, attr = target.partition(":")
+    try:
+        return getattr(importlib.import_module(module), attr)
+    except (ImportError, AttributeError) as exc:
+        raise UTSDError(f"cannot import algorithm {algo!r}: {exc}") from None
+
+
+def _algorithm_params(cls: type) -> dict[str, inspect.Parameter]:
+    return {k: p for k, p in inspect.signature(cls.__init__).parameters.items()
+            if k not in RESERVED and k != "self" and p.kind is p.POSITIONAL_OR_KEYWORD}
+
+
+@dataclasses.dataclass(frozen=True)
+class StudentSpec:
+    """Everything that defines a student before it sees its first task."""
+
+    algo: str = "ppo"
+    net: tuple[int, ...] = (64, 64)
+    lr: float = 3e-4
+    pretrain: int = 0
+    n_envs: int = 8
+    explore_steps: int | None = None
+    seed: int = 0
+    hyper: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        resolve_algorithm(self.algo)
+        if not self.net or any((not isinstance(h, int)) or h < 1 for h in self.net):
+            raise UTSDError(f"student net={self.net!r}: hidden sizes must be positive integers")
+        if not (isinstance(self.lr, (int, float)) and self.lr > 0):
+            raise UTSDError(f"student lr={self.lr!r} must be a positive number")
+        for key in ("pretrain", "n_envs"):
+            val = getattr(self, key)
+            if not isinstance(val, int) or val < (1 if key == "n_envs" else 0):
+                raise UTSDError(f"student {key}={val!r} must be an integer ≥ "
+                                f"{1 if key == 'n_envs' else 0}")
+        if self.explore_steps is not None and (not isinstance(self.explore_steps, int)
+                                               or self.explore_steps < 1):
+            raise UTSDError(f"student explore_steps={self.explore_steps!r} must be an integer ≥ 1")
+        _check_hyper(self.algo, dict(self.hyper))
+
+    def with_seed(self, seed: int) -> "StudentSpec":
+        return dataclasses.replace(self, seed=int(seed))
+
+    def replace(self, **changes: Any) -> "StudentSpec":
+        """A copy with some keys changed (own keys or algorithm hyper-parameters)."""
+        return spec_from_mapping({**self.to_dict(), **changes})
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"algo": self.algo, "net": list(self.net), "lr": self.lr,
+                               "pretrain": self.pretrain, "n_envs": self.n_envs, "seed": self.seed}
+        if self.explore_steps is not None:
+            out["explore_steps"] = self.explore_steps
+        out.update(dict(self.hyper))
+        return out
+
+    def to_string(self) -> str:
+        """The spec in command-line form (round-trips through :func:`parse_spec`)."""
+        d = self.to_dict()
+        algo = d.pop("algo")
+        d["net"] = "x".join(map(str, d["net"]))
+        return algo + ":" + ",".join(f"{k}={v}" for k, v in d.items())
+
+    @property
+    def label(self) -> str:
+        """A short human label, e.g. ``ppo-64x64-lr0.001``."""
+        lab = f"{self.algo}-{'x'.join(map(str, self.net))}-lr{self.lr:g}"
+        return lab + (f"-pre{self.pretrain}" if self.pretrain else "")
+
+
+def _check_hyper(algo: str, hyper: dict[str, Any]) -> None:
+    params = _algorithm_params(resolve_algorithm(algo))
+    for key, val in hyper.items():
+        if key not in params:
+            raise UTSDError(
+                f"unknown student key {key!r} for {algo}; valid keys: "
+                f"{', '.join(sorted(set(OWN_KEYS) | set(params)))}")
+        default = params[key].default
+        if isinstance(default, bool):
+            ok = isinstance(val, bool)
+        elif isinstance(default, int):
+            ok = isinstance(val, int) and not isinstance(val, bool)
+        elif isinstance(default, float):
+            ok = isinstance(val, (int, float)) and not isinstance(val, bool)
+        elif isinstance(default, str):
+            ok = isinstance(val, str)
+        else:
+            ok = True
+        if not ok:
+            raise UTSDError(f"student key {key}={val!r} for {algo}: expected a "
+                            f"{type(default).__name__} like {default!r}")
+
+
+def _parse_value(key: str, raw: str) -> Any:
+    if key == "net":
+        try:
+            return tuple(int(h) for h in raw.lower().replace(" ", "").split("x"))
+        except ValueError:
+            raise UTSDError(f"student net={raw!r}: write hidden sizes like 64x64") from None
+    try:
+        val = yaml.safe_load(raw)
+    except yaml.YAMLError:
+        raise UTSDError(f"student key {key}={raw!r}: cannot parse the value") from None
+    if isinstance(val, str):  # yaml reads "3e-4" as a string
+        try:
+            val = float(val)
+        except ValueError:
+            pass
+    return val
+
+
+Defaults = Callable[[str], Mapping[str, Any]]
+
+
+def spec_from_mapping(data: Mapping[str, Any], defaults: Defaults | None = None) -> StudentSpec:
+    """Build a spec from a mapping (a YAML document); unknown keys raise :class:`UTSDError`.
+
+    ``defaults(algo)`` gives per-algorithm defaults (a family's calibrated settings) that the
+    mapping's keys override.
+    """
+    data = dict(data)
+    if "algo" not in data:
+        raise UTSDError("student spec needs an 'algo' key (e.g. ppo, dqn, a2c)")
+    algo = str(data.pop("algo"))
+    resolve_algorithm(algo)
+    if defaults is not None:
+        data = {**{ALIASES.get(k, k): v for k, v in defaults(algo).items()},
+                **{ALIASES.get(k, k): v for k, v in data.items()}}
+    own: dict[str, Any] = {}
+    hyper: dict[str, Any] = {}
+    for key, val in data.items():
+        key = ALIASES.get(key, key)
+        if key in OWN_KEYS:
+            if key == "net":
+                val = tuple(val) if isinstance(val, (list, tuple)) else _parse_value("net", str(val))
+            elif key == "lr" and isinstance(val, str):
+                val = _parse_value("lr", val)
+            own[key] = val
+        elif key == "hyper" and isinstance(val, Mapping):
+            hyper.update(val)
+        else:
+            hyper[key] = val
+    return StudentSpec(algo=algo, hyper=hyper, **own)
+
+
+def parse_spec(text: str | Mapping[str, Any] | StudentSpec,
+               defaults: Defaults | None = None) -> StudentSpec:
+    """Parse ``ALGO[:k=v,...]``, a YAML file path, or a mapping into a :class:`StudentSpec`.
+
+    ``defaults`` (e.g. ``family.student_defaults``) fills in keys the text does not set.
+    """
+    if isinstance(text, StudentSpec):
+        return text
+    if isinstance(text, Mapping):
+        return spec_from_mapping(text, defaults)
+    text = text.strip()
+    if text.endswith((".yaml", ".yml")):
+        if not os.path.isfile(text):
+            raise UTSDError(f"student spec file {text!r} does not exist")
+        with open(text) as fh:
+            try:
+                data = yaml.safe_load(fh)
+            except yaml.YAMLError as exc:
+                raise UTSDError(f"student spec file {text!r} is not valid YAML: {exc}") from None
+        if not isinstance(data, Mapping):
+            raise UTSDError(f"student spec file {text!r} must hold a mapping")
+        return spec_from_mapping(data, defaults)
+    algo, _, rest = text.partition(":")
+    head = rest.split(":")[0].split(",")[0]
+    if head and "=" not in head:  # "module:Class[:k=v,...]" form
+        cls, _, rest = rest.partition(":")
+        algo = f"{algo}:{cls}"
+    fields: dict[str, Any] = {"algo": algo}
+    for item in filter(None, (p.strip() for p in rest.split(","))):
+        if "=" not in item:
+            raise UTSDError(f"student spec item {item!r} must look like key=value")
+        key, _, raw = item.partition("=")
+        key = key.strip()
+        fields[key] = _parse_value(ALIASES.get(key, key), raw.strip())
+    return spec_from_mapping(fields, defaults)
