@@ -32,6 +32,15 @@ from utsd.domains.base import EnvFamily, PolicyFn, RolloutResult, Theta
 from utsd.errors import UTSDError
 
 
+REST_BITS = ("random", "zeros")
+
+
+def _check_rest_bits(rest_bits: str) -> str:
+    if rest_bits not in REST_BITS:
+        raise UTSDError(f"bitflip: rest_bits={rest_bits!r} must be one of: {', '.join(REST_BITS)}")
+    return rest_bits
+
+
 def bitflip_score(lengths: np.ndarray, successes: np.ndarray, distances: np.ndarray,
                   max_steps: int) -> np.ndarray:
     """Normalized episode score s = (max_steps − k + 1) / (max_steps − d + 1) on success, else 0.
@@ -48,10 +57,11 @@ class BitFlipCore:
     """Batched Bit-Flipping state for ``num_envs`` envs, each with its own number of free bits."""
 
     def __init__(self, n_bits: int, m: np.ndarray, max_steps: int, rng: np.random.Generator,
-                 xor_features: bool = True):
+                 xor_features: bool = True, rest_bits: str = "random"):
         self.n_bits = n_bits
         self.max_steps = max_steps
         self.xor_features = xor_features
+        self.rest_bits = _check_rest_bits(rest_bits)
         self.rng = rng
         self.m = np.asarray(m, dtype=np.int64).copy()
         num = self.m.shape[0]
@@ -75,6 +85,8 @@ class BitFlipCore:
         target = self.rng.integers(0, 2, size=(k, n), dtype=np.int8)
         noise = self.rng.integers(0, 2, size=(k, n), dtype=np.int8)
         free = self._cols[None, :] < self.m[idx, None]
+        if self.rest_bits == "zeros":
+            target = np.where(free, target, 0).astype(np.int8)
         start = np.where(free, noise, target).astype(np.int8)
         same = np.flatnonzero((start == target).all(axis=1))
         if same.size:
@@ -113,12 +125,14 @@ class BitFlipEnv(gym.Env):
     metadata = {"render_modes": ["ansi"]}
 
     def __init__(self, n_bits: int = 12, m: int = 12, max_steps: int | None = None,
-                 xor_features: bool = True, render_mode: str | None = None):
+                 xor_features: bool = True, render_mode: str | None = None,
+                 rest_bits: str = "random"):
         if not 1 <= m <= n_bits:
             raise UTSDError(f"bitflip: m={m} must lie in 1..{n_bits}")
         self.n_bits, self.m = n_bits, int(m)
         self.max_steps = max_steps or n_bits
         self.xor_features = xor_features
+        self.rest_bits = _check_rest_bits(rest_bits)
         self.render_mode = render_mode
         self.observation_space = spaces.Box(0.0, 1.0, (n_bits * (3 if xor_features else 2),),
                                             dtype=np.float32)
@@ -128,7 +142,7 @@ class BitFlipEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         self._core = BitFlipCore(self.n_bits, np.array([self.m]), self.max_steps,
-                                 self.np_random, self.xor_features)
+                                 self.np_random, self.xor_features, self.rest_bits)
         self._core.reset_idx(np.array([0]))
         return self._core.obs()[0], {"distance": int(self._core.distance[0])}
 
@@ -153,7 +167,8 @@ class BitFlipVecEnv(VecEnv):
         self.family = family
         m = np.array([int(family.validate(t, bounds="any")[0]) for t in thetas], dtype=np.int64)
         self.core = BitFlipCore(family.n_bits, m, family.max_steps,
-                                np.random.default_rng(seed), family.xor_features)
+                                np.random.default_rng(seed), family.xor_features,
+                                family.rest_bits)
         self.render_mode = None
         super().__init__(len(m), family.observation_space, family.action_space)
         self._actions: np.ndarray | None = None
@@ -233,7 +248,8 @@ class BitFlipFamily(EnvFamily):
     name = "bitflip"
     integer_theta = True
 
-    def __init__(self, n_bits: int = 12, max_steps: int | None = None, xor_features: bool = True):
+    def __init__(self, n_bits: int = 12, max_steps: int | None = None, xor_features: bool = True,
+                 rest_bits: str = "random"):
         if n_bits < 1:
             raise UTSDError(f"bitflip: n_bits={n_bits} must be ≥ 1")
         self.n_bits = int(n_bits)
@@ -241,6 +257,7 @@ class BitFlipFamily(EnvFamily):
         if self.max_steps < 1:
             raise UTSDError(f"bitflip: max_steps={max_steps} must be ≥ 1")
         self.xor_features = bool(xor_features)
+        self.rest_bits = _check_rest_bits(rest_bits)
         self._obs_space = spaces.Box(0.0, 1.0, (self.n_bits * (3 if xor_features else 2),),
                                      dtype=np.float32)
         self._act_space = spaces.Discrete(self.n_bits)
@@ -300,7 +317,8 @@ class BitFlipFamily(EnvFamily):
 
     def make_env(self, theta: Theta) -> BitFlipEnv:
         m = int(self.validate(theta, bounds="any")[0])
-        return BitFlipEnv(self.n_bits, m, self.max_steps, self.xor_features)
+        return BitFlipEnv(self.n_bits, m, self.max_steps, self.xor_features,
+                          rest_bits=self.rest_bits)
 
     def make_vec(self, thetas: Sequence[Theta], seed: int | None = None) -> BitFlipVecEnv:
         return BitFlipVecEnv(self, thetas, seed)
@@ -313,7 +331,7 @@ class BitFlipFamily(EnvFamily):
             raise UTSDError(f"episodes={episodes} must be ≥ 1")
         m = np.repeat([int(t[0]) for t in thetas], episodes)
         core = BitFlipCore(self.n_bits, m, self.max_steps, np.random.default_rng(seed),
-                           self.xor_features)
+                           self.xor_features, self.rest_bits)
         n = m.shape[0]
         core.reset_idx(np.arange(n))
         distance = core.distance.copy()

@@ -1,0 +1,36 @@
+"""The ``utsd`` command line. Each command lives in its own module of this package."""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from utsd.errors import UTSDError
+
+
+class UTSDGroup(click.Group):
+    """A click group that turns :class:`UTSDError` into a one-line error and exit code 2."""
+
+    def invoke(self, ctx: click.Context):
+        try:
+            return super().invoke(ctx)
+        except UTSDError as exc:
+            click.echo(f"error: {exc}", err=True)
+            sys.exit(2)
+        except KeyboardInterrupt:
+            click.echo("interrupted; finished files are kept", err=True)
+            sys.exit(130)
+
+
+@click.group(cls=UTSDGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="utsd")
+def main() -> None:
+    """utsd — design short, efficient training sequences for RL students."""
+
+
+from utsd.cli import run as _run  # noqa: E402  (registers the command)
+
+main.add_command(_run.run)
+
+__all__ = ["main"]

@@ -1,0 +1,49 @@
+"""``utsd run``: one teacher designs one training sequence for one student."""
+
+from __future__ import annotations
+
+import click
+
+from utsd.cli.common import apply_overrides, print_sequence_table
+from utsd.errors import UTSDError
+from utsd.experiments.run import RunConfig, execute_run
+
+
+@click.command("run")
+@click.option("--config", "config_path", type=click.Path(dir_okay=False),
+              help="YAML run config (e.g. configs/bitflip.yaml); flags override it.")
+@click.option("--domain", help="Environment family: bitflip, or package.module:Class.")
+@click.option("--teacher", help="Teacher: human (= fixed), dr, ...")
+@click.option("--student", help="Student spec, e.g. 'ppo:net=128x128,lr=3e-4,pretrain=5000', "
+                                "or a YAML file.")
+@click.option("--seed", type=int, help="Seed of the student, the teacher and the run.")
+@click.option("--sequence", help="Fixed teacher only: comma-separated θ, e.g. 1,2,4,8,12.")
+@click.option("--budget", type=int, help="Student steps per environment (B).")
+@click.option("--horizon", type=int, help="Maximum sequence length (H).")
+@click.option("--epsilon", type=float, help="Competence threshold: every validation score ≥ 1−ε.")
+@click.option("--eval-episodes", type=int, help="Evaluation episodes per validation/test env.")
+@click.option("--out", required=True, type=click.Path(file_okay=False),
+              help="Run directory for config.yaml and summary.json.")
+@click.option("--overwrite", is_flag=True, help="Replace an earlier run in --out.")
+@click.option("--progress/--no-progress", default=True, help="Show a progress bar.")
+def run(config_path, domain, teacher, student, seed, sequence, budget, horizon, epsilon,
+        eval_episodes, out, overwrite, progress):
+    """Run one training sequence for one student and write OUT/summary.json."""
+    config = RunConfig.from_yaml(config_path) if config_path else RunConfig()
+    apply_overrides(config, domain=domain, teacher=teacher, student=student, seed=seed,
+                    budget=budget, horizon=horizon, epsilon=epsilon,
+                    eval_episodes=eval_episodes)
+    if sequence is not None:
+        if config.teacher not in ("human", "fixed"):
+            raise UTSDError("--sequence applies to the fixed teacher only")
+        try:
+            config.teacher_options["sequence"] = [float(x) for x in sequence.split(",") if x]
+        except ValueError:
+            raise UTSDError(f"--sequence {sequence!r}: write numbers like 1,2,4,8,12") from None
+    summary = execute_run(config, out, overwrite=overwrite, progress=progress)
+    print_sequence_table(summary)
+    click.echo(f"sequence length {summary['sequence_length']} "
+               f"({'competent' if summary['terminated'] else 'not competent'} on the validation "
+               f"set), final test score {summary['final_test_score']:.3f}, "
+               f"{summary['wall_seconds']:.1f} s")
+    click.echo(f"wrote {out}/summary.json")

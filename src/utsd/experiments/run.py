@@ -1,0 +1,177 @@
+"""One training sequence for one student: the loop behind ``utsd run``.
+
+:func:`run_sequence` drives the teacher MDP with a teacher and returns the summary that
+``utsd run`` writes to ``summary.json``; :class:`RunConfig` is the run's configuration, loaded
+from YAML (``configs/*.yaml``) and overridden from the command line.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+from typing import Any, Callable, Mapping
+
+import numpy as np
+import yaml
+from tqdm.auto import tqdm
+
+from utsd.domains import EnvFamily, make_family
+from utsd.errors import UTSDError
+from utsd.runtime import derive_seed, prepare_run_dir, setup_process, write_json_atomic
+from utsd.runtime.rundir import write_yaml_atomic
+from utsd.students import Student, StudentSpec, make_student, parse_spec
+from utsd.teacher_mdp import TeacherMDP, TeacherMDPConfig
+from utsd.teachers import Teacher, TeachingContext, Transition, make_teacher
+
+
+@dataclasses.dataclass
+class RunConfig:
+    """Configuration of one ``utsd run``."""
+
+    domain: str = "bitflip"
+    domain_options: dict[str, Any] = dataclasses.field(default_factory=dict)
+    teacher: str = "human"
+    teacher_options: dict[str, Any] = dataclasses.field(default_factory=dict)
+    student: Any = "ppo"
+    seed: int = 0
+    mdp: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any], source: str = "config") -> "RunConfig":
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise UTSDError(f"{source}: unknown key(s) {', '.join(unknown)}; valid keys: "
+                            f"{', '.join(sorted(names))}")
+        for key in ("domain_options", "teacher_options", "mdp"):
+            if key in data and not isinstance(data[key] or {}, Mapping):
+                raise UTSDError(f"{source}: {key} must be a mapping")
+        clean = {k: (dict(v or {}) if k in ("domain_options", "teacher_options", "mdp") else v)
+                 for k, v in data.items()}
+        return cls(**clean)
+
+    @classmethod
+    def from_yaml(cls, path: str) -> "RunConfig":
+        if not os.path.isfile(path):
+            raise UTSDError(f"config file {path} does not exist")
+        with open(path) as fh:
+            try:
+                data = yaml.safe_load(fh) or {}
+            except yaml.YAMLError as exc:
+                raise UTSDError(f"config file {path} is not valid YAML: {exc}") from None
+        if not isinstance(data, Mapping):
+            raise UTSDError(f"config file {path} must hold a mapping")
+        return cls.from_mapping(data, source=path)
+
+    def resolve(self) -> "ResolvedRun":
+        """Build and validate every part before anything is written or trained."""
+        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
+            raise UTSDError(f"seed={self.seed!r} must be a non-negative integer")
+        family = make_family(self.domain, **self.domain_options)
+        spec = parse_spec(self.student, family.student_defaults).with_seed(
+            derive_seed(self.seed, "student"))
+        mdp = TeacherMDPConfig.from_dict(self.mdp)
+        teacher = make_teacher(self.teacher, family, **self.teacher_options)
+        return ResolvedRun(self, family, spec, mdp, teacher)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+@dataclasses.dataclass
+class ResolvedRun:
+    config: RunConfig
+    family: EnvFamily
+    spec: StudentSpec
+    mdp: TeacherMDPConfig
+    teacher: Teacher
+
+
+def run_sequence(family: EnvFamily, teacher: Teacher, student: Student,
+                 mdp_config: TeacherMDPConfig, seed: int, *,
+                 validation_set: list | None = None,
+                 make_student_fn: Callable[[int], Student] | None = None,
+                 progress: bool = False, on_step: Callable[[dict], None] | None = None
+                 ) -> dict[str, Any]:
+    """Let ``teacher`` design one training sequence for ``student``; return the summary."""
+    start = time.perf_counter()
+    val = validation_set if validation_set is not None else family.default_validation_set()
+    mdp = TeacherMDP(family, None, val, mdp_config)
+    obs, info = mdp.reset(seed=seed, options={"student": student})
+    ctx = TeachingContext(family, student, mdp_config, mdp.validation_set,
+                          np.random.default_rng(derive_seed(seed, "teacher")), make_student_fn)
+    teacher.begin(ctx)
+    initial_val = float(np.mean(obs))
+    initial_test = info.get("test_score")
+    rows: list[dict[str, Any]] = []
+    terminated = truncated = False
+    bar = tqdm(total=mdp_config.horizon, desc=f"{teacher.name}", unit="env", disable=not progress,
+               leave=False)
+    with bar:
+        while not (terminated or truncated):
+            action = teacher.act(obs, info)
+            next_obs, reward, terminated, truncated, info = mdp.step(action)
+            teacher.observe(Transition(obs, action, reward, next_obs, terminated, truncated, info))
+            row = {
+                "step": info["t"],
+                "theta": family.theta_to_json(info["theta"]),
+                "validation_score": float(np.mean(next_obs)),
+                "test_score": info.get("test_score"),
+                "reward": reward,
+                "student_steps": info["student_steps"],
+            }
+            rows.append(row)
+            if on_step is not None:
+                on_step(row)
+            bar.update(1)
+            bar.set_postfix(theta=row["theta"], val=f"{row['validation_score']:.2f}")
+            obs = next_obs
+    teacher_metrics = teacher.end()
+    wall = time.perf_counter() - start
+    test_scores = [r["test_score"] for r in rows]
+    return {
+        "domain": family.name,
+        "teacher": teacher.name,
+        "student": student.spec.to_string(),
+        "student_label": student.spec.label,
+        "seed": seed,
+        "sequence": [r["theta"] for r in rows],
+        "sequence_length": len(rows),
+        "terminated": bool(terminated),
+        "initial_validation_score": initial_val,
+        "initial_test_score": initial_test,
+        "validation_scores": [r["validation_score"] for r in rows],
+        "validation_encoding": [float(v) for v in obs],
+        "test_scores": test_scores,
+        "final_test_score": test_scores[-1] if test_scores else None,
+        "final_test_scores_per_theta": (
+            {str(family.theta_to_json(t)): float(s)
+             for t, s in zip(mdp.test_set, info["test_scores"])}
+            if "test_scores" in info else None),
+        "rewards": [r["reward"] for r in rows],
+        "return": float(sum(r["reward"] for r in rows)),
+        "student_steps": student.steps_trained,
+        "validation_set": [family.theta_to_json(t) for t in mdp.validation_set],
+        "teacher_metrics": teacher_metrics,
+        **teacher.extra_summary(),
+        "wall_seconds": wall,
+    }
+
+
+def execute_run(config: RunConfig, out: str, overwrite: bool = False,
+                progress: bool = True) -> dict[str, Any]:
+    """``utsd run``: resolve, refuse a used directory, run, and write config + summary."""
+    resolved = config.resolve()
+    out_dir = prepare_run_dir(out, overwrite)
+    setup_process()
+    write_yaml_atomic(out_dir / "config.yaml",
+                      {**config.to_dict(), "student": resolved.spec.to_dict(),
+                       "mdp": dataclasses.asdict(resolved.mdp)})
+    family, spec = resolved.family, resolved.spec
+    student = make_student(family, spec)
+    summary = run_sequence(
+        family, resolved.teacher, student, resolved.mdp, config.seed,
+        make_student_fn=lambda s: make_student(family, spec.with_seed(s)), progress=progress)
+    write_json_atomic(out_dir / "summary.json", summary)
+    return summary

@@ -1,0 +1,69 @@
+"""Executors: run independent jobs (one student's training sequence each) serially or in
+parallel worker processes.
+
+The interface is one method, ``map(fn, jobs)``, yielding ``(index, result)`` as jobs finish, so
+a Ray or cluster backend can plug in without touching teachers or experiments. ``fn`` and the
+jobs must be picklable (module-level functions, plain data).
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+from typing import Any, Callable, Iterator, Protocol, Sequence
+
+
+class Executor(Protocol):
+    workers: int
+
+    def map(self, fn: Callable[[Any], Any], jobs: Sequence[Any]) -> Iterator[tuple[int, Any]]:
+        """Run ``fn(job)`` for every job; yield ``(index, result)`` in completion order."""
+        ...
+
+
+class SerialExecutor:
+    """Runs jobs one after another in this process."""
+
+    workers = 1
+
+    def map(self, fn: Callable[[Any], Any], jobs: Sequence[Any]) -> Iterator[tuple[int, Any]]:
+        for i, job in enumerate(jobs):
+            yield i, fn(job)
+
+
+def _worker_init() -> None:
+    from utsd.runtime.seeding import setup_process
+
+    setup_process(1)
+
+
+def _call(payload: tuple[Callable[[Any], Any], int, Any]) -> tuple[int, Any]:
+    fn, index, job = payload
+    return index, fn(job)
+
+
+class ProcessExecutor:
+    """Runs jobs in ``workers`` spawned processes, each with one torch thread.
+
+    One torch thread per process is what makes two processes scale on two cores; with more
+    threads each they slow each other down many-fold.
+    """
+
+    def __init__(self, workers: int):
+        self.workers = max(1, int(workers))
+
+    def map(self, fn: Callable[[Any], Any], jobs: Sequence[Any]) -> Iterator[tuple[int, Any]]:
+        ctx = mp.get_context("spawn")
+        with ctx.Pool(self.workers, initializer=_worker_init) as pool:
+            yield from pool.imap_unordered(_call, [(fn, i, j) for i, j in enumerate(jobs)])
+
+
+def default_workers() -> int:
+    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+               else (os.cpu_count() or 1))
+
+
+def make_executor(workers: int | None = None) -> Executor:
+    """A serial executor for one worker, local processes for more (default: one per core)."""
+    n = default_workers() if workers is None else int(workers)
+    return SerialExecutor() if n <= 1 else ProcessExecutor(n)

@@ -1,0 +1,132 @@
+"""The teacher MDP ⟨S, A, T, R, H⟩ of UTSD as a ``gymnasium.Env``.
+
+- state: Enc(π_t), the student's normalized scores on the validation set (eq. 4);
+- action: the family's teacher action, decoded to the next training environment θ_t;
+- transition: the student trains on θ_t for the per-step budget B, then is re-encoded;
+- reward: :func:`utsd.validation.encoding.teacher_reward` (eq. 5, normalized);
+- termination: every validation score ≥ 1 − ε; truncation at the horizon H.
+
+Validation and test envs are evaluated together in one batched rollout, on the same fixed
+episodes at every step (``eval_seed``), so the state changes only when the student does.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Callable, Sequence
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from utsd.domains.base import EnvFamily, Theta
+from utsd.errors import UTSDError
+from utsd.students.base import Student
+from utsd.validation.encoding import encode, is_competent, teacher_reward
+
+
+@dataclasses.dataclass
+class TeacherMDPConfig:
+    """Budgets, horizon and evaluation settings of the teacher MDP."""
+
+    budget: int = 5000
+    horizon: int = 12
+    epsilon: float = 0.05
+    eval_episodes: int = 100
+    eval_seed: int = 12345
+    track_test: bool = True
+
+    def __post_init__(self) -> None:
+        for key in ("budget", "horizon", "eval_episodes"):
+            val = getattr(self, key)
+            if not isinstance(val, (int, np.integer)) or isinstance(val, bool) or val < 1:
+                raise UTSDError(f"{key}={val!r} must be a positive integer")
+        if not 0.0 <= float(self.epsilon) < 1.0:
+            raise UTSDError(f"epsilon={self.epsilon!r} must lie in [0, 1)")
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "TeacherMDPConfig":
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise UTSDError(f"unknown teacher-MDP key(s) {', '.join(unknown)}; valid keys: "
+                            f"{', '.join(sorted(names))}")
+        return cls(**data)
+
+
+class TeacherMDP(gym.Env):
+    """A gymnasium env whose agent is the teacher and whose dynamics are a learning student.
+
+    ``student_factory(seed)`` builds a fresh student for every ``reset``; pass
+    ``options={"student": s}`` to ``reset`` to teach a given student instead.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, family: EnvFamily, student_factory: Callable[[int], Student] | None,
+                 validation_set: Sequence[Theta], config: TeacherMDPConfig | None = None,
+                 test_set: Sequence[Theta] | None = None):
+        self.family = family
+        self.student_factory = student_factory
+        self.config = config or TeacherMDPConfig()
+        if len(validation_set) == 0:
+            raise UTSDError("the validation set is empty")
+        self.validation_set = [family.validate(t, bounds="any") for t in validation_set]
+        self.test_set = [family.validate(t, bounds="any")
+                         for t in (test_set if test_set is not None else family.test_set())]
+        k = len(self.validation_set)
+        self.observation_space = spaces.Box(0.0, 1.0, (k,), dtype=np.float32)
+        self.action_space = family.teacher_action_space
+        self.student: Student | None = None
+        self._t = 0
+        self._sequence: list[Theta] = []
+
+    # ----------------------------------------------------------------- measurement
+    def measure(self, student: Student, with_test: bool) -> tuple[np.ndarray, np.ndarray | None]:
+        """(Enc(π), test scores or None), from one batched rollout of validation (+ test)."""
+        thetas = self.validation_set + (self.test_set if with_test else [])
+        scores = student.evaluate(thetas, self.config.eval_episodes, self.config.eval_seed)
+        k = len(self.validation_set)
+        return encode(scores[:k]), (scores[k:] if with_test else None)
+
+    def _info(self, enc: np.ndarray, test: np.ndarray | None) -> dict[str, Any]:
+        info: dict[str, Any] = {
+            "t": self._t,
+            "sequence": [t.copy() for t in self._sequence],
+            "validation_scores": enc.copy(),
+            "student_steps": self.student.steps_trained if self.student else 0,
+        }
+        if self._sequence:
+            info["theta"] = self._sequence[-1].copy()
+        if test is not None:
+            info["test_scores"] = test
+            info["test_score"] = float(np.mean(test))
+        return info
+
+    # ----------------------------------------------------------------- gymnasium API
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        options = options or {}
+        if "student" in options:
+            self.student = options["student"]
+        elif self.student_factory is not None:
+            self.student = self.student_factory(int(self.np_random.integers(2**31 - 1)))
+        else:
+            raise UTSDError("TeacherMDP.reset needs a student_factory or options['student']")
+        self._t = 0
+        self._sequence = []
+        enc, test = self.measure(self.student, self.config.track_test)
+        return enc, self._info(enc, test)
+
+    def step(self, action: Any):
+        if self.student is None:
+            raise RuntimeError("call reset() before step()")
+        theta = self.family.decode(action)
+        self.student.learn(theta, self.config.budget)
+        self._t += 1
+        self._sequence.append(theta)
+        enc, test = self.measure(self.student, self.config.track_test)
+        reward = teacher_reward(enc)
+        terminated = is_competent(enc, self.config.epsilon)
+        truncated = (not terminated) and self._t >= self.config.horizon
+        return enc, reward, terminated, truncated, self._info(enc, test)
