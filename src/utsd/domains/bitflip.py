@@ -57,7 +57,7 @@ class BitFlipCore:
     """Batched Bit-Flipping state for ``num_envs`` envs, each with its own number of free bits."""
 
     def __init__(self, n_bits: int, m: np.ndarray, max_steps: int, rng: np.random.Generator,
-                 xor_features: bool = True, rest_bits: str = "random"):
+                 xor_features: bool = True, rest_bits: str = "zeros"):
         self.n_bits = n_bits
         self.max_steps = max_steps
         self.xor_features = xor_features
@@ -126,7 +126,7 @@ class BitFlipEnv(gym.Env):
 
     def __init__(self, n_bits: int = 12, m: int = 12, max_steps: int | None = None,
                  xor_features: bool = True, render_mode: str | None = None,
-                 rest_bits: str = "random"):
+                 rest_bits: str = "zeros"):
         if not 1 <= m <= n_bits:
             raise UTSDError(f"bitflip: m={m} must lie in 1..{n_bits}")
         self.n_bits, self.m = n_bits, int(m)
@@ -249,7 +249,7 @@ class BitFlipFamily(EnvFamily):
     integer_theta = True
 
     def __init__(self, n_bits: int = 12, max_steps: int | None = None, xor_features: bool = True,
-                 rest_bits: str = "random"):
+                 rest_bits: str = "zeros"):
         if n_bits < 1:
             raise UTSDError(f"bitflip: n_bits={n_bits} must be ≥ 1")
         self.n_bits = int(n_bits)

@@ -223,7 +223,7 @@ def parse_spec(text: str | Mapping[str, Any] | StudentSpec,
         return spec_from_mapping(data, defaults)
     algo, _, rest = text.partition(":")
     head = rest.split(":")[0].split(",")[0]
-    if head and "=" not in head:  # "module:Class[:k=v,...]" form
+    if head and "=" not in head and algo.lower() not in ALGORITHMS:  # "module:Class[:k=v]"
         cls, _, rest = rest.partition(":")
         algo = f"{algo}:{cls}"
     fields: dict[str, Any] = {"algo": algo}

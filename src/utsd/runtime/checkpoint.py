@@ -1,0 +1,72 @@
+"""Checkpoints: tensors in safetensors, everything else in JSON, written atomically.
+
+A checkpoint directory holds ``tensors.safetensors`` (network weights, optimizer moments, replay
+buffers: named numpy arrays) and ``meta.json`` (hyper-parameters, counters, the format version
+and the names and shapes of the tensors). Nothing is ever pickled, so loading a checkpoint cannot
+run code. Both files are written to temporary siblings and renamed into place, ``meta.json``
+last, so an interrupted save leaves the previous checkpoint readable.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+from safetensors import SafetensorError
+from safetensors.numpy import load_file, save_file
+
+from utsd.errors import UTSDError
+from utsd.runtime.rundir import read_json, write_json_atomic
+
+TENSORS = "tensors.safetensors"
+META = "meta.json"
+FORMAT = 1
+
+
+def save_checkpoint(directory: str | os.PathLike, tensors: Mapping[str, np.ndarray],
+                    meta: Mapping[str, Any]) -> None:
+    """Write ``tensors`` and JSON-able ``meta`` into ``directory`` (created if missing)."""
+    path = Path(directory)
+    path.mkdir(parents=True, exist_ok=True)
+    arrays = {k: np.ascontiguousarray(v) for k, v in tensors.items()}
+    fd, tmp = tempfile.mkstemp(dir=path, prefix=f".{TENSORS}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        save_file(arrays, tmp)
+        os.replace(tmp, path / TENSORS)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    shapes = {k: list(v.shape) for k, v in arrays.items()}
+    write_json_atomic(path / META, {"format": FORMAT, "shapes": shapes, **meta})
+
+
+def load_checkpoint(directory: str | os.PathLike, kind: str | None = None
+                    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """Read a checkpoint; a missing, corrupt or mismatched one raises :class:`UTSDError`.
+
+    ``kind``, when given, must equal ``meta["kind"]`` (e.g. the teacher's registry name), so a
+    single-task checkpoint is never loaded into a meta-teacher.
+    """
+    path = Path(directory)
+    if not (path / META).is_file() or not (path / TENSORS).is_file():
+        raise UTSDError(f"{path} is not a checkpoint (needs {META} and {TENSORS})")
+    meta = read_json(path / META)
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        raise UTSDError(f"{path / META}: unknown checkpoint format "
+                        f"{meta.get('format') if isinstance(meta, dict) else meta!r}")
+    if kind is not None and meta.get("kind") != kind:
+        raise UTSDError(f"{path} holds a {meta.get('kind')!r} checkpoint, not {kind!r}")
+    try:
+        tensors = load_file(str(path / TENSORS))
+    except (SafetensorError, OSError, ValueError) as exc:
+        raise UTSDError(f"{path / TENSORS} is corrupt: {exc}") from None
+    shapes = meta.get("shapes", {})
+    if set(shapes) != set(tensors) or any(list(tensors[k].shape) != list(s)
+                                          for k, s in shapes.items()):
+        raise UTSDError(f"{path}: {TENSORS} does not match {META} (an interrupted or mixed save)")
+    return tensors, meta

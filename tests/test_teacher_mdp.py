@@ -1,0 +1,80 @@
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from utsd.errors import UTSDError
+from utsd.students import make_student, parse_spec
+from utsd.teacher_mdp import TeacherMDP, TeacherMDPConfig
+from utsd.validation import encode, is_competent, teacher_reward
+
+TINY = "ppo:n_envs=2,n_steps=32,batch_size=32,n_epochs=1"
+
+
+def tiny_mdp(bitflip, **cfg):
+    spec = parse_spec(TINY, bitflip.student_defaults)
+    config = TeacherMDPConfig(**{"budget": 64, "horizon": 3, "eval_episodes": 5, **cfg})
+    return TeacherMDP(bitflip, lambda s: make_student(bitflip, spec.with_seed(s)),
+                      bitflip.default_validation_set(), config)
+
+
+def test_teacher_mdp_passes_env_checker(bitflip):
+    check_env(tiny_mdp(bitflip), skip_render_check=True)
+
+
+def test_step_trains_reencodes_and_truncates_at_horizon(bitflip):
+    mdp = tiny_mdp(bitflip)
+    obs, info = mdp.reset(seed=0)
+    assert obs.shape == (12,) and info["t"] == 0 and "test_score" in info
+    steps = 0
+    for t in range(1, 4):
+        obs, reward, term, trunc, info = mdp.step(t - 1)
+        assert mdp.observation_space.contains(obs)
+        assert reward == pytest.approx(float(np.mean(obs)) - 1.0)
+        assert info["student_steps"] > steps
+        steps = info["student_steps"]
+        assert [int(x[0]) for x in info["sequence"]] == list(range(1, t + 1))
+        assert not term
+        assert trunc == (t == 3)
+
+
+def test_terminates_when_competent(bitflip):
+    # validation set {m = 1}: a couple of thousand steps make the student optimal on it
+    spec = parse_spec(TINY, bitflip.student_defaults)
+    mdp = TeacherMDP(bitflip, lambda s: make_student(bitflip, spec.with_seed(s)),
+                     [np.array([1.0])], TeacherMDPConfig(budget=512, horizon=12,
+                                                         eval_episodes=10, track_test=False))
+    mdp.reset(seed=0)
+    for t in range(12):
+        obs, reward, term, trunc, info = mdp.step(0)
+        if term:
+            break
+    assert term and not trunc and obs[0] >= 0.95 and reward > -0.05
+    assert "test_score" not in info
+
+
+def test_encoding_reward_and_competence_formulas():
+    enc = encode(np.array([1.2, 0.5, -0.1]))
+    assert enc.tolist() == [1.0, 0.5, 0.0]
+    assert teacher_reward(np.array([1.0, 0.5])) == pytest.approx(-0.25)
+    assert teacher_reward(np.ones(4)) == 0.0
+    assert is_competent(np.array([0.96, 1.0]), 0.05)
+    assert not is_competent(np.array([0.94, 1.0]), 0.05)
+
+
+@pytest.mark.parametrize("cfg, needle", [({"budget": -1}, "budget"), ({"horizon": 0}, "horizon"),
+                                         ({"epsilon": 1.5}, "epsilon")])
+def test_bad_config_rejected(cfg, needle):
+    with pytest.raises(UTSDError, match=needle):
+        TeacherMDPConfig(**cfg)
+
+
+def test_unknown_config_key_rejected():
+    with pytest.raises(UTSDError, match="budgett"):
+        TeacherMDPConfig.from_dict({"budgett": 3})
+
+
+def test_bad_action_rejected(bitflip):
+    mdp = tiny_mdp(bitflip)
+    mdp.reset(seed=0)
+    with pytest.raises(UTSDError):
+        mdp.step(12)
