@@ -1,0 +1,470 @@
+"""Population-batched PPO: many students of one architecture trained in lockstep.
+
+Every member is its own PPO student (Schulman et al. 2017, as implemented by stable-baselines3):
+its own weights, Adam moments and step count, random streams (initialization, action sampling,
+minibatch order, environments) and θ. What members share is the arithmetic: their weights are
+stacked along a leading population axis and every forward/backward pass is one batched matmul
+(``torch.baddbmm``) for the whole population, so the per-call cost of torch, which dominates
+tiny networks, is paid once per minibatch instead of once per student.
+
+The algorithm follows SB3's ``PPO`` with an ``MlpPolicy`` step for step, so a member learns like
+an SB3 student of the same spec (tested in distribution in tests/test_students_batched.py):
+
+- separate policy and value towers with the spec's hidden sizes and tanh, orthogonal
+  initialization with gains √2 (hidden), 0.01 (policy head), 1 (value head), zero biases;
+- rollouts of ``n_steps`` per env over ``n_envs`` envs; a truncated episode's last reward is
+  bootstrapped with γ V(terminal observation); a ``learn(θ, steps)`` call collects
+  ⌈steps / (n_steps · n_envs)⌉ rollouts, as ``model.learn(steps, reset_num_timesteps=False)``;
+- GAE(λ) advantages (:func:`gae_advantages`), ``n_epochs`` passes over shuffled minibatches,
+  per-minibatch advantage normalization, the clipped surrogate (:func:`clipped_surrogate_loss`),
+  MSE value loss and entropy bonus, per-member gradient-norm clipping and Adam (ε = 1e-5).
+
+Members are independent: the loss is a sum of per-member losses, gradient clipping and Adam act
+per member (:func:`batched_adam_step`), and a member that is not trained in a call keeps its
+weights and optimizer state bit for bit. Only Discrete action spaces are supported.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+from typing import Any, Sequence
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from safetensors.torch import load_file, save_file
+
+from utsd.domains.base import EnvFamily, PolicyFn, Theta
+from utsd.errors import UTSDError
+from utsd.students.base import Student
+from utsd.students.spec import StudentSpec
+
+
+@dataclasses.dataclass(frozen=True)
+class PPOHyper:
+    """PPO settings; the defaults are stable-baselines3's."""
+
+    n_steps: int = 2048
+    batch_size: int = 64
+    n_epochs: int = 10
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.0
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    normalize_advantage: bool = True
+
+    @classmethod
+    def from_spec(cls, spec: StudentSpec) -> "PPOHyper":
+        names = {f.name for f in dataclasses.fields(cls)}
+        unsupported = sorted(set(spec.hyper) - names)
+        if unsupported:
+            raise UTSDError(f"the batched student backend does not support {', '.join(unsupported)}"
+                            f"; it supports: {', '.join(sorted(names))}")
+        return cls(**dict(spec.hyper))
+
+
+# --------------------------------------------------------------------------- pure functions
+def gae_advantages(rewards: torch.Tensor, values: torch.Tensor, episode_starts: torch.Tensor,
+                   last_values: torch.Tensor, last_dones: torch.Tensor, gamma: float,
+                   gae_lambda: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """GAE(λ) (Schulman et al. 2016, eq. 16) and λ-returns R = A + V, over time axis 0.
+
+    δ_t = r_t + γ V(s_{t+1}) (1 − done_{t+1}) − V(s_t); A_t = δ_t + γλ (1 − done_{t+1}) A_{t+1}.
+    ``episode_starts[t]`` marks that s_t began an episode (the previous step ended one).
+    """
+    steps = rewards.shape[0]
+    adv = torch.zeros_like(rewards)
+    last_gae = torch.zeros_like(last_values)
+    for t in reversed(range(steps)):
+        if t == steps - 1:
+            non_terminal, next_values = 1.0 - last_dones, last_values
+        else:
+            non_terminal, next_values = 1.0 - episode_starts[t + 1], values[t + 1]
+        delta = rewards[t] + gamma * next_values * non_terminal - values[t]
+        last_gae = delta + gamma * gae_lambda * non_terminal * last_gae
+        adv[t] = last_gae
+    return adv, adv + values
+
+
+def clipped_surrogate_loss(advantages: torch.Tensor, ratio: torch.Tensor,
+                           clip_range: float) -> torch.Tensor:
+    """PPO's clipped objective (Schulman et al. 2017, eq. 7), negated and averaged over the
+    last axis: −E[min(r A, clip(r, 1 − ε, 1 + ε) A)]."""
+    unclipped = advantages * ratio
+    clipped = advantages * torch.clamp(ratio, 1.0 - clip_range, 1.0 + clip_range)
+    return -torch.min(unclipped, clipped).mean(dim=-1)
+
+
+def normalize_advantages(advantages: torch.Tensor) -> torch.Tensor:
+    """(A − mean A) / (std A + 1e-8) over the last axis (one minibatch per member), as SB3."""
+    return (advantages - advantages.mean(dim=-1, keepdim=True)) / (
+        advantages.std(dim=-1, keepdim=True) + 1e-8)
+
+
+def clip_coefficients(grads: Sequence[torch.Tensor], max_norm: float) -> torch.Tensor:
+    """Per-member factor min(1, max_norm / (‖g‖₂ + 1e-6)) of ``clip_grad_norm_``, where ‖g‖ is
+    the norm of all of one member's gradients (leading axis = member)."""
+    sq = sum(g.reshape(g.shape[0], -1).pow(2).sum(dim=1) for g in grads)
+    return torch.clamp(max_norm / (sq.sqrt() + 1e-6), max=1.0)
+
+
+def batched_adam_step(params: Sequence[torch.Tensor], grads: Sequence[torch.Tensor],
+                      exp_avg: Sequence[torch.Tensor], exp_avg_sq: Sequence[torch.Tensor],
+                      step: torch.Tensor, lr: float, betas: tuple[float, float] = (0.9, 0.999),
+                      eps: float = 1e-5) -> None:
+    """Adam (Kingma & Ba 2015, Alg. 1) in place on the members whose rows are given.
+
+    Tensors have the member axis first; ``step`` holds each member's own update count (already
+    incremented), so bias corrections 1 − β^t are per member, as with one optimizer each.
+    """
+    b1, b2 = betas
+    bc1 = 1.0 - b1 ** step
+    bc2 = 1.0 - b2 ** step
+    for p, g, m, v in zip(params, grads, exp_avg, exp_avg_sq):
+        shape = (-1,) + (1,) * (p.dim() - 1)
+        m.mul_(b1).add_(g, alpha=1.0 - b1)
+        v.mul_(b2).addcmul_(g, g, value=1.0 - b2)
+        denom = (v.sqrt() / bc2.sqrt().view(shape)).add_(eps)
+        p.addcdiv_(m, denom * (bc1.view(shape) / lr), value=-1.0)
+
+
+# --------------------------------------------------------------------------- networks
+def _orthogonal(rows: int, cols: int, gain: float, gen: torch.Generator) -> torch.Tensor:
+    w = torch.empty(rows, cols)
+    torch.nn.init.orthogonal_(w, gain=gain, generator=gen)
+    return w
+
+
+def _tower_shapes(obs_dim: int, hidden: Sequence[int], out: int) -> list[tuple[int, int]]:
+    sizes = [obs_dim, *hidden, out]
+    return list(zip(sizes[:-1], sizes[1:]))
+
+
+def init_member_params(obs_dim: int, hidden: Sequence[int], n_actions: int,
+                       gen: torch.Generator) -> list[torch.Tensor]:
+    """One member's weights, SB3's ``ActorCriticPolicy`` initialization, as (in, out) matrices
+    and (1, out) biases: policy tower then value tower."""
+    out: list[torch.Tensor] = []
+    for head, head_gain in ((n_actions, 0.01), (1, 1.0)):
+        shapes = _tower_shapes(obs_dim, hidden, head)
+        for j, (fan_in, fan_out) in enumerate(shapes):
+            gain = head_gain if j == len(shapes) - 1 else math.sqrt(2.0)
+            out.append(_orthogonal(fan_out, fan_in, gain, gen).T.contiguous())
+            out.append(torch.zeros(1, fan_out))
+    return out
+
+
+def tower_forward(x: torch.Tensor, weights: Sequence[torch.Tensor]) -> torch.Tensor:
+    """A tanh MLP over the population: ``x`` (P, B, in), weights (P, in, out) / (P, 1, out)."""
+    n = len(weights) // 2
+    for j in range(n):
+        x = torch.baddbmm(weights[2 * j + 1], x, weights[2 * j])
+        if j < n - 1:
+            x = torch.tanh(x)
+    return x
+
+
+# --------------------------------------------------------------------------- population
+class PPOPopulation:
+    """``len(seeds)`` PPO students of one spec, trained and evaluated together.
+
+    ``learn(thetas, steps)`` trains member i on ``thetas[i]`` (``None``: leave member i alone);
+    ``member(i)`` is member i behind the :class:`~utsd.students.base.Student` protocol.
+    """
+
+    def __init__(self, family: EnvFamily, spec: StudentSpec, seeds: Sequence[int]):
+        if spec.algo.lower() != "ppo":
+            raise UTSDError(f"the batched student backend supports ppo only, not {spec.algo!r}")
+        if not isinstance(family.action_space, spaces.Discrete):
+            raise UTSDError("the batched student backend needs a Discrete action space")
+        if len(seeds) < 1:
+            raise UTSDError("a student population needs at least one seed")
+        self.family = family
+        self.spec = spec
+        self.hyper = PPOHyper.from_spec(spec)
+        self.seeds = [int(s) for s in seeds]
+        self.size = len(self.seeds)
+        self.n_envs = spec.n_envs
+        self.obs_dim = int(np.prod(family.observation_space.shape))
+        self.n_actions = int(family.action_space.n)
+        self.n_tower = len(spec.net) + 1
+        members = []
+        self._rngs: list[np.random.Generator] = []
+        self.vecs = []
+        for seed in self.seeds:
+            gen = torch.Generator().manual_seed(seed)
+            members.append(init_member_params(self.obs_dim, spec.net, self.n_actions, gen))
+            # Same draws as SB3Student: DR tasks for pre-training, then the env seed.
+            rng = np.random.default_rng(seed)
+            thetas = [family.sample(rng) for _ in range(self.n_envs)]
+            self.vecs.append(family.make_vec(thetas, seed=int(rng.integers(2**31 - 1))))
+            self._rngs.append(np.random.default_rng([seed, 1]))
+        self.params = [torch.stack(ws).requires_grad_(True) for ws in zip(*members)]
+        self.exp_avg = [torch.zeros_like(p) for p in self.params]
+        self.exp_avg_sq = [torch.zeros_like(p) for p in self.params]
+        self.adam_steps = torch.zeros(self.size)
+        self.steps = np.zeros(self.size, dtype=np.int64)
+        self._last_obs = np.stack([v.reset() for v in self.vecs]).astype(np.float32)
+        self._last_starts = np.ones((self.size, self.n_envs), dtype=np.float32)
+        if spec.pretrain > 0:
+            self._train(np.arange(self.size), spec.pretrain)
+
+    # ----------------------------------------------------------------- training
+    def learn(self, thetas: Sequence[Theta | None], steps: int) -> np.ndarray:
+        """Train member i on ``thetas[i]`` for ``steps`` env steps; return steps taken each."""
+        if not isinstance(steps, (int, np.integer)) or steps < 0:
+            raise UTSDError(f"learn: steps={steps!r} must be a non-negative integer")
+        if len(thetas) != self.size:
+            raise UTSDError(f"learn: expected {self.size} θ (None to skip a member), "
+                            f"got {len(thetas)}")
+        active = np.array([i for i, t in enumerate(thetas) if t is not None], dtype=np.int64)
+        for i in active:
+            theta = self.family.validate(thetas[i], bounds="any")
+            self._last_obs[i] = self.vecs[i].set_thetas([theta] * self.n_envs)
+            self._last_starts[i] = 1.0
+        before = self.steps.copy()
+        if steps and active.size:
+            self._train(active, int(steps))
+        return self.steps - before
+
+    def _train(self, active: np.ndarray, steps: int) -> None:
+        per_rollout = self.hyper.n_steps * self.n_envs
+        for _ in range(-(-steps // per_rollout)):
+            buf = self._collect(active)
+            self._update(active, buf)
+
+    def _member_params(self, active: np.ndarray) -> list[torch.Tensor]:
+        if active.size == self.size:
+            return self.params
+        idx = torch.as_tensor(active)
+        return [p[idx] for p in self.params]
+
+    def _collect(self, active: np.ndarray) -> dict[str, torch.Tensor]:
+        """One rollout of ``n_steps`` per env for every active member (SB3's
+        ``collect_rollouts``)."""
+        h = self.hyper
+        k, e, steps = active.size, self.n_envs, h.n_steps
+        obs_buf = torch.zeros(steps, k, e, self.obs_dim)
+        act_buf = torch.zeros(steps, k, e, dtype=torch.long)
+        rew_buf = torch.zeros(steps, k, e)
+        start_buf = torch.zeros(steps, k, e)
+        val_buf = torch.zeros(steps, k, e)
+        logp_buf = torch.zeros(steps, k, e)
+        rngs = [self._rngs[i] for i in active]
+        vecs = [self.vecs[i] for i in active]
+        obs = torch.as_tensor(self._last_obs[active])
+        starts = torch.as_tensor(self._last_starts[active])
+        with torch.no_grad():
+            params = self._member_params(active)
+            pi_w, vf_w = params[:2 * self.n_tower], params[2 * self.n_tower:]
+            for t in range(steps):
+                logits = tower_forward(obs, pi_w)
+                values = tower_forward(obs, vf_w).squeeze(-1)
+                log_probs = torch.log_softmax(logits, dim=-1)
+                # Inverse-CDF sampling from each member's own stream keeps members independent.
+                u = torch.as_tensor(np.stack([r.random(e) for r in rngs]), dtype=torch.float32)
+                cdf = torch.cumsum(log_probs.exp(), dim=-1)
+                actions = torch.clamp((cdf < u.unsqueeze(-1)).sum(-1), max=self.n_actions - 1)
+                act_np = actions.numpy()
+                next_obs = np.empty((k, e, self.obs_dim), dtype=np.float32)
+                rewards = np.empty((k, e), dtype=np.float32)
+                dones = np.empty((k, e), dtype=np.float32)
+                bootstrap: list[tuple[int, int, np.ndarray]] = []
+                for j, vec in enumerate(vecs):
+                    vec.step_async(act_np[j])
+                    o, r, d, infos = vec.step_wait()
+                    next_obs[j], rewards[j], dones[j] = o, r, d
+                    for env in np.flatnonzero(d):
+                        info = infos[env]
+                        if info.get("TimeLimit.truncated", False) and \
+                                info.get("terminal_observation") is not None:
+                            bootstrap.append((j, env, info["terminal_observation"]))
+                rew = torch.as_tensor(rewards)
+                if bootstrap:
+                    term_obs = torch.zeros(k, e, self.obs_dim)
+                    for j, env, o in bootstrap:
+                        term_obs[j, env] = torch.as_tensor(o)
+                    term_v = tower_forward(term_obs, vf_w).squeeze(-1)
+                    for j, env, _ in bootstrap:
+                        rew[j, env] += h.gamma * term_v[j, env]
+                obs_buf[t], act_buf[t], rew_buf[t], start_buf[t] = obs, actions, rew, starts
+                val_buf[t] = values
+                logp_buf[t] = log_probs.gather(-1, actions.unsqueeze(-1)).squeeze(-1)
+                obs = torch.as_tensor(next_obs)
+                starts = torch.as_tensor(dones)
+            last_values = tower_forward(obs, vf_w).squeeze(-1)
+        self._last_obs[active] = obs.numpy()
+        self._last_starts[active] = starts.numpy()
+        self.steps[active] += steps * e
+        adv, returns = gae_advantages(rew_buf, val_buf, start_buf, last_values, starts,
+                                      h.gamma, h.gae_lambda)
+
+        def flat(x: torch.Tensor) -> torch.Tensor:  # (T, K, E, ...) -> (K, T·E, ...) as SB3
+            return x.transpose(0, 1).transpose(1, 2).reshape(k, steps * e, *x.shape[3:])
+
+        return {"obs": flat(obs_buf), "actions": flat(act_buf), "log_probs": flat(logp_buf),
+                "advantages": flat(adv), "returns": flat(returns)}
+
+    def _update(self, active: np.ndarray, buf: dict[str, torch.Tensor]) -> None:
+        """``n_epochs`` passes of minibatch PPO updates (SB3's ``PPO.train``)."""
+        h = self.hyper
+        k = active.size
+        n = buf["obs"].shape[1]
+        rows = torch.arange(k).unsqueeze(1)
+        idx_t = torch.as_tensor(active)
+        full = k == self.size
+        for _ in range(h.n_epochs):
+            perms = torch.as_tensor(np.stack([self._rngs[i].permutation(n) for i in active]))
+            for start in range(0, n, h.batch_size):
+                mb = perms[:, start:start + h.batch_size]
+                obs = buf["obs"][rows, mb]
+                params = self._member_params(active)
+                pi_w, vf_w = params[:2 * self.n_tower], params[2 * self.n_tower:]
+                log_probs = torch.log_softmax(tower_forward(obs, pi_w), dim=-1)
+                values = tower_forward(obs, vf_w).squeeze(-1)
+                logp = log_probs.gather(-1, buf["actions"][rows, mb].unsqueeze(-1)).squeeze(-1)
+                entropy = -(log_probs.exp() * log_probs).sum(-1)
+                adv = buf["advantages"][rows, mb]
+                if h.normalize_advantage and mb.shape[1] > 1:
+                    adv = normalize_advantages(adv)
+                ratio = torch.exp(logp - buf["log_probs"][rows, mb])
+                policy_loss = clipped_surrogate_loss(adv, ratio, h.clip_range)
+                value_loss = (buf["returns"][rows, mb] - values).pow(2).mean(dim=-1)
+                entropy_loss = -entropy.mean(dim=-1)
+                loss = policy_loss + h.ent_coef * entropy_loss + h.vf_coef * value_loss
+                for p in self.params:
+                    p.grad = None
+                loss.sum().backward()
+                self._apply_gradients(idx_t, full)
+
+    def _apply_gradients(self, idx: torch.Tensor, full: bool) -> None:
+        with torch.no_grad():
+            grads = [p.grad if full else p.grad[idx] for p in self.params]
+            coef = clip_coefficients(grads, self.hyper.max_grad_norm)
+            grads = [g * coef.view((-1,) + (1,) * (g.dim() - 1)) for g in grads]
+            self.adam_steps[idx] += 1
+            if full:
+                batched_adam_step(self.params, grads, self.exp_avg, self.exp_avg_sq,
+                                  self.adam_steps, self.spec.lr)
+                return
+            params = [p[idx] for p in self.params]
+            m = [x[idx] for x in self.exp_avg]
+            v = [x[idx] for x in self.exp_avg_sq]
+            batched_adam_step(params, grads, m, v, self.adam_steps[idx], self.spec.lr)
+            for dst, src in zip((*self.params, *self.exp_avg, *self.exp_avg_sq), (*params, *m, *v)):
+                dst[idx] = src
+
+    # ----------------------------------------------------------------- acting
+    def member_weights(self, i: int, tower: str = "pi") -> list[torch.Tensor]:
+        """Member i's weights of the policy (``pi``) or value (``vf``) tower, detached."""
+        lo = 0 if tower == "pi" else 2 * self.n_tower
+        return [p[i].detach() for p in self.params[lo:lo + 2 * self.n_tower]]
+
+    def policy(self, i: int) -> PolicyFn:
+        """Member i's greedy policy (argmax of the logits) as a batched function."""
+        weights = self.member_weights(i, "pi")
+
+        def act(obs: np.ndarray) -> np.ndarray:
+            with torch.no_grad():
+                x = torch.as_tensor(np.asarray(obs, dtype=np.float32)).reshape(1, -1, self.obs_dim)
+                return tower_forward(x, [w.unsqueeze(0) for w in weights])[0].argmax(-1).numpy()
+
+        return act
+
+    def value_fn(self, i: int):
+        """Member i's V(s) as a batched function."""
+        weights = self.member_weights(i, "vf")
+
+        def value(obs: np.ndarray) -> np.ndarray:
+            with torch.no_grad():
+                x = torch.as_tensor(np.asarray(obs, dtype=np.float32)).reshape(1, -1, self.obs_dim)
+                return tower_forward(x, [w.unsqueeze(0) for w in weights]).reshape(-1).numpy()
+
+        return value
+
+    def evaluate(self, thetas: Sequence[Theta], episodes: int, seed: int,
+                 members: Sequence[int] | None = None) -> np.ndarray:
+        """Normalized scores, shape (len(members), len(thetas)): one batched rollout each."""
+        members = range(self.size) if members is None else members
+        return np.stack([self.member(i).evaluate(thetas, episodes, seed) for i in members])
+
+    def member(self, i: int) -> "BatchedStudent":
+        if not 0 <= i < self.size:
+            raise UTSDError(f"population member {i} is outside 0..{self.size - 1}")
+        return BatchedStudent(self, i)
+
+    # ----------------------------------------------------------------- persistence
+    def save_member(self, i: int, directory: str) -> None:
+        """Member i's weights and Adam state (safetensors) and its step counts (JSON)."""
+        os.makedirs(directory, exist_ok=True)
+        tensors = {}
+        for j, p in enumerate(self.params):
+            tensors[f"param.{j}"] = p[i].detach().contiguous()
+            tensors[f"exp_avg.{j}"] = self.exp_avg[j][i].contiguous()
+            tensors[f"exp_avg_sq.{j}"] = self.exp_avg_sq[j][i].contiguous()
+        save_file(tensors, os.path.join(directory, "student.safetensors"))
+        with open(os.path.join(directory, "student.json"), "w") as fh:
+            json.dump({"spec": self.spec.to_dict(), "steps": int(self.steps[i]),
+                       "adam_steps": int(self.adam_steps[i])}, fh)
+
+    def load_member(self, i: int, directory: str) -> None:
+        """Restore member i from :meth:`save_member`; a mismatch raises :class:`UTSDError`."""
+        try:
+            tensors = load_file(os.path.join(directory, "student.safetensors"))
+            with open(os.path.join(directory, "student.json")) as fh:
+                meta = json.load(fh)
+            with torch.no_grad():
+                for j, p in enumerate(self.params):
+                    p[i] = tensors[f"param.{j}"]
+                    self.exp_avg[j][i] = tensors[f"exp_avg.{j}"]
+                    self.exp_avg_sq[j][i] = tensors[f"exp_avg_sq.{j}"]
+            self.steps[i] = int(meta["steps"])
+            self.adam_steps[i] = float(meta["adam_steps"])
+        except (OSError, KeyError, ValueError, RuntimeError) as exc:
+            raise UTSDError(f"cannot load student from {directory}: {exc}") from None
+
+
+class BatchedStudent(Student):
+    """One member of a :class:`PPOPopulation` behind the Student protocol.
+
+    ``learn`` trains this member only (the others keep their state); to train many members at
+    once, call :meth:`PPOPopulation.learn`.
+    """
+
+    def __init__(self, population: PPOPopulation, index: int):
+        self.population = population
+        self.index = index
+        self.family = population.family
+        self.spec = population.spec.with_seed(population.seeds[index])
+
+    def learn(self, theta: Theta, steps: int) -> int:
+        thetas: list[Theta | None] = [None] * self.population.size
+        thetas[self.index] = theta
+        return int(self.population.learn(thetas, steps)[self.index])
+
+    def policy(self) -> PolicyFn:
+        return self.population.policy(self.index)
+
+    def value_fn(self):
+        return self.population.value_fn(self.index)
+
+    @property
+    def steps_trained(self) -> int:
+        return int(self.population.steps[self.index])
+
+    def save(self, path: str) -> None:
+        self.population.save_member(self.index, path)
+
+    def state_fingerprint(self) -> float:
+        """Sum of this member's parameters (a cheap check that training changed the weights)."""
+        return float(sum(p[self.index].detach().double().sum() for p in self.population.params))
+
+
+def make_population(family: EnvFamily, spec: StudentSpec, seeds: Sequence[int]) -> PPOPopulation:
+    """A population of students of ``spec``, one per seed."""
+    return PPOPopulation(family, spec, seeds)
