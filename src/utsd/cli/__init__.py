@@ -29,8 +29,13 @@ def main() -> None:
     """utsd — design short, efficient training sequences for RL students."""
 
 
-from utsd.cli import run as _run  # noqa: E402  (registers the command)
+from utsd.cli import compare as _compare  # noqa: E402
+from utsd.cli import run as _run  # noqa: E402
+from utsd.cli import train_teacher as _train_teacher  # noqa: E402
 
 main.add_command(_run.run)
+main.add_command(_train_teacher.train_teacher_cmd)
+main.add_command(_compare.compare)
+main.add_command(_compare.report)
 
 __all__ = ["main"]

@@ -30,6 +30,12 @@ class SerialExecutor:
         for i, job in enumerate(jobs):
             yield i, fn(job)
 
+    def __enter__(self) -> "SerialExecutor":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        return None
+
 
 def _worker_init() -> None:
     from utsd.runtime.seeding import setup_process
@@ -51,11 +57,27 @@ class ProcessExecutor:
 
     def __init__(self, workers: int):
         self.workers = max(1, int(workers))
+        self._pool: Any = None
 
     def map(self, fn: Callable[[Any], Any], jobs: Sequence[Any]) -> Iterator[tuple[int, Any]]:
+        payload = [(fn, i, j) for i, j in enumerate(jobs)]
+        if self._pool is not None:
+            yield from self._pool.imap_unordered(_call, payload)
+            return
         ctx = mp.get_context("spawn")
         with ctx.Pool(self.workers, initializer=_worker_init) as pool:
-            yield from pool.imap_unordered(_call, [(fn, i, j) for i, j in enumerate(jobs)])
+            yield from pool.imap_unordered(_call, payload)
+
+    def __enter__(self) -> "ProcessExecutor":
+        """Keep one pool for every ``map`` inside the ``with`` block: a loop that maps small
+        batches (a teacher's training batches) pays the workers' start-up once."""
+        self._pool = mp.get_context("spawn").Pool(self.workers, initializer=_worker_init)
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self._pool.terminate()
+        self._pool.join()
+        self._pool = None
 
 
 def default_workers() -> int:

@@ -1,0 +1,3 @@
+from utsd.cli import main
+
+main()

@@ -1,0 +1,75 @@
+"""``utsd compare`` and ``utsd report``."""
+
+from __future__ import annotations
+
+import os
+
+import click
+
+from utsd.errors import UTSDError
+from utsd.experiments.compare import CompareConfig, run_comparison
+
+
+def _table(results: dict) -> None:
+    click.echo(f"{'teacher':<12} {'seeds':>5} {'length':>13} {'final test':>14} {'IQM':>6}")
+    for name, s in results["teachers"].items():
+        click.echo(f"{name:<12} {len(s['seeds']):>5} {s['sequence_length_mean']:>6.2f} ± "
+                   f"{s['sequence_length_sd']:<4.2f} {s['final_test_mean']:>7.3f} ± "
+                   f"{s['final_test_sd']:<5.3f} {results['rliable'][name]['iqm']:>6.3f}")
+
+
+@click.command("compare")
+@click.option("--config", "config_path", type=click.Path(dir_okay=False),
+              help="YAML comparison config (e.g. configs/compare_bitflip.yaml); flags override.")
+@click.option("--domain", help="Environment family.")
+@click.option("--teachers", help="Comma-separated teachers (default: all).")
+@click.option("--students", help="Held-out student specs separated by ';'.")
+@click.option("--seeds", type=int, help="Independent seeds per teacher.")
+@click.option("--budget", type=int, help="Student steps per environment (B).")
+@click.option("--horizon", type=int, help="Maximum sequence length (H).")
+@click.option("--eval-episodes", type=int, help="Evaluation episodes per env.")
+@click.option("--train-episodes", type=int, help="Teacher-training episodes for learning teachers.")
+@click.option("--workers", type=int, help="Parallel worker processes (default: one per core).")
+@click.option("--out", required=True, type=click.Path(file_okay=False), help="Comparison directory.")
+@click.option("--resume", is_flag=True, help="Skip finished runs in --out and continue.")
+@click.option("--overwrite", is_flag=True, help="Replace an earlier comparison in --out.")
+@click.option("--progress/--no-progress", default=True, help="Show progress bars.")
+def compare(config_path, domain, teachers, students, seeds, budget, horizon, eval_episodes,
+            train_episodes, workers, out, resume, overwrite, progress):
+    """Run every teacher on the same held-out students and seeds; write results and a report."""
+    config = CompareConfig.from_yaml(config_path) if config_path else CompareConfig()
+    if domain:
+        config.domain = domain
+    if teachers:
+        config.teachers = [t.strip() for t in teachers.split(",") if t.strip()]
+    if students:
+        config.students = [s.strip() for s in students.split(";") if s.strip()]
+    if seeds is not None:
+        config.seeds = seeds
+    for key, val in (("budget", budget), ("horizon", horizon), ("eval_episodes", eval_episodes)):
+        if val is not None:
+            if val < 0:
+                raise UTSDError(f"--{key.replace('_', '-')}={val} must not be negative")
+            config.mdp[key] = val
+    if train_episodes is not None:
+        if train_episodes < 1:
+            raise UTSDError(f"--train-episodes={train_episodes} must be positive")
+        config.train["episodes"] = train_episodes
+    results = run_comparison(config, out, workers=workers, resume=resume, overwrite=overwrite,
+                             progress=progress)
+    _table(results)
+    click.echo(f"wrote {os.path.join(out, 'results.json')}, {os.path.join(out, 'report.md')} "
+               f"and {os.path.join(out, 'figures')}/")
+
+
+@click.command("report")
+@click.argument("directory", type=click.Path(exists=True, file_okay=False))
+@click.option("--reps", type=int, default=2000, show_default=True,
+              help="Bootstrap resamples for the rliable confidence intervals.")
+def report(directory, reps):
+    """Rebuild results.json, report.md and figures/ from the run directories in DIRECTORY."""
+    from utsd.report.build import build_report
+
+    results = build_report(directory, reps=reps)
+    _table(results)
+    click.echo(f"wrote {os.path.join(directory, 'report.md')}")

@@ -1,0 +1,187 @@
+"""``utsd compare``: every teacher on the same held-out students, seeds and protocol.
+
+Layout of a comparison directory::
+
+    DIR/config.yaml                                   the resolved comparison config
+    DIR/train/<teacher>/seed<k>/                      trained teachers (checkpoints, metrics)
+    DIR/runs/<teacher>/seed<k>/<i>-<student>/         one training sequence each:
+        summary.json, steps.jsonl
+    DIR/results.json, DIR/report.md, DIR/figures/     built by ``utsd report DIR``
+
+Fairness: for seed k, student i gets the same seed under every teacher, so every teacher meets
+exactly the same students; teachers that learn are trained with seed k on the training
+population only and meet the held-out students first here. Runs are independent jobs on an
+executor; a finished run (its ``summary.json`` exists, written atomically) is never redone with
+``--resume``, an unfinished one is redone from its start.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+from typing import Any, Callable, Mapping
+
+import yaml
+from tqdm.auto import tqdm
+
+from utsd.domains import make_family
+from utsd.errors import UTSDError
+from utsd.runtime import derive_seed, prepare_run_dir, setup_process, write_json_atomic
+from utsd.runtime.executor import make_executor
+from utsd.runtime.rundir import write_yaml_atomic
+from utsd.students import make_student, parse_spec
+from utsd.teacher_mdp import TeacherMDPConfig
+from utsd.teachers import TEACHERS, make_teacher
+
+ALL_TEACHERS = ["human", "dr", "minimax", "paired", "plr", "accel", "single-task", "meta"]
+
+
+@dataclasses.dataclass
+class CompareConfig:
+    """What ``utsd compare`` runs; every field can be set in YAML and most from flags."""
+
+    domain: str = "bitflip"
+    domain_options: dict[str, Any] = dataclasses.field(default_factory=dict)
+    teachers: list[str] = dataclasses.field(default_factory=lambda: list(ALL_TEACHERS))
+    teacher_options: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
+    students: list[Any] = dataclasses.field(default_factory=lambda: ["ppo"])
+    seeds: int = 5
+    mdp: dict[str, Any] = dataclasses.field(default_factory=dict)
+    train: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any], source: str = "config") -> "CompareConfig":
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise UTSDError(f"{source}: unknown key(s) {', '.join(unknown)}; valid keys: "
+                            f"{', '.join(sorted(names))}")
+        return cls(**dict(data))
+
+    @classmethod
+    def from_yaml(cls, path: str) -> "CompareConfig":
+        if not os.path.isfile(path):
+            raise UTSDError(f"config file {path} does not exist")
+        with open(path) as fh:
+            try:
+                data = yaml.safe_load(fh) or {}
+            except yaml.YAMLError as exc:
+                raise UTSDError(f"config file {path} is not valid YAML: {exc}") from None
+        if not isinstance(data, Mapping):
+            raise UTSDError(f"config file {path} must hold a mapping")
+        return cls.from_mapping(data, source=path)
+
+    def validate(self) -> None:
+        """Check everything before any run starts."""
+        if not isinstance(self.seeds, int) or self.seeds < 1:
+            raise UTSDError(f"seeds={self.seeds!r} must be a positive integer")
+        if not self.teachers:
+            raise UTSDError("no teachers to compare")
+        family = make_family(self.domain, **self.domain_options)
+        for name in self.teachers:
+            make_teacher(name, family, **self.teacher_options.get(name, {}))
+        unknown = sorted(set(self.teacher_options) - set(self.teachers))
+        if unknown:
+            raise UTSDError(f"teacher_options for teachers not compared: {', '.join(unknown)}")
+        if not self.students:
+            raise UTSDError("no held-out students")
+        for s in self.students:
+            parse_spec(s, family.student_defaults)
+        TeacherMDPConfig.from_dict(self.mdp)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+def trainable(name: str) -> bool:
+    return bool(getattr(TEACHERS[name], "trainable", False))
+
+
+def run_job(job: dict[str, Any]) -> dict[str, Any]:
+    """One training sequence (picklable for worker processes); writes its run directory."""
+    from utsd.experiments.run import run_sequence
+
+    setup_process()
+    out = job["out"]
+    os.makedirs(out, exist_ok=True)
+    family = make_family(job["domain"], **job["domain_options"])
+    spec = parse_spec(job["student"], family.student_defaults).with_seed(job["student_seed"])
+    teacher = make_teacher(job["teacher"], family, **job["teacher_options"])
+    if job.get("checkpoint"):
+        teacher.load(job["checkpoint"])
+    mdp = TeacherMDPConfig.from_dict(job["mdp"])
+    log_path = os.path.join(out, "steps.jsonl")
+    with open(log_path, "w") as log:
+        def on_step(row: dict[str, Any]) -> None:
+            log.write(json.dumps(row) + "\n")
+            log.flush()
+
+        summary = run_sequence(
+            family, teacher, make_student(family, spec), mdp, job["run_seed"],
+            make_student_fn=lambda s: make_student(family, spec.with_seed(s)), on_step=on_step)
+    summary.update({"teacher_seed": job["teacher_seed"], "student_index": job["student_index"],
+                    "checkpoint": job.get("checkpoint")})
+    write_json_atomic(os.path.join(out, "summary.json"), summary)
+    return {"out": out, "sequence_length": summary["sequence_length"],
+            "final_test_score": summary["final_test_score"]}
+
+
+def plan_runs(config: CompareConfig, root: str,
+              checkpoints: Mapping[tuple[str, int], str]) -> list[dict[str, Any]]:
+    """Every (teacher, seed, held-out student) job of the comparison."""
+    family = make_family(config.domain, **config.domain_options)
+    jobs = []
+    for teacher in config.teachers:
+        for k in range(config.seeds):
+            for i, text in enumerate(config.students):
+                spec = parse_spec(text, family.student_defaults)
+                jobs.append({
+                    "domain": config.domain, "domain_options": config.domain_options,
+                    "teacher": teacher, "teacher_options": config.teacher_options.get(teacher, {}),
+                    "student": spec.to_dict(), "student_index": i,
+                    "student_seed": derive_seed(k, "heldout-student", i),
+                    "run_seed": derive_seed(k, "run", i), "teacher_seed": k,
+                    "mdp": config.mdp, "checkpoint": checkpoints.get((teacher, k)),
+                    "out": os.path.join(root, "runs", teacher, f"seed{k}", f"{i}-{spec.label}"),
+                })
+    return jobs
+
+
+TrainFn = Callable[[CompareConfig, str, int, str, bool], str]
+
+
+def run_comparison(config: CompareConfig, root: str, *, workers: int | None = None,
+                   resume: bool = False, overwrite: bool = False, progress: bool = True,
+                   train_fn: TrainFn | None = None) -> dict[str, Any]:
+    """Train what needs training, run every job, and build the report."""
+    from utsd.report.build import build_report
+
+    config.validate()
+    if resume and os.path.isfile(os.path.join(root, "config.yaml")):
+        with open(os.path.join(root, "config.yaml")) as fh:
+            earlier = yaml.safe_load(fh)
+        if earlier != json.loads(json.dumps(config.to_dict())):
+            raise UTSDError(f"{root} holds a comparison with a different config; resume it with "
+                            "the same settings or choose another --out")
+    else:
+        prepare_run_dir(root, overwrite=overwrite)
+    write_yaml_atomic(os.path.join(root, "config.yaml"), config.to_dict())
+    checkpoints: dict[tuple[str, int], str] = {}
+    to_train = [(t, k) for t in config.teachers if trainable(t) for k in range(config.seeds)]
+    if to_train:
+        if train_fn is None:
+            from utsd.experiments.train import train_for_comparison as train_fn
+        for teacher, k in tqdm(to_train, desc="train teachers", disable=not progress):
+            out = os.path.join(root, "train", teacher, f"seed{k}")
+            checkpoints[(teacher, k)] = train_fn(config, teacher, k, out, resume)
+    jobs = plan_runs(config, root, checkpoints)
+    todo = [j for j in jobs if not os.path.isfile(os.path.join(j["out"], "summary.json"))]
+    executor = make_executor(workers)
+    with tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc="runs", unit="run",
+              disable=not progress) as bar:
+        for _, res in executor.map(run_job, todo):
+            bar.update(1)
+            bar.set_postfix(last=f"len {res['sequence_length']} "
+                                 f"score {res['final_test_score']:.2f}")
+    return build_report(root)

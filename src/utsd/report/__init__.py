@@ -1,0 +1,1 @@
+"""Reports: aggregate run directories into tables, rliable statistics and figures."""

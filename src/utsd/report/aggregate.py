@@ -1,0 +1,140 @@
+"""Aggregate run directories into the numbers of the paper's tables and figures.
+
+Everything here is computed from ``summary.json`` files alone, so a report can be rebuilt (and
+checked) from run directories at any time.
+
+Averaging order: a teacher's *seed* is one independent run of the whole protocol (its own
+trained teacher where it learns, and the same held-out students for every teacher); per seed we
+average over the held-out students, then report mean ± sd (tables) or mean ± standard error
+(curves) across seeds, as the paper does over its five runs.
+"""
+
+from __future__ import annotations
+
+import glob
+import os
+from collections import defaultdict
+from typing import Any
+
+import numpy as np
+
+from utsd.errors import UTSDError
+from utsd.runtime.rundir import read_json
+
+
+def load_runs(root: str) -> list[dict[str, Any]]:
+    """Every ``summary.json`` below ``root/runs`` (or ``root`` itself), sorted by path."""
+    base = os.path.join(root, "runs") if os.path.isdir(os.path.join(root, "runs")) else root
+    paths = sorted(glob.glob(os.path.join(base, "**", "summary.json"), recursive=True))
+    runs = []
+    for path in paths:
+        summary = read_json(path)
+        for key in ("teacher", "sequence_length", "test_scores"):
+            if key not in summary:
+                raise UTSDError(f"{path} is not a utsd run summary (no {key!r})")
+        summary["run_dir"] = os.path.dirname(path)
+        runs.append(summary)
+    if not runs:
+        raise UTSDError(f"no run summaries found under {base}")
+    return runs
+
+
+def adaptation_curve(summary: dict[str, Any], horizon: int) -> np.ndarray:
+    """Normalized test score after 0, 1, …, H environments (Figure 5's y-values).
+
+    A sequence that ends early because the student became competent stops training, so its
+    last score holds for the remaining steps.
+    """
+    scores = [summary.get("initial_test_score")] + list(summary["test_scores"])
+    if any(s is None for s in scores):
+        raise UTSDError(f"{summary.get('run_dir', 'a run')} has no test scores per step")
+    out = np.full(horizon + 1, float(scores[-1]))
+    n = min(len(scores), horizon + 1)
+    out[:n] = scores[:n]
+    return out
+
+
+def teacher_seed(summary: dict[str, Any]) -> int:
+    return int(summary.get("teacher_seed", summary.get("seed", 0)))
+
+
+def aggregate(runs: list[dict[str, Any]], horizon: int | None = None) -> dict[str, Any]:
+    """Per-teacher statistics: sequence length and final test score (mean ± sd over seeds),
+    adaptation curves (mean ± s.e. over seeds) and the per-seed × per-student score matrix."""
+    if horizon is None:
+        horizon = max(int(r.get("horizon", r["sequence_length"])) for r in runs)
+    by_teacher: dict[str, dict[int, list[dict[str, Any]]]] = defaultdict(lambda: defaultdict(list))
+    for r in runs:
+        by_teacher[r["teacher"]][teacher_seed(r)].append(r)
+    out: dict[str, Any] = {}
+    for teacher, seeds in sorted(by_teacher.items()):
+        seed_ids = sorted(seeds)
+        lengths = np.array([np.mean([r["sequence_length"] for r in seeds[s]]) for s in seed_ids])
+        finals = np.array([np.mean([r["final_test_score"] for r in seeds[s]]) for s in seed_ids])
+        curves = np.array([np.mean([adaptation_curve(r, horizon) for r in seeds[s]], axis=0)
+                           for s in seed_ids])
+        students = sorted({_student_key(r) for r in runs if r["teacher"] == teacher})
+        matrix = np.full((len(seed_ids), len(students)), np.nan)
+        for i, s in enumerate(seed_ids):
+            for r in seeds[s]:
+                matrix[i, students.index(_student_key(r))] = r["final_test_score"]
+        n = len(seed_ids)
+        out[teacher] = {
+            "seeds": seed_ids,
+            "runs": sum(len(v) for v in seeds.values()),
+            "sequence_length_mean": float(lengths.mean()),
+            "sequence_length_sd": float(lengths.std(ddof=1)) if n > 1 else 0.0,
+            "final_test_mean": float(finals.mean()),
+            "final_test_sd": float(finals.std(ddof=1)) if n > 1 else 0.0,
+            "competent_fraction": float(np.mean([r["terminated"] for v in seeds.values()
+                                                 for r in v])),
+            "curve_mean": curves.mean(axis=0).tolist(),
+            "curve_se": (curves.std(axis=0, ddof=1) / np.sqrt(n)).tolist() if n > 1
+            else [0.0] * (horizon + 1),
+            "students": students,
+            "score_matrix": matrix.tolist(),
+            "wall_seconds": float(sum(r.get("wall_seconds", 0.0) for v in seeds.values()
+                                      for r in v)),
+            "typical_sequence": _typical_sequence([r for v in seeds.values() for r in v]),
+        }
+    return out
+
+
+def _student_key(summary: dict[str, Any]) -> str:
+    """Which held-out student a run taught (its index in the comparison, then its label)."""
+    label = summary.get("student_label", summary["student"])
+    return f"{summary['student_index']}-{label}" if "student_index" in summary else label
+
+
+def _typical_sequence(runs: list[dict[str, Any]]) -> list[Any]:
+    """The sequence of the run whose length is the median length."""
+    ordered = sorted(runs, key=lambda r: (r["sequence_length"], r["run_dir"]))
+    return ordered[len(ordered) // 2]["sequence"]
+
+
+def rliable_intervals(stats: dict[str, Any], reps: int = 2000, seed: int = 0
+                      ) -> dict[str, dict[str, float]]:
+    """IQM and optimality gap of final test scores with stratified-bootstrap 95% CIs (rliable).
+
+    The score matrix of a teacher is (runs = seeds) × (tasks = held-out students), normalized
+    scores in [0, 1] with 1 optimal, as rliable expects.
+    """
+    from rliable import library as rly
+    from rliable import metrics
+
+    scores = {t: np.nan_to_num(np.asarray(s["score_matrix"], dtype=float))
+              for t, s in stats.items()}
+
+    def both(x: np.ndarray) -> np.ndarray:
+        return np.array([metrics.aggregate_iqm(x), metrics.aggregate_optimality_gap(x)])
+
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)
+        point, interval = rly.get_interval_estimates(
+            scores, both, reps=reps, random_state=np.random.RandomState(seed))
+    return {t: {"iqm": float(point[t][0]), "iqm_low": float(interval[t][0, 0]),
+                "iqm_high": float(interval[t][1, 0]), "optimality_gap": float(point[t][1]),
+                "optimality_gap_low": float(interval[t][0, 1]),
+                "optimality_gap_high": float(interval[t][1, 1])} for t in scores}

@@ -1,0 +1,104 @@
+"""``utsd report DIR``: results.json, report.md and figures/*.png from run directories alone."""
+
+from __future__ import annotations
+
+import os
+import platform
+from typing import Any
+
+import yaml
+
+from utsd.report import figures
+from utsd.report.aggregate import aggregate, load_runs, rliable_intervals
+from utsd.runtime.rundir import write_json_atomic, write_text_atomic
+
+#: The paper's Bit-Flipping numbers, printed beside ours.
+PAPER = {
+    "bitflip": {"meta": "9.08 ± 0.13", "human": "12", "dr": "12 (never shorter)",
+                "minimax": "12 (never shorter)", "paired": "12 (never shorter)",
+                "plr": "12 (never shorter)", "accel": "12 (never shorter)"},
+}
+
+
+def machine_description() -> dict[str, Any]:
+    import torch
+
+    return {"platform": platform.platform(), "processor": platform.processor() or "unknown",
+            "cpus": os.cpu_count(), "python": platform.python_version(),
+            "torch": torch.__version__}
+
+
+def _order(stats: dict[str, Any], preferred: list[str] | None) -> dict[str, Any]:
+    names = [n for n in (preferred or []) if n in stats] + sorted(set(stats) - set(preferred or []))
+    return {n: stats[n] for n in names}
+
+
+def build_report(root: str, reps: int = 2000) -> dict[str, Any]:
+    """Aggregate every run under ``root`` and write the report files; return results.json."""
+    config: dict[str, Any] = {}
+    cfg_path = os.path.join(root, "config.yaml")
+    if os.path.isfile(cfg_path):
+        with open(cfg_path) as fh:
+            config = yaml.safe_load(fh) or {}
+    runs = load_runs(root)
+    domain = runs[0]["domain"]
+    horizon = int(config.get("mdp", {}).get("horizon") or max(r.get("horizon", 0) or
+                                                              r["sequence_length"] for r in runs))
+    stats = _order(aggregate(runs, horizon), config.get("teachers"))
+    intervals = rliable_intervals(stats, reps=reps)
+    fig_dir = os.path.join(root, "figures")
+    paths = {
+        "generalization": figures.generalization_bars(
+            stats, os.path.join(fig_dir, "generalization.png"), domain, horizon),
+        "sequence_length": figures.sequence_length_bars(
+            stats, os.path.join(fig_dir, "sequence_length.png"), domain, horizon),
+        "adaptation": figures.adaptation_curves(
+            stats, os.path.join(fig_dir, "adaptation.png"), domain),
+        "aggregate": figures.aggregate_intervals(
+            intervals, os.path.join(fig_dir, "aggregate.png"), domain),
+    }
+    results = {"domain": domain, "horizon": horizon, "teachers": stats, "rliable": intervals,
+               "config": config, "machine": machine_description(),
+               "figures": {k: os.path.relpath(v, root) for k, v in paths.items()},
+               "runs": len(runs)}
+    write_json_atomic(os.path.join(root, "results.json"), results)
+    write_text_atomic(os.path.join(root, "report.md"), render_markdown(results))
+    return results
+
+
+def render_markdown(results: dict[str, Any]) -> str:
+    domain, horizon = results["domain"], results["horizon"]
+    paper = PAPER.get(domain, {})
+    lines = [f"# utsd comparison — {domain}", "",
+             f"{results['runs']} runs; horizon H = {horizon}. Per seed the held-out students are "
+             "averaged; ± is the sd over seeds. Sequence length = environments until the student "
+             "is competent on every validation env (H if never).", "",
+             "| teacher | seeds | sequence length | final normalized test score | competent runs "
+             "| IQM [95% CI] | optimality gap [95% CI] | paper's length |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for name, s in results["teachers"].items():
+        iv = results["rliable"][name]
+        lines.append(
+            f"| {name} | {len(s['seeds'])} | {s['sequence_length_mean']:.2f} ± "
+            f"{s['sequence_length_sd']:.2f} | {s['final_test_mean']:.3f} ± {s['final_test_sd']:.3f}"
+            f" | {100 * s['competent_fraction']:.0f}% | {iv['iqm']:.3f} [{iv['iqm_low']:.3f}, "
+            f"{iv['iqm_high']:.3f}] | {iv['optimality_gap']:.3f} [{iv['optimality_gap_low']:.3f}, "
+            f"{iv['optimality_gap_high']:.3f}] | {paper.get(name, '—')} |")
+    lines += ["", "Typical sequences (the run with the median length):", ""]
+    for name, s in results["teachers"].items():
+        lines.append(f"- {name}: {s['typical_sequence']}")
+    lines += ["", "## Figures", ""]
+    titles = {"generalization": "Generalization after ≤ H environments (Figure 4)",
+              "sequence_length": "Sequence length",
+              "adaptation": "Adaptation on held-out students (Figure 5)",
+              "aggregate": "IQM and optimality gap (Figure 9)"}
+    for key, rel in results["figures"].items():
+        lines += [f"### {titles[key]}", "", f"![{key}]({rel})", ""]
+    m = results["machine"]
+    lines += ["## Configuration and machine", "",
+              f"- machine: {m['platform']}, {m['cpus']} CPUs, Python {m['python']}, "
+              f"torch {m['torch']}",
+              f"- student wall time summed over runs: "
+              f"{sum(s['wall_seconds'] for s in results['teachers'].values()) / 60:.1f} min", "",
+              "```yaml", yaml.safe_dump(results["config"], sort_keys=False).rstrip(), "```", ""]
+    return "\n".join(lines)

@@ -1,0 +1,100 @@
+"""Matplotlib figures of a comparison: the analogues of the paper's Figures 4, 5 and 9."""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.ticker  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def _colors(names: list[str]) -> dict[str, Any]:
+    cmap = plt.get_cmap("tab10")
+    return {n: cmap(i % 10) for i, n in enumerate(names)}
+
+
+def _save(fig, path: str) -> str:
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    tmp = path + ".tmp.png"
+    fig.savefig(tmp, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    os.replace(tmp, path)
+    return path
+
+
+def generalization_bars(stats: dict[str, Any], path: str, domain: str, horizon: int) -> str:
+    """Figure 4: normalized generalization after at most H environments, per teacher."""
+    names = list(stats)
+    col = _colors(names)
+    fig, ax = plt.subplots(figsize=(1.2 * len(names) + 2, 3.6))
+    means = [stats[n]["final_test_mean"] for n in names]
+    sds = [stats[n]["final_test_sd"] for n in names]
+    ax.bar(names, means, yerr=sds, capsize=4, color=[col[n] for n in names])
+    ax.set_ylim(0, 1.05)
+    ax.set_ylabel("normalized test score")
+    ax.set_title(f"{domain}: generalization after ≤ {horizon} environments (mean ± sd over seeds)")
+    for i, m in enumerate(means):
+        ax.text(i, min(m + 0.03, 1.0), f"{m:.2f}", ha="center", fontsize=8)
+    return _save(fig, path)
+
+
+def sequence_length_bars(stats: dict[str, Any], path: str, domain: str, horizon: int) -> str:
+    """Sequence length (environments until competence, H if never) per teacher."""
+    names = list(stats)
+    col = _colors(names)
+    fig, ax = plt.subplots(figsize=(1.2 * len(names) + 2, 3.6))
+    means = [stats[n]["sequence_length_mean"] for n in names]
+    sds = [stats[n]["sequence_length_sd"] for n in names]
+    ax.bar(names, means, yerr=sds, capsize=4, color=[col[n] for n in names])
+    ax.axhline(horizon, color="grey", ls="--", lw=1, label=f"horizon H = {horizon}")
+    ax.set_ylim(0, horizon + 1)
+    ax.set_ylabel("sequence length (environments)")
+    ax.set_title(f"{domain}: training-sequence length (mean ± sd over seeds; lower is better)")
+    ax.legend(loc="lower right", fontsize=8)
+    return _save(fig, path)
+
+
+def adaptation_curves(stats: dict[str, Any], path: str, domain: str) -> str:
+    """Figure 5: normalized test score vs teacher step on held-out students (mean ± s.e.)."""
+    names = list(stats)
+    col = _colors(names)
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    for n in names:
+        mean = np.asarray(stats[n]["curve_mean"])
+        se = np.asarray(stats[n]["curve_se"])
+        x = np.arange(mean.shape[0])
+        ax.plot(x, mean, label=n, color=col[n], lw=1.8)
+        ax.fill_between(x, mean - se, mean + se, color=col[n], alpha=0.2)
+    ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
+    ax.set_xlabel("teacher step (training environments given)")
+    ax.set_ylabel("normalized test score")
+    ax.set_ylim(0, 1.05)
+    ax.set_title(f"{domain}: adaptation on held-out students (mean ± s.e. over seeds)")
+    ax.legend(fontsize=8, loc="lower right")
+    ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def aggregate_intervals(intervals: dict[str, dict[str, float]], path: str, domain: str) -> str:
+    """Figure 9: IQM (higher is better) and optimality gap (lower is better), 95% CIs."""
+    names = list(intervals)
+    col = _colors(names)
+    fig, axes = plt.subplots(1, 2, figsize=(9, 0.45 * len(names) + 1.6), sharey=True)
+    for ax, key, title in ((axes[0], "iqm", "IQM ↑"), (axes[1], "optimality_gap",
+                                                        "optimality gap ↓")):
+        for i, n in enumerate(names):
+            lo, hi, pt = (intervals[n][f"{key}_low"], intervals[n][f"{key}_high"],
+                          intervals[n][key])
+            ax.barh(i, hi - lo, left=lo, height=0.6, color=col[n], alpha=0.6)
+            ax.plot([pt, pt], [i - 0.3, i + 0.3], color="k", lw=1.5)
+        ax.set_title(title)
+        ax.set_xlabel("normalized test score")
+        ax.grid(axis="x", alpha=0.3)
+    axes[0].set_yticks(range(len(names)), names)
+    fig.suptitle(f"{domain}: aggregate generalization (stratified bootstrap 95% CIs)", fontsize=10)
+    return _save(fig, path)

@@ -1,0 +1,94 @@
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from utsd.cli import main
+from utsd.report.aggregate import adaptation_curve, aggregate, load_runs
+
+STUDENTS = "ppo:n_envs=2,n_steps=32,batch_size=32,n_epochs=1;a2c:n_envs=2"
+TINY = ["--teachers", "human,dr", "--seeds", "1", "--students", STUDENTS, "--budget", "64",
+        "--horizon", "2", "--eval-episodes", "5", "--workers", "1", "--no-progress"]
+
+
+def summaries(root):
+    out = {}
+    for dirpath, _, files in os.walk(os.path.join(root, "runs")):
+        if "summary.json" in files:
+            out[dirpath] = os.path.getmtime(os.path.join(dirpath, "summary.json"))
+    return out
+
+
+def test_compare_writes_results_report_and_figures(tmp_path):
+    out = tmp_path / "cmp"
+    res = CliRunner().invoke(main, ["compare", *TINY, "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    results = json.loads((out / "results.json").read_text())
+    assert set(results["teachers"]) == {"human", "dr"} and results["runs"] == 4
+    for name in ("generalization", "sequence_length", "adaptation", "aggregate"):
+        png = out / "figures" / f"{name}.png"
+        assert png.stat().st_size > 1000 and png.read_bytes()[:4] == b"\x89PNG"
+    report = (out / "report.md").read_text()
+    assert "| human |" in report and "IQM" in report and "figures/adaptation.png" in report
+    # report numbers equal a recomputation from the run directories
+    runs = load_runs(str(out))
+    human = [r for r in runs if r["teacher"] == "human"]
+    assert results["teachers"]["human"]["final_test_mean"] == pytest.approx(
+        np.mean([r["final_test_score"] for r in human]))
+    assert results["teachers"]["human"]["typical_sequence"] == [1, 2]
+    again = CliRunner().invoke(main, ["report", str(out)])
+    assert again.exit_code == 0, again.output
+    assert json.loads((out / "results.json").read_text())["teachers"] == results["teachers"]
+    # a finished comparison is not silently overwritten
+    res = CliRunner().invoke(main, ["compare", *TINY, "--out", str(out)])
+    assert res.exit_code == 2 and "earlier run" in res.output
+
+
+def test_resume_after_kill_does_not_redo_finished_runs(tmp_path):
+    out = tmp_path / "cmp"
+    cmd = [sys.executable, "-m", "utsd.cli", "compare", *TINY, "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(summaries(out)) < 1:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    done = summaries(out)
+    assert 1 <= len(done) and not (out / "results.json").exists()
+    for path in done:  # every finished file is complete JSON
+        json.loads(open(os.path.join(path, "summary.json")).read())
+    res = CliRunner().invoke(main, ["compare", *TINY, "--out", str(out), "--resume"])
+    assert res.exit_code == 0, res.output
+    after = summaries(out)
+    assert len(after) == 4
+    for path, mtime in done.items():
+        assert after[path] == mtime  # finished runs were not redone
+    res = CliRunner().invoke(main, ["compare", *TINY[:-1], "--budget", "32", "--out", str(out),
+                                    "--resume"])
+    assert res.exit_code == 2 and "different config" in res.output
+
+
+def test_adaptation_curve_holds_last_score_after_termination():
+    summary = {"initial_test_score": 0.1, "test_scores": [0.5, 0.97], "run_dir": "x"}
+    assert adaptation_curve(summary, 4).tolist() == [0.1, 0.5, 0.97, 0.97, 0.97]
+
+
+def test_aggregate_means_over_students_then_seeds():
+    def run(teacher, seed, idx, length, final):
+        return {"teacher": teacher, "teacher_seed": seed, "student_index": idx, "student": "s",
+                "sequence_length": length, "final_test_score": final, "terminated": length < 3,
+                "initial_test_score": 0.0, "test_scores": [final] * length, "sequence": [1] * length,
+                "run_dir": f"{teacher}{seed}{idx}"}
+    runs = [run("a", 0, 0, 2, 1.0), run("a", 0, 1, 3, 0.5), run("a", 1, 0, 3, 0.2),
+            run("a", 1, 1, 3, 0.4)]
+    stats = aggregate(runs, horizon=3)["a"]
+    assert stats["final_test_mean"] == pytest.approx(np.mean([0.75, 0.3]))
+    assert stats["sequence_length_mean"] == pytest.approx(np.mean([2.5, 3.0]))
+    assert stats["sequence_length_sd"] == pytest.approx(np.std([2.5, 3.0], ddof=1))
+    assert np.allclose(stats["score_matrix"], [[1.0, 0.5], [0.2, 0.4]])
