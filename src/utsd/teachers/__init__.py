@@ -6,15 +6,23 @@ from typing import Any, Callable
 
 from utsd.domains.base import EnvFamily
 from utsd.errors import UTSDError, unknown_name
+from utsd.teachers.accel import ACCELTeacher
 from utsd.teachers.base import Teacher, TeachingContext, Transition
 from utsd.teachers.dr import DRTeacher
 from utsd.teachers.fixed import FixedTeacher
+from utsd.teachers.minimax import MinimaxTeacher
+from utsd.teachers.paired import PAIREDTeacher
+from utsd.teachers.plr import PLRTeacher
 
 #: Teacher factories by name: ``factory(family, **options) -> Teacher``.
 TEACHERS: dict[str, Callable[..., Teacher]] = {
     "human": FixedTeacher,
     "fixed": FixedTeacher,
     "dr": DRTeacher,
+    "minimax": MinimaxTeacher,
+    "paired": PAIREDTeacher,
+    "plr": PLRTeacher,
+    "accel": ACCELTeacher,
 }
 
 
