@@ -31,7 +31,7 @@ def save_checkpoint(directory: str | os.PathLike, tensors: Mapping[str, np.ndarr
     """Write ``tensors`` and JSON-able ``meta`` into ``directory`` (created if missing)."""
     path = Path(directory)
     path.mkdir(parents=True, exist_ok=True)
-    arrays = {k: np.ascontiguousarray(v) for k, v in tensors.items()}
+    arrays = {k: np.asarray(v, order="C") for k, v in tensors.items()}  # keeps 0-d shapes
     fd, tmp = tempfile.mkstemp(dir=path, prefix=f".{TENSORS}.", suffix=".tmp")
     os.close(fd)
     try:
@@ -70,3 +70,34 @@ def load_checkpoint(directory: str | os.PathLike, kind: str | None = None
                                           for k, s in shapes.items()):
         raise UTSDError(f"{path}: {TENSORS} does not match {META} (an interrupted or mixed save)")
     return tensors, meta
+
+
+#: Inside a training directory: ``checkpoints/<name>/`` and a pointer to the newest one.
+CHECKPOINTS = "checkpoints"
+LATEST = "latest.json"
+
+
+def resolve_checkpoint(path: str | os.PathLike) -> Path:
+    """A checkpoint directory from itself, its ``checkpoints/`` folder, or the training
+    directory that holds it (``utsd train-teacher --out DIR``): the newest one."""
+    path = Path(path)
+    if (path / META).is_file():
+        return path
+    for folder in (path / CHECKPOINTS, path):
+        if (folder / LATEST).is_file():
+            pointer = read_json(folder / LATEST)
+            name = pointer.get("checkpoint") if isinstance(pointer, dict) else None
+            if not isinstance(name, str) or not (folder / name / META).is_file():
+                raise UTSDError(f"{folder / LATEST} points to a missing checkpoint {name!r}")
+            return folder / name
+    raise UTSDError(f"no teacher checkpoint in {path} (expected {META} or "
+                    f"{CHECKPOINTS}/{LATEST}; train one with utsd train-teacher)")
+
+
+def checkpoint_kind(path: str | os.PathLike) -> str:
+    """The teacher registry name a checkpoint was saved by."""
+    meta = read_json(resolve_checkpoint(path) / META)
+    kind = meta.get("kind") if isinstance(meta, dict) else None
+    if not isinstance(kind, str):
+        raise UTSDError(f"{path}: checkpoint metadata names no teacher kind")
+    return kind

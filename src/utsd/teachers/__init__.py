@@ -12,7 +12,9 @@ from utsd.teachers.dr import DRTeacher
 from utsd.teachers.fixed import FixedTeacher
 from utsd.teachers.minimax import MinimaxTeacher
 from utsd.teachers.paired import PAIREDTeacher
+from utsd.teachers.pearl import PEARLTeacher
 from utsd.teachers.plr import PLRTeacher
+from utsd.teachers.single_task import SingleTaskTeacher
 
 #: Teacher factories by name: ``factory(family, **options) -> Teacher``.
 TEACHERS: dict[str, Callable[..., Teacher]] = {
@@ -23,6 +25,8 @@ TEACHERS: dict[str, Callable[..., Teacher]] = {
     "paired": PAIREDTeacher,
     "plr": PLRTeacher,
     "accel": ACCELTeacher,
+    "meta": PEARLTeacher,
+    "single-task": SingleTaskTeacher,
 }
 
 

@@ -1,0 +1,54 @@
+"""``utsd train-teacher``: train a learning teacher across a population of students."""
+
+from __future__ import annotations
+
+import click
+
+from utsd.errors import UTSDError
+from utsd.experiments.train import TrainConfig, load_train_config, train_teacher
+
+
+@click.command("train-teacher")
+@click.option("--domain", default=None, help="Environment family (default bitflip).")
+@click.option("--teacher", default=None, help="Trainable teacher: meta (PEARL), single-task, ...")
+@click.option("--population", default=None,
+              help="Population name or YAML (default configs/populations/<domain>.yaml).")
+@click.option("--out", required=True, type=click.Path(file_okay=False),
+              help="Training directory: config.yaml, metrics.jsonl, checkpoints/.")
+@click.option("--episodes", type=int, default=None, help="Total teacher episodes (default 200).")
+@click.option("--workers", type=int, default=None,
+              help="Worker processes collecting episodes (default: one per core).")
+@click.option("--checkpoint-every", type=int, default=None, help="Episodes between checkpoints.")
+@click.option("--resume", is_flag=True, help="Continue the run in --out from its last checkpoint.")
+@click.option("--budget", type=int, help="Student steps per environment (B).")
+@click.option("--horizon", type=int, help="Maximum sequence length (H).")
+@click.option("--epsilon", type=float, help="Competence threshold: every validation score ≥ 1−ε.")
+@click.option("--eval-episodes", type=int, help="Evaluation episodes per validation/test env.")
+@click.option("--seed", type=int, default=None, help="Seed of the whole training run.")
+@click.option("--progress/--no-progress", default=True, help="Show a progress bar.")
+def train_teacher_cmd(domain, teacher, population, out, episodes, workers, checkpoint_every,
+                      resume, budget, horizon, epsilon, eval_episodes, seed, progress):
+    """Train a teacher (e.g. the PEARL meta-teacher) and write checkpoints into OUT."""
+    mdp_flags = {"budget": budget, "horizon": horizon, "epsilon": epsilon,
+                 "eval_episodes": eval_episodes}
+    if resume:
+        given = {k: v for k, v in {"domain": domain, "teacher": teacher, "population": population,
+                                   "seed": seed, **mdp_flags}.items() if v is not None}
+        if given:
+            raise UTSDError(f"--resume continues the run as configured; drop "
+                            f"{', '.join('--' + k.replace('_', '-') for k in given)}")
+        config = load_train_config(out)
+    else:
+        config = TrainConfig(domain=domain or "bitflip", teacher=teacher or "meta",
+                             population=population, seed=seed or 0)
+        for key, val in mdp_flags.items():
+            if val is not None:
+                config.mdp[key] = val
+    for key, val in (("episodes", episodes), ("workers", workers),
+                     ("checkpoint_every", checkpoint_every)):
+        if val is not None:
+            setattr(config, key, val)
+    config.__post_init__()
+    result = train_teacher(config, out, resume=resume, progress=progress)
+    click.echo(f"trained {result['episodes_done']} episodes ({result['teacher_steps']} teacher "
+               f"steps) in {result['wall_seconds']:.1f} s; checkpoint {result['checkpoint']}")

@@ -1,0 +1,287 @@
+"""Training a trainable teacher across a population of students (``utsd train-teacher``).
+
+The loop is the same for every teacher with ``trainable = True`` (meta, single-task, PAIRED,
+Minimax, ...): for each teacher episode, sample a student spec from the training population,
+build a fresh seeded student, let the teacher design one sequence with :func:`run_sequence`
+(``teacher.training`` is True, so it explores), and let it learn in ``teacher.end()``. Each
+episode appends one row to ``DIR/metrics.jsonl`` (return, sequence length, test score, the
+teacher's losses); every ``checkpoint_every`` episodes the teacher is saved to
+``DIR/checkpoints/epNNNNNN/`` with the loop's counters, and ``checkpoints/latest.json`` is
+switched to it atomically. ``resume`` reloads the newest checkpoint, drops metric rows written
+after it and continues the episode and teacher-step counters.
+
+Parallel collection (``workers`` > 1) needs a teacher that splits acting from learning:
+
+- ``build(validation_size)`` creates its networks;
+- ``policy_state()`` returns picklable weights (+ context) for acting;
+- ``load_policy_state(state)`` turns a fresh teacher in a worker into a pure actor;
+- ``episode_record()`` returns the worker's episode as plain data;
+- ``learn_from(records)`` stores the records and updates in the main process.
+
+A batch of ``workers`` episodes then runs in worker processes with the same policy, and the
+teacher learns from all of them before the next batch. Episode e always gets the student seed
+``derive_seed(seed, "student", e)`` and sequence seed ``derive_seed(seed, "episode", e)``,
+whichever worker runs it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import shutil
+import time
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+from tqdm.auto import tqdm
+
+from utsd.domains import make_family
+from utsd.errors import UTSDError
+from utsd.experiments.run import run_sequence
+from utsd.runtime import (derive_seed, prepare_run_dir, read_json, setup_process,
+                          write_json_atomic, write_text_atomic, write_yaml_atomic)
+from utsd.runtime.checkpoint import CHECKPOINTS, LATEST, resolve_checkpoint
+from utsd.runtime.executor import default_workers, make_executor
+from utsd.students import make_student, parse_spec
+from utsd.students.population import load_population
+from utsd.teacher_mdp import TeacherMDPConfig
+from utsd.teachers import Teacher, make_teacher
+
+PARALLEL_API = ("build", "policy_state", "load_policy_state", "episode_record", "learn_from")
+TRAINER_STATE = "trainer.json"
+KEEP_CHECKPOINTS = 2
+
+
+@dataclasses.dataclass
+class TrainConfig:
+    """Configuration of ``utsd train-teacher`` (saved as ``DIR/config.yaml``)."""
+
+    domain: str = "bitflip"
+    domain_options: dict[str, Any] = dataclasses.field(default_factory=dict)
+    teacher: str = "meta"
+    teacher_options: dict[str, Any] = dataclasses.field(default_factory=dict)
+    population: str | None = None
+    validation_set: list[Any] | None = None
+    mdp: dict[str, Any] = dataclasses.field(default_factory=dict)
+    episodes: int = 200
+    workers: int | None = None
+    checkpoint_every: int = 10
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for key in ("episodes", "checkpoint_every"):
+            val = getattr(self, key)
+            if not isinstance(val, int) or isinstance(val, bool) or val < 1:
+                raise UTSDError(f"{key}={val!r} must be a positive integer")
+        if self.workers is not None and (not isinstance(self.workers, int) or self.workers < 1):
+            raise UTSDError(f"workers={self.workers!r} must be a positive integer")
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any], source: str = "config") -> "TrainConfig":
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise UTSDError(f"{source}: unknown key(s) {', '.join(unknown)}; valid keys: "
+                            f"{', '.join(sorted(names))}")
+        return cls(**{k: (dict(v or {}) if k in ("domain_options", "teacher_options", "mdp")
+                          else v) for k, v in data.items()})
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+def _collect_episode(job: dict[str, Any]) -> tuple[dict[str, Any], Any]:
+    """Worker: act with a shipped policy for one whole teacher episode; return (summary,
+    episode record). Module-level so spawned workers can import it."""
+    setup_process()
+    family = make_family(job["domain"], **job["domain_options"])
+    teacher = make_teacher(job["teacher"], family, **job["teacher_options"])
+    teacher.load_policy_state(job["policy_state"])
+    teacher.training = True
+    spec = parse_spec(job["spec"])
+    summary = run_sequence(family, teacher, make_student(family, spec),
+                           TeacherMDPConfig.from_dict(job["mdp"]), job["episode_seed"],
+                           validation_set=job["validation_set"],
+                           make_student_fn=lambda s: make_student(family, spec.with_seed(s)))
+    return summary, teacher.episode_record()
+
+
+class TeacherTrainer:
+    """The generic train-teacher loop over one training directory."""
+
+    def __init__(self, config: TrainConfig, out: str | os.PathLike):
+        self.config = config
+        self.out = Path(out)
+        self.family = make_family(config.domain, **config.domain_options)
+        self.population = load_population(self.family, "train", config.population)
+        self.mdp = TeacherMDPConfig.from_dict(config.mdp)
+        self.validation_set = [self.family.validate(t, bounds="any") for t in
+                               (config.validation_set or self.family.default_validation_set())]
+        self.teacher: Teacher = make_teacher(config.teacher, self.family,
+                                             **config.teacher_options)
+        if not self.teacher.trainable:
+            raise UTSDError(f"teacher {config.teacher!r} does not learn; train-teacher needs a "
+                            "trainable teacher (meta, single-task, ...)")
+        self.workers = config.workers or default_workers()
+        if self.workers > 1 and not all(hasattr(self.teacher, m) for m in PARALLEL_API):
+            raise UTSDError(f"teacher {config.teacher!r} cannot collect episodes in worker "
+                            "processes; use --workers 1")
+        self.episodes_done = 0
+        self.teacher_steps = 0
+
+    # ----------------------------------------------------------------- directory
+    @property
+    def metrics_path(self) -> Path:
+        return self.out / "metrics.jsonl"
+
+    def start(self) -> None:
+        prepare_run_dir(self.out)
+        write_yaml_atomic(self.out / "config.yaml",
+                          {**self.config.to_dict(), "mdp": dataclasses.asdict(self.mdp)})
+
+    def resume(self) -> None:
+        """Load the newest checkpoint and forget metric rows written after it."""
+        ckpt = resolve_checkpoint(self.out)
+        self.teacher.load(str(ckpt))
+        state = read_json(ckpt / TRAINER_STATE)
+        try:
+            self.episodes_done = int(state["episodes_done"])
+            self.teacher_steps = int(state["teacher_steps"])
+        except (KeyError, TypeError, ValueError):
+            raise UTSDError(f"{ckpt / TRAINER_STATE} is corrupt (no episode counters)") from None
+        if self.metrics_path.is_file():
+            kept = []
+            for line in self.metrics_path.read_text().splitlines():
+                try:
+                    row = json.loads(line)
+                except json.JSONDecodeError:
+                    continue  # a line cut off by the interruption
+                if row.get("episode", 0) < self.episodes_done:
+                    kept.append(line)
+            write_text_atomic(self.metrics_path, "".join(k + "\n" for k in kept))
+
+    def checkpoint(self) -> Path:
+        name = f"ep{self.episodes_done:06d}"
+        folder = self.out / CHECKPOINTS
+        target = folder / name
+        self.teacher.save(str(target))
+        write_json_atomic(target / TRAINER_STATE, {
+            "episodes_done": self.episodes_done, "teacher_steps": self.teacher_steps,
+            "teacher": self.config.teacher, "seed": self.config.seed})
+        write_json_atomic(folder / LATEST, {"checkpoint": name})
+        old = sorted(p for p in folder.iterdir() if p.is_dir() and p.name.startswith("ep"))
+        for stale in old[:-KEEP_CHECKPOINTS]:
+            shutil.rmtree(stale, ignore_errors=True)
+        return target
+
+    # ----------------------------------------------------------------- collection
+    def _episode_job(self, episode: int) -> tuple[int, Any, int]:
+        member, spec = self.population.sample(self.config.seed, episode)
+        return member, spec, derive_seed(self.config.seed, "episode", episode)
+
+    def _run_serial(self, episode: int) -> dict[str, Any]:
+        member, spec, seed = self._episode_job(episode)
+        family = self.family
+        summary = run_sequence(family, self.teacher, make_student(family, spec), self.mdp, seed,
+                               validation_set=self.validation_set,
+                               make_student_fn=lambda s: make_student(family, spec.with_seed(s)))
+        return {**summary, "member": member}
+
+    def _run_parallel(self, executor, episodes: list[int]) -> list[dict[str, Any]]:
+        self.teacher.build(len(self.validation_set))
+        state = self.teacher.policy_state()
+        jobs, members = [], []
+        for ep in episodes:
+            member, spec, seed = self._episode_job(ep)
+            members.append(member)
+            jobs.append({"domain": self.config.domain,
+                         "domain_options": self.config.domain_options,
+                         "teacher": self.config.teacher,
+                         "teacher_options": self.config.teacher_options,
+                         "policy_state": state, "spec": spec.to_dict(), "mdp": self.config.mdp,
+                         "validation_set": self.validation_set, "episode_seed": seed})
+        results: list[Any] = [None] * len(jobs)
+        for i, res in executor.map(_collect_episode, jobs):
+            results[i] = res
+        metrics = self.teacher.learn_from([rec for _, rec in results])
+        return [{**summary, "member": m, "teacher_metrics": metrics}
+                for (summary, _), m in zip(results, members)]
+
+    def _log(self, episode: int, summary: dict[str, Any], wall: float) -> dict[str, Any]:
+        self.teacher_steps += summary["sequence_length"]
+        row = {
+            "episode": episode,
+            "member": summary["member"],
+            "student": summary["student_label"],
+            "return": summary["return"],
+            "sequence_length": summary["sequence_length"],
+            "terminated": summary["terminated"],
+            "sequence": summary["sequence"],
+            "final_validation_score": (summary["validation_scores"] or [None])[-1],
+            "final_test_score": summary["final_test_score"],
+            "teacher_steps": self.teacher_steps,
+            "wall_seconds": wall,
+            **{k: v for k, v in (summary.get("teacher_metrics") or {}).items()},
+        }
+        with open(self.metrics_path, "a") as fh:
+            fh.write(json.dumps(row) + "\n")
+        return row
+
+    def train(self, progress: bool = True) -> dict[str, Any]:
+        setup_process()
+        self.teacher.training = True
+        total = self.config.episodes
+        start = time.perf_counter()
+        bar = tqdm(total=total, initial=min(self.episodes_done, total), unit="episode",
+                   desc=f"train {self.config.teacher}", disable=not progress)
+        last_ckpt = self.episodes_done
+        with bar, make_executor(self.workers) as executor:
+            while self.episodes_done < total:
+                batch_start = time.perf_counter()
+                if self.workers == 1:
+                    eps = [self.episodes_done]
+                    summaries = [self._run_serial(self.episodes_done)]
+                else:
+                    eps = list(range(self.episodes_done,
+                                     min(total, self.episodes_done + self.workers)))
+                    summaries = self._run_parallel(executor, eps)
+                wall = (time.perf_counter() - batch_start) / len(eps)
+                for ep, summary in zip(eps, summaries):
+                    row = self._log(ep, summary, wall)
+                self.episodes_done += len(eps)
+                bar.update(len(eps))
+                bar.set_postfix(ret=f"{row['return']:.2f}", len=row["sequence_length"])
+                if self.episodes_done - last_ckpt >= self.config.checkpoint_every:
+                    self.checkpoint()
+                    last_ckpt = self.episodes_done
+        if last_ckpt != self.episodes_done or not (self.out / CHECKPOINTS / LATEST).is_file():
+            self.checkpoint()
+        return {"episodes_done": self.episodes_done, "teacher_steps": self.teacher_steps,
+                "wall_seconds": time.perf_counter() - start,
+                "checkpoint": str(resolve_checkpoint(self.out))}
+
+
+def load_train_config(out: str | os.PathLike) -> TrainConfig:
+    path = Path(out) / "config.yaml"
+    if not path.is_file():
+        raise UTSDError(f"--resume: {out} holds no training run (no config.yaml)")
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as exc:
+        raise UTSDError(f"{path} is not valid YAML: {exc}") from None
+    return TrainConfig.from_mapping(data, source=str(path))
+
+
+def train_teacher(config: TrainConfig, out: str | os.PathLike, *, resume: bool = False,
+                  progress: bool = True) -> dict[str, Any]:
+    """``utsd train-teacher``: start (or resume) training in ``out``; return the loop's totals."""
+    trainer = TeacherTrainer(config, out)
+    if resume:
+        trainer.resume()
+        write_yaml_atomic(Path(out) / "config.yaml",
+                          {**config.to_dict(), "mdp": dataclasses.asdict(trainer.mdp)})
+    else:
+        trainer.start()
+    return trainer.train(progress=progress)

@@ -1,0 +1,102 @@
+"""Student populations: the training and held-out students of the meta-teacher.
+
+A population file (``configs/populations/<domain>.yaml``) has two lists, ``train`` and
+``heldout``; each entry is a student spec mapping (``algo``, ``net``, ``lr``, ``pretrain``, any
+algorithm hyper-parameter) plus an optional sampling ``weight`` (default 1). Missing keys take
+the family's calibrated defaults. Students differ in learning properties (paper §"Meta-teacher
+Training"): algorithm, network size, learning rate and initial ability (pre-training).
+
+Sampling is seeded: member i of episode e gets the seed ``derive_seed(seed, "student", e)``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+import yaml
+
+from utsd.domains.base import EnvFamily
+from utsd.errors import UTSDError
+from utsd.runtime.seeding import derive_seed
+from utsd.students.spec import StudentSpec, spec_from_mapping
+
+SPLITS = ("train", "heldout")
+#: Where ``--population NAME`` is looked up: the working directory's and the source tree's
+#: ``configs/populations``.
+SEARCH_DIRS = (Path("configs/populations"),
+               Path(__file__).resolve().parents[3] / "configs" / "populations")
+
+
+@dataclasses.dataclass(frozen=True)
+class Population:
+    """A named list of student specs with sampling weights."""
+
+    name: str
+    members: tuple[StudentSpec, ...]
+    weights: tuple[float, ...]
+
+    def __len__(self) -> int:
+        return len(self.members)
+
+    def sample(self, seed: int, episode: int) -> tuple[int, StudentSpec]:
+        """(member index, seeded spec) for a teacher episode; reproducible per (seed, episode)."""
+        rng = np.random.default_rng(derive_seed(seed, "population", episode))
+        p = np.asarray(self.weights) / np.sum(self.weights)
+        i = int(rng.choice(len(self.members), p=p))
+        return i, self.members[i].with_seed(derive_seed(seed, "student", episode))
+
+    def labels(self) -> list[str]:
+        return [m.label for m in self.members]
+
+
+def find_population_file(name_or_path: str, domain: str) -> Path:
+    """A YAML path as given, or ``NAME.yaml`` in the population search directories."""
+    target = name_or_path or domain
+    if target.endswith((".yaml", ".yml")):
+        if not os.path.isfile(target):
+            raise UTSDError(f"population file {target} does not exist")
+        return Path(target)
+    for d in SEARCH_DIRS:
+        if (d / f"{target}.yaml").is_file():
+            return d / f"{target}.yaml"
+    raise UTSDError(f"no population {target!r}: looked for {target}.yaml in "
+                    f"{', '.join(str(d) for d in SEARCH_DIRS)}; pass a YAML path")
+
+
+def _members(entries: Any, family: EnvFamily, where: str) -> tuple[list[StudentSpec], list[float]]:
+    if not isinstance(entries, list) or not entries:
+        raise UTSDError(f"{where} must be a non-empty list of student specs")
+    specs, weights = [], []
+    for j, entry in enumerate(entries):
+        if not isinstance(entry, Mapping):
+            raise UTSDError(f"{where}[{j}] must be a mapping like {{algo: ppo, net: [64, 64]}}")
+        entry = dict(entry)
+        weight = entry.pop("weight", 1.0)
+        if not isinstance(weight, (int, float)) or weight <= 0:
+            raise UTSDError(f"{where}[{j}]: weight={weight!r} must be a positive number")
+        try:
+            specs.append(spec_from_mapping(entry, family.student_defaults))
+        except UTSDError as exc:
+            raise UTSDError(f"{where}[{j}]: {exc}") from None
+        weights.append(float(weight))
+    return specs, weights
+
+
+def load_population(family: EnvFamily, split: str, source: str | None = None) -> Population:
+    """The ``split`` ("train" or "heldout") population of ``source`` (a name or YAML path;
+    default: the family's name)."""
+    if split not in SPLITS:
+        raise UTSDError(f"unknown population split {split!r}; choose one of: {', '.join(SPLITS)}")
+    path = find_population_file(source or family.name, family.name)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise UTSDError(f"population file {path} is not valid YAML: {exc}") from None
+    if not isinstance(data, Mapping) or split not in data:
+        raise UTSDError(f"population file {path} needs a {split!r} list")
+    specs, weights = _members(data[split], family, f"{path}: {split}")
+    return Population(f"{path.stem}:{split}", tuple(specs), tuple(weights))
