@@ -123,14 +123,19 @@ def batched_adam_step(params: Sequence[torch.Tensor], grads: Sequence[torch.Tens
     incremented), so bias corrections 1 − β^t are per member, as with one optimizer each.
     """
     b1, b2 = betas
-    bc1 = 1.0 - b1 ** step
-    bc2 = 1.0 - b2 ** step
-    for p, g, m, v in zip(params, grads, exp_avg, exp_avg_sq):
-        shape = (-1,) + (1,) * (p.dim() - 1)
-        m.mul_(b1).add_(g, alpha=1.0 - b1)
-        v.mul_(b2).addcmul_(g, g, value=1.0 - b2)
-        denom = (v.sqrt() / bc2.sqrt().view(shape)).add_(eps)
-        p.addcdiv_(m, denom * (bc1.view(shape) / lr), value=-1.0)
+    shape = (-1,) + (1,) * (params[0].dim() - 1)
+    bc1 = (1.0 - b1 ** step).view(shape)
+    bc2_sqrt = (1.0 - b2 ** step).sqrt().view(shape)
+    # One fused call per operation over all tensors: per-call cost dominates tiny networks.
+    torch._foreach_mul_(exp_avg, b1)
+    torch._foreach_add_(exp_avg, grads, alpha=1.0 - b1)
+    torch._foreach_mul_(exp_avg_sq, b2)
+    torch._foreach_addcmul_(exp_avg_sq, grads, grads, value=1.0 - b2)
+    denom = torch._foreach_sqrt(exp_avg_sq)
+    torch._foreach_div_(denom, [bc2_sqrt] * len(denom))
+    torch._foreach_add_(denom, eps)
+    torch._foreach_mul_(denom, [bc1 / lr] * len(denom))
+    torch._foreach_addcdiv_(params, exp_avg, denom, value=-1.0)
 
 
 # --------------------------------------------------------------------------- networks
@@ -140,33 +145,43 @@ def _orthogonal(rows: int, cols: int, gain: float, gen: torch.Generator) -> torc
     return w
 
 
-def _tower_shapes(obs_dim: int, hidden: Sequence[int], out: int) -> list[tuple[int, int]]:
-    sizes = [obs_dim, *hidden, out]
-    return list(zip(sizes[:-1], sizes[1:]))
-
-
 def init_member_params(obs_dim: int, hidden: Sequence[int], n_actions: int,
                        gen: torch.Generator) -> list[torch.Tensor]:
-    """One member's weights, SB3's ``ActorCriticPolicy`` initialization, as (in, out) matrices
-    and (1, out) biases: policy tower then value tower."""
+    """One member's weights with SB3's ``ActorCriticPolicy`` initialization.
+
+    Layer j is a weight (2, in, out) and a bias (2, 1, out): index 0 is the policy tower, 1 the
+    value tower, so both towers run in one batched matmul. The value head has one output; it is
+    stored in column 0 of an ``n_actions``-wide head whose other columns stay zero (they never
+    get a gradient).
+    """
+    sizes = [obs_dim, *hidden]
     out: list[torch.Tensor] = []
-    for head, head_gain in ((n_actions, 0.01), (1, 1.0)):
-        shapes = _tower_shapes(obs_dim, hidden, head)
-        for j, (fan_in, fan_out) in enumerate(shapes):
-            gain = head_gain if j == len(shapes) - 1 else math.sqrt(2.0)
-            out.append(_orthogonal(fan_out, fan_in, gain, gen).T.contiguous())
-            out.append(torch.zeros(1, fan_out))
-    return out
+    for fan_in, fan_out in zip(sizes[:-1], sizes[1:]):
+        w = torch.stack([_orthogonal(fan_out, fan_in, math.sqrt(2.0), gen).T for _ in range(2)])
+        out += [w.contiguous(), torch.zeros(2, 1, fan_out)]
+    head = torch.zeros(2, sizes[-1], n_actions)
+    head[0] = _orthogonal(n_actions, sizes[-1], 0.01, gen).T
+    head[1, :, :1] = _orthogonal(1, sizes[-1], 1.0, gen).T
+    return out + [head, torch.zeros(2, 1, n_actions)]
 
 
-def tower_forward(x: torch.Tensor, weights: Sequence[torch.Tensor]) -> torch.Tensor:
-    """A tanh MLP over the population: ``x`` (P, B, in), weights (P, in, out) / (P, 1, out)."""
+def towers_forward(x: torch.Tensor, weights: Sequence[torch.Tensor]
+                   ) -> tuple[torch.Tensor, torch.Tensor]:
+    """Policy logits (K, B, A) and values (K, B) of K members for inputs ``x`` (K, B, in).
+
+    Weights are (K, 2, in, out) and biases (K, 2, 1, out); the two towers of all members are
+    one batch of 2K tanh MLPs.
+    """
+    k, b, _ = x.shape
+    h = x.unsqueeze(1).expand(k, 2, b, x.shape[-1]).reshape(2 * k, b, x.shape[-1])
     n = len(weights) // 2
     for j in range(n):
-        x = torch.baddbmm(weights[2 * j + 1], x, weights[2 * j])
+        w, bias = weights[2 * j], weights[2 * j + 1]
+        h = torch.baddbmm(bias.reshape(2 * k, 1, -1), h, w.reshape(2 * k, *w.shape[2:]))
         if j < n - 1:
-            x = torch.tanh(x)
-    return x
+            h = torch.tanh(h)
+    h = h.reshape(k, 2, b, -1)
+    return h[:, 0], h[:, 1, :, 0]
 
 
 # --------------------------------------------------------------------------- population
@@ -192,7 +207,6 @@ class PPOPopulation:
         self.n_envs = spec.n_envs
         self.obs_dim = int(np.prod(family.observation_space.shape))
         self.n_actions = int(family.action_space.n)
-        self.n_tower = len(spec.net) + 1
         members = []
         self._rngs: list[np.random.Generator] = []
         self.vecs = []
@@ -261,10 +275,8 @@ class PPOPopulation:
         starts = torch.as_tensor(self._last_starts[active])
         with torch.no_grad():
             params = self._member_params(active)
-            pi_w, vf_w = params[:2 * self.n_tower], params[2 * self.n_tower:]
             for t in range(steps):
-                logits = tower_forward(obs, pi_w)
-                values = tower_forward(obs, vf_w).squeeze(-1)
+                logits, values = towers_forward(obs, params)
                 log_probs = torch.log_softmax(logits, dim=-1)
                 # Inverse-CDF sampling from each member's own stream keeps members independent.
                 u = torch.as_tensor(np.stack([r.random(e) for r in rngs]), dtype=torch.float32)
@@ -289,7 +301,7 @@ class PPOPopulation:
                     term_obs = torch.zeros(k, e, self.obs_dim)
                     for j, env, o in bootstrap:
                         term_obs[j, env] = torch.as_tensor(o)
-                    term_v = tower_forward(term_obs, vf_w).squeeze(-1)
+                    term_v = towers_forward(term_obs, params)[1]
                     for j, env, _ in bootstrap:
                         rew[j, env] += h.gamma * term_v[j, env]
                 obs_buf[t], act_buf[t], rew_buf[t], start_buf[t] = obs, actions, rew, starts
@@ -297,7 +309,7 @@ class PPOPopulation:
                 logp_buf[t] = log_probs.gather(-1, actions.unsqueeze(-1)).squeeze(-1)
                 obs = torch.as_tensor(next_obs)
                 starts = torch.as_tensor(dones)
-            last_values = tower_forward(obs, vf_w).squeeze(-1)
+            last_values = towers_forward(obs, params)[1]
         self._last_obs[active] = obs.numpy()
         self._last_starts[active] = starts.numpy()
         self.steps[active] += steps * e
@@ -324,9 +336,8 @@ class PPOPopulation:
                 mb = perms[:, start:start + h.batch_size]
                 obs = buf["obs"][rows, mb]
                 params = self._member_params(active)
-                pi_w, vf_w = params[:2 * self.n_tower], params[2 * self.n_tower:]
-                log_probs = torch.log_softmax(tower_forward(obs, pi_w), dim=-1)
-                values = tower_forward(obs, vf_w).squeeze(-1)
+                logits, values = towers_forward(obs, params)
+                log_probs = torch.log_softmax(logits, dim=-1)
                 logp = log_probs.gather(-1, buf["actions"][rows, mb].unsqueeze(-1)).squeeze(-1)
                 entropy = -(log_probs.exp() * log_probs).sum(-1)
                 adv = buf["advantages"][rows, mb]
@@ -346,7 +357,7 @@ class PPOPopulation:
         with torch.no_grad():
             grads = [p.grad if full else p.grad[idx] for p in self.params]
             coef = clip_coefficients(grads, self.hyper.max_grad_norm)
-            grads = [g * coef.view((-1,) + (1,) * (g.dim() - 1)) for g in grads]
+            grads = torch._foreach_mul(grads, [coef.view(-1, 1, 1, 1)] * len(grads))
             self.adam_steps[idx] += 1
             if full:
                 batched_adam_step(self.params, grads, self.exp_avg, self.exp_avg_sq,
@@ -360,30 +371,37 @@ class PPOPopulation:
                 dst[idx] = src
 
     # ----------------------------------------------------------------- acting
-    def member_weights(self, i: int, tower: str = "pi") -> list[torch.Tensor]:
-        """Member i's weights of the policy (``pi``) or value (``vf``) tower, detached."""
-        lo = 0 if tower == "pi" else 2 * self.n_tower
-        return [p[i].detach() for p in self.params[lo:lo + 2 * self.n_tower]]
+    def _tower(self, i: int, tower: int) -> PolicyFn:
+        """Member i's policy (0) or value (1) tower as a batched function obs -> outputs."""
+        weights = [p[i, tower].detach() for p in self.params]
+
+        def forward(obs: np.ndarray) -> torch.Tensor:
+            h = torch.as_tensor(np.asarray(obs, dtype=np.float32)).reshape(-1, self.obs_dim)
+            for j in range(0, len(weights), 2):
+                h = torch.addmm(weights[j + 1], h, weights[j])
+                if j < len(weights) - 2:
+                    h = torch.tanh(h)
+            return h
+
+        return forward
 
     def policy(self, i: int) -> PolicyFn:
         """Member i's greedy policy (argmax of the logits) as a batched function."""
-        weights = self.member_weights(i, "pi")
+        logits = self._tower(i, 0)
 
         def act(obs: np.ndarray) -> np.ndarray:
             with torch.no_grad():
-                x = torch.as_tensor(np.asarray(obs, dtype=np.float32)).reshape(1, -1, self.obs_dim)
-                return tower_forward(x, [w.unsqueeze(0) for w in weights])[0].argmax(-1).numpy()
+                return logits(obs).argmax(-1).numpy()
 
         return act
 
     def value_fn(self, i: int):
         """Member i's V(s) as a batched function."""
-        weights = self.member_weights(i, "vf")
+        head = self._tower(i, 1)
 
         def value(obs: np.ndarray) -> np.ndarray:
             with torch.no_grad():
-                x = torch.as_tensor(np.asarray(obs, dtype=np.float32)).reshape(1, -1, self.obs_dim)
-                return tower_forward(x, [w.unsqueeze(0) for w in weights]).reshape(-1).numpy()
+                return head(obs)[:, 0].numpy()
 
         return value
 

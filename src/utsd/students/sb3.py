@@ -120,9 +120,21 @@ class SB3Student(Student):
         return float(sum(p.detach().double().sum() for p in self.model.policy.parameters()))
 
 
+STUDENT_BACKENDS = ("sb3", "batched")
+
+
 def make_student(family: EnvFamily, spec: StudentSpec, backend: str = "sb3") -> Student:
-    """Build a student for ``family`` from ``spec``."""
-    if backend != "sb3":
-        raise UTSDError(f"unknown student backend {backend!r}; choose one of: sb3")
-    return SB3Student(family, spec)
+    """Build a student for ``family`` from ``spec``.
+
+    ``backend="batched"``: utsd's own population-batched PPO (students/batched.py), here as a
+    population of one; build a :class:`~utsd.students.batched.PPOPopulation` to train many.
+    """
+    if backend == "sb3":
+        return SB3Student(family, spec)
+    if backend == "batched":
+        from utsd.students.batched import PPOPopulation
+
+        return PPOPopulation(family, spec, [spec.seed]).member(0)
+    raise UTSDError(f"unknown student backend {backend!r}; choose one of: "
+                    f"{', '.join(STUDENT_BACKENDS)}")
 

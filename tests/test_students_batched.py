@@ -1,0 +1,205 @@
+"""The population-batched PPO backend: shapes, member independence, determinism, persistence,
+the pure functions against their formulas, and learning equivalence with SB3 PPO (slow)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from scipy import stats
+
+from utsd.domains import make_family
+from utsd.errors import UTSDError
+from utsd.experiments.run import run_sequence
+from utsd.runtime import setup_process
+from utsd.students import make_student, parse_spec
+from utsd.students.batched import (PPOPopulation, batched_adam_step, clip_coefficients,
+                                   gae_advantages)
+from utsd.teacher_mdp import TeacherMDPConfig
+from utsd.teachers import make_teacher
+from utsd.vec_teacher_mdp import VecTeacherMDP
+
+setup_process()
+
+# One rollout = n_steps · n_envs = 32 · 4 = 128 steps; 4 minibatches × 2 epochs per rollout.
+SMALL = "ppo:net=16x16,n_envs=4,n_steps=32,batch_size=32,n_epochs=2,lr=1e-3"
+
+
+@pytest.fixture(scope="module")
+def family():
+    return make_family("bitflip", n_bits=6)
+
+
+def small_spec(family, text=SMALL):
+    return parse_spec(text, family.student_defaults)
+
+
+def member_params(pop, i):
+    return [p[i].detach().clone() for p in pop.params]
+
+
+def m(v):
+    return np.array([float(v)])
+
+
+def test_shapes_and_steps(family):
+    pop = PPOPopulation(family, small_spec(family), [1, 2, 3])
+    taken = pop.learn([m(2), m(3), m(4)], 200)
+    assert taken.tolist() == [256, 256, 256]  # ⌈200 / 128⌉ rollouts, as SB3's learn
+    scores = pop.evaluate(family.test_set(), 5, seed=0)
+    assert scores.shape == (3, 6) and np.all((scores >= 0) & (scores <= 1))
+    obs = np.random.default_rng(0).integers(0, 2, (7, 18)).astype(np.float32)
+    actions = pop.policy(1)(obs)
+    assert actions.shape == (7,) and set(actions.tolist()) <= set(range(6))
+    assert pop.value_fn(2)(obs).shape == (7,)
+
+
+def test_training_one_member_leaves_the_others_alone(family):
+    pop = PPOPopulation(family, small_spec(family), [1, 2])
+    before = member_params(pop, 1)
+    adam_before = [x[1].clone() for x in pop.exp_avg_sq]
+    pop.learn([m(3), None], 128)
+    assert pop.steps.tolist() == [128, 0]
+    assert all(torch.equal(a, b) for a, b in zip(before, member_params(pop, 1)))
+    assert all(torch.equal(a, x[1]) for a, x in zip(adam_before, pop.exp_avg_sq))
+    assert not all(torch.equal(a, b) for a, b in zip(before, member_params(pop, 0)))
+
+
+def test_members_do_not_depend_on_each_others_data(family):
+    """Member 1 trains on m = 5 next to a member 0 on m = 2 or m = 6: same result."""
+    a = PPOPopulation(family, small_spec(family), [7, 8])
+    b = PPOPopulation(family, small_spec(family), [7, 8])
+    a.learn([m(2), m(5)], 256)
+    b.learn([m(6), m(5)], 256)
+    assert all(torch.allclose(x, y, atol=1e-6) for x, y in zip(member_params(a, 1),
+                                                               member_params(b, 1)))
+    assert not all(torch.allclose(x, y, atol=1e-6) for x, y in zip(member_params(a, 0),
+                                                                   member_params(b, 0)))
+
+
+def test_a_member_matches_the_same_seed_trained_alone(family):
+    pop = PPOPopulation(family, small_spec(family), [4, 5, 6])
+    alone = PPOPopulation(family, small_spec(family), [5])
+    pop.learn([m(3)] * 3, 256)
+    alone.learn([m(3)], 256)
+    assert all(torch.allclose(x, y, atol=1e-6) for x, y in zip(member_params(pop, 1),
+                                                               member_params(alone, 0)))
+
+
+def test_seeds_make_training_deterministic_and_distinct(family):
+    runs = []
+    for _ in range(2):
+        pop = PPOPopulation(family, small_spec(family), [3, 9])
+        pop.learn([m(4), m(4)], 128)
+        runs.append(pop)
+    assert all(torch.equal(x, y) for x, y in zip(runs[0].params, runs[1].params))
+    assert not all(torch.equal(x, y) for x, y in zip(member_params(runs[0], 0),
+                                                     member_params(runs[0], 1)))
+
+
+def test_save_load_round_trip(family, tmp_path):
+    pop = PPOPopulation(family, small_spec(family), [1, 2])
+    pop.learn([m(2), m(3)], 128)
+    pop.member(0).save(str(tmp_path / "s"))
+    other = PPOPopulation(family, small_spec(family), [1, 2])
+    other.member(1).population.load_member(1, str(tmp_path / "s"))
+    assert all(torch.equal(x, y) for x, y in zip(member_params(pop, 0), member_params(other, 1)))
+    assert other.steps[1] == 128
+    with pytest.raises(UTSDError, match="cannot load"):
+        other.load_member(0, str(tmp_path / "missing"))
+
+
+def test_rejects_what_it_cannot_do(family):
+    with pytest.raises(UTSDError, match="ppo only"):
+        PPOPopulation(family, parse_spec("a2c", family.student_defaults), [0])
+    with pytest.raises(UTSDError, match="does not support target_kl"):
+        PPOPopulation(family, small_spec(family, SMALL + ",target_kl=0.02"), [0])
+    pop = PPOPopulation(family, small_spec(family), [0])
+    with pytest.raises(UTSDError, match="expected 1"):
+        pop.learn([m(1), m(2)], 10)
+    with pytest.raises(UTSDError, match="outside"):
+        pop.learn([m(9)], 10)
+
+
+def test_gae_matches_the_recursion():
+    rewards = torch.tensor([[1.0], [0.0], [2.0]])
+    values = torch.tensor([[0.5], [0.2], [0.1]])
+    starts = torch.tensor([[1.0], [0.0], [1.0]])  # an episode ends after step 1
+    adv, ret = gae_advantages(rewards, values, starts, torch.tensor([0.3]), torch.tensor([0.0]),
+                              gamma=0.9, gae_lambda=0.8)
+    a2 = 2.0 + 0.9 * 0.3 - 0.1
+    a1 = 0.0 - 0.2  # next state starts a new episode: no bootstrap
+    a0 = (1.0 + 0.9 * 0.2 - 0.5) + 0.9 * 0.8 * a1
+    assert torch.allclose(adv[:, 0], torch.tensor([a0, a1, a2]))
+    assert torch.allclose(ret, adv + values)
+
+
+def test_batched_adam_and_clipping_match_torch_per_member():
+    gen = torch.Generator().manual_seed(0)
+    params = [torch.randn(3, 2, 4, 5, generator=gen), torch.randn(3, 2, 1, 5, generator=gen)]
+    refs = [[p[i].clone().requires_grad_(True) for p in params] for i in range(3)]
+    opts = [torch.optim.Adam(r, lr=1e-2, eps=1e-5) for r in refs]
+    m = [torch.zeros_like(p) for p in params]
+    v = [torch.zeros_like(p) for p in params]
+    step = torch.zeros(3)
+    for _ in range(3):
+        grads = [torch.randn(p.shape, generator=gen) * 3 for p in params]
+        coef = clip_coefficients(grads, 0.5)
+        clipped = [g * coef.view(-1, 1, 1, 1) for g in grads]
+        step += 1
+        batched_adam_step(params, clipped, m, v, step, lr=1e-2)
+        for i in range(3):
+            for r, g in zip(refs[i], grads):
+                r.grad = g[i].clone()
+            torch.nn.utils.clip_grad_norm_(refs[i], 0.5)
+            opts[i].step()
+    for i in range(3):
+        assert all(torch.allclose(p[i], r, atol=1e-6) for p, r in zip(params, refs[i]))
+
+
+def test_batched_student_runs_a_teacher_sequence(family):
+    spec = small_spec(family).with_seed(3)
+    student = make_student(family, spec, backend="batched")
+    cfg = TeacherMDPConfig(budget=128, horizon=2, eval_episodes=5)
+    summary = run_sequence(family, make_teacher("human", family), student, cfg, seed=0)
+    assert summary["sequence"] == [1, 2] and summary["student_steps"] == 256
+    with pytest.raises(UTSDError, match="unknown student backend"):
+        make_student(family, spec, backend="jax")
+
+
+def test_vec_teacher_mdp_steps_members_in_lockstep(family):
+    pop = PPOPopulation(family, small_spec(family), [1, 2, 3])
+    cfg = TeacherMDPConfig(budget=128, horizon=2, eval_episodes=5)
+    vec = VecTeacherMDP(family, pop, family.test_set(), cfg)
+    obs, infos = vec.reset()
+    assert obs.shape == (3, 6) and len(infos) == 3
+    obs, rew, term, trunc, infos = vec.step([0, 1, 2])
+    assert pop.steps.tolist() == [128] * 3
+    assert np.allclose(rew, obs.mean(axis=1) - 1.0)
+    assert [info["theta"][0] for info in infos] == [1.0, 2.0, 3.0]
+    obs, rew, term, trunc, infos = vec.step([0, 1, 2])
+    assert np.all(term | trunc) and vec.done.all()
+    vec.step([0, 0, 0])  # finished MDPs are not trained further
+    assert pop.steps.tolist() == [256] * 3
+
+
+@pytest.mark.slow
+def test_learning_matches_sb3_ppo_in_distribution():
+    """Final test scores of 10 seeds after m = 1..4 (5k steps each, calibrated PPO defaults):
+    the batched backend and SB3 PPO are indistinguishable (Mann-Whitney U) and close in mean."""
+    fam = make_family("bitflip")
+    spec = parse_spec("ppo", fam.student_defaults)
+    seeds = list(range(10))
+    sb3_scores = []
+    for s in seeds:
+        st = make_student(fam, spec.with_seed(s))
+        for v in range(1, 5):
+            st.learn(m(v), 5000)
+        sb3_scores.append(st.evaluate(fam.test_set(), 50, 123).mean())
+    pop = PPOPopulation(fam, spec, seeds)
+    for v in range(1, 5):
+        pop.learn([m(v)] * len(seeds), 5000)
+    ours = pop.evaluate(fam.test_set(), 50, 123).mean(axis=1)
+    p = stats.mannwhitneyu(sb3_scores, ours).pvalue
+    assert p > 0.01, (sb3_scores, ours.tolist())
+    assert abs(np.mean(sb3_scores) - np.mean(ours)) < 0.1
