@@ -22,17 +22,21 @@ from utsd.experiments.run import RunConfig, execute_run
 @click.option("--horizon", type=int, help="Maximum sequence length (H).")
 @click.option("--epsilon", type=float, help="Competence threshold: every validation score ≥ 1−ε.")
 @click.option("--eval-episodes", type=int, help="Evaluation episodes per validation/test env.")
+@click.option("--validation", help="Validation set: default, qd (MAP-Elites, built once and "
+                                   "cached), uniform, all, or a validation_set.json path.")
 @click.option("--out", required=True, type=click.Path(file_okay=False),
               help="Run directory for config.yaml and summary.json.")
 @click.option("--overwrite", is_flag=True, help="Replace an earlier run in --out.")
 @click.option("--progress/--no-progress", default=True, help="Show a progress bar.")
 def run(config_path, domain, teacher, student, seed, sequence, budget, horizon, epsilon,
-        eval_episodes, out, overwrite, progress):
+        eval_episodes, validation, out, overwrite, progress):
     """Run one training sequence for one student and write OUT/summary.json."""
     config = RunConfig.from_yaml(config_path) if config_path else RunConfig()
     apply_overrides(config, domain=domain, teacher=teacher, student=student, seed=seed,
                     budget=budget, horizon=horizon, epsilon=epsilon,
                     eval_episodes=eval_episodes)
+    if validation is not None:
+        config.validation = validation
     if sequence is not None:
         if config.teacher not in ("human", "fixed"):
             raise UTSDError("--sequence applies to the fixed teacher only")

@@ -210,6 +210,25 @@ class EnvFamily(abc.ABC):
     def score(self, result: RolloutResult) -> np.ndarray:
         """Normalized score per θ in [0, 1] (1 = optimal), averaged over episodes."""
 
+    # ----------------------------------------------------------------- behaviour measures (QD)
+    #: Names of the behaviour measures :meth:`behavior` returns, in order.
+    measure_names: tuple[str, ...] = ("success rate", "normalized score")
+
+    @property
+    def measure_bounds(self) -> list[tuple[float, float]]:
+        """(low, high) of each behaviour measure: the grid of the QD validation archive."""
+        return [(0.0, 1.0)] * len(self.measure_names)
+
+    def behavior(self, result: RolloutResult) -> np.ndarray:
+        """Behaviour measures per θ, shape ``(len(thetas), len(measure_names))``.
+
+        The QD validation set (m(θ, π) of the paper's QD background) spreads its environments
+        over these. The default, success rate and normalized score, works for any family but
+        describes performance more than behaviour; families override it with descriptors of
+        how the policy acts (Bit-Flipping: episode length and distinct bits flipped).
+        """
+        return np.stack([result.successes.mean(axis=1), self.score(result)], axis=1)
+
 
 class ThetaDummyVecEnv(DummyVecEnv):
     """A ``DummyVecEnv`` of a family's single envs whose θ can be changed in place."""

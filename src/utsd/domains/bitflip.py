@@ -359,3 +359,15 @@ class BitFlipFamily(EnvFamily):
                           self.max_steps)
         return s.mean(axis=1)
 
+    measure_names = ("episode length / max_steps", "distinct bits flipped / n_bits")
+
+    def behavior(self, result: RolloutResult) -> np.ndarray:
+        """Mean episode length and mean number of distinct bits flipped, each in [0, 1].
+
+        Together they tell a policy that solves the task in d flips from one that wanders
+        (long episodes) and one that toggles the same few bits (long, but few distinct bits).
+        """
+        length = result.lengths.mean(axis=1) / self.max_steps
+        distinct = result.extras["distinct_bits"].mean(axis=1) / self.n_bits
+        return np.clip(np.stack([length, distinct], axis=1), 0.0, 1.0)
+

@@ -23,6 +23,7 @@ from utsd.runtime.rundir import write_yaml_atomic
 from utsd.students import Student, StudentSpec, make_student, parse_spec
 from utsd.teacher_mdp import TeacherMDP, TeacherMDPConfig
 from utsd.teachers import Teacher, TeachingContext, Transition, make_teacher
+from utsd.validation.sets import check_validation, resolve_validation
 
 
 @dataclasses.dataclass
@@ -36,6 +37,8 @@ class RunConfig:
     student: Any = "ppo"
     seed: int = 0
     mdp: dict[str, Any] = dataclasses.field(default_factory=dict)
+    #: Validation set: default, qd, uniform, all, or the path of a validation_set.json.
+    validation: str = "default"
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any], source: str = "config") -> "RunConfig":
@@ -72,6 +75,7 @@ class RunConfig:
         spec = parse_spec(self.student, family.student_defaults).with_seed(
             derive_seed(self.seed, "student"))
         mdp = TeacherMDPConfig.from_dict(self.mdp)
+        check_validation(family, self.validation)
         teacher = make_teacher(self.teacher, family, **self.teacher_options)
         return ResolvedRun(self, family, spec, mdp, teacher)
 
@@ -167,6 +171,7 @@ def execute_run(config: RunConfig, out: str, overwrite: bool = False,
     resolved = config.resolve()
     out_dir = prepare_run_dir(out, overwrite)
     setup_process()
+    validation_set = resolve_validation(resolved.family, config.validation, progress=progress)
     write_yaml_atomic(out_dir / "config.yaml",
                       {**config.to_dict(), "student": resolved.spec.to_dict(),
                        "mdp": dataclasses.asdict(resolved.mdp)})
@@ -174,6 +179,7 @@ def execute_run(config: RunConfig, out: str, overwrite: bool = False,
     student = make_student(family, spec)
     summary = run_sequence(
         family, resolved.teacher, student, resolved.mdp, config.seed,
+        validation_set=validation_set,
         make_student_fn=lambda s: make_student(family, spec.with_seed(s)), progress=progress)
     write_json_atomic(out_dir / "summary.json", summary)
     return summary

@@ -1,0 +1,376 @@
+"""Validation sets: construction by method, ``validation_set.json``, caching and the heat-map.
+
+Methods (the ablation switch ``--validation``):
+
+- ``qd``: MAP-Elites over Θ with reference-policy behaviour measures (:mod:`utsd.validation.qd`);
+- ``uniform``: a uniform grid over the teacher's range of θ with about K points (K per axis
+  root: n = round(K^(1/d)) points per axis of a d-dimensional Θ), rounded and de-duplicated for
+  integer families;
+- ``all``: every θ of a small integer family (Bit-Flipping: m = 1..12).
+
+:func:`build_validation_set` also evaluates ``uniform`` and ``all`` sets under the same
+reference policies, so their measures, objective, coverage and QD-score in the same behaviour
+grid are comparable with the QD set's. :func:`resolve_validation` turns a run's ``validation``
+setting (``default``, a method, or a path to ``validation_set.json``) into θ; ``qd`` sets are
+built once and cached, keyed by the family's settings, the builder config and the seed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from utsd.domains.base import EnvFamily, Theta
+from utsd.errors import UTSDError, unknown_name
+from utsd.runtime.rundir import read_json, write_json_atomic
+from utsd.validation.qd import (QDConfig, ReferenceEvaluator, make_archive, map_elites,
+                                select_elites)
+from utsd.validation.references import parse_references, train_references
+
+METHODS = ("qd", "uniform", "all")
+FORMAT = "utsd.validation_set/1"
+FILENAME = "validation_set.json"
+HEATMAP = "archive.png"
+#: ``all`` refuses families with more integer θ than this.
+MAX_ALL = 4096
+
+
+def family_signature(family: EnvFamily) -> dict[str, Any]:
+    """The family's name and its scalar settings (e.g. Bit-Flipping's n_bits, rest_bits)."""
+    settings = {k: v for k, v in sorted(vars(family).items())
+                if not k.startswith("_") and isinstance(v, (bool, int, float, str))}
+    return {"name": family.name, **settings}
+
+
+def uniform_thetas(family: EnvFamily, k: int) -> list[Theta]:
+    """A uniform grid over the teacher range with round(k^(1/d)) points per axis."""
+    if k < 1:
+        raise UTSDError(f"validation-set size={k} must be ≥ 1")
+    low, high = family.bounds("teacher")
+    n = max(1, int(round(k ** (1.0 / family.theta_dim))))
+    axes = [np.linspace(lo, hi, n) if n > 1 else np.array([(lo + hi) / 2.0])
+            for lo, hi in zip(low, high)]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, family.theta_dim)
+    if family.integer_theta:
+        grid = np.unique(np.round(grid), axis=0)
+    return [family.validate(t) for t in grid]
+
+
+def all_thetas(family: EnvFamily) -> list[Theta]:
+    """Every θ in the teacher range of an integer family, in lexicographic order."""
+    if not family.integer_theta:
+        raise UTSDError(f"validation 'all' needs integer θ; {family.name} has continuous θ "
+                        "(use qd or uniform)")
+    low, high = family.bounds("teacher")
+    axes = [np.arange(int(lo), int(hi) + 1, dtype=float) for lo, hi in zip(low, high)]
+    if int(np.prod([len(a) for a in axes])) > MAX_ALL:
+        raise UTSDError(f"validation 'all': {family.name} has more than {MAX_ALL} θ "
+                        "(use qd or uniform)")
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, family.theta_dim)
+    return [family.validate(t) for t in grid]
+
+
+def set_statistics(family: EnvFamily, grid: Sequence[int], thetas: Sequence[Theta],
+                   measures: np.ndarray, objective: np.ndarray) -> tuple[float, float]:
+    """(coverage, QD-score) of a set of θ placed in the behaviour grid (eq. 2 and coverage)."""
+    archive = make_archive(family, grid, seed=0)
+    archive.add(np.asarray(thetas, float).reshape(len(thetas), -1), np.asarray(objective, float),
+                np.asarray(measures, float))
+    return float(archive.stats.coverage), float(archive.stats.qd_score)
+
+
+@dataclass
+class ValidationSet:
+    """A validation set with how it was built and, where evaluated, its behaviour statistics."""
+
+    method: str
+    thetas: list[Theta]
+    config: QDConfig
+    seed: int
+    family: dict[str, Any]
+    measure_names: list[str]
+    measure_bounds: list[list[float]]
+    measures: np.ndarray | None = None
+    objective: np.ndarray | None = None
+    coverage: float | None = None
+    qd_score: float | None = None
+    #: ``qd`` only: the whole MAP-Elites archive and its per-iteration statistics.
+    archive: dict[str, Any] | None = None
+
+    def to_json(self, family: EnvFamily) -> dict[str, Any]:
+        return {
+            "format": FORMAT,
+            "method": self.method,
+            "family": self.family,
+            "seed": self.seed,
+            "config": self.config.to_dict(),
+            "size": len(self.thetas),
+            "thetas": [family.theta_to_json(t) for t in self.thetas],
+            "measure_names": list(self.measure_names),
+            "measure_bounds": [list(b) for b in self.measure_bounds],
+            "measures": None if self.measures is None else np.asarray(self.measures).tolist(),
+            "objective": None if self.objective is None else np.asarray(self.objective).tolist(),
+            "coverage": self.coverage,
+            "qd_score": self.qd_score,
+            "archive": self.archive,
+        }
+
+    @classmethod
+    def from_json(cls, data: Any, family: EnvFamily, source: str) -> "ValidationSet":
+        """Parse and check a ``validation_set.json`` document against ``family``."""
+        if not isinstance(data, Mapping) or data.get("format") != FORMAT:
+            raise UTSDError(f"{source} is not a utsd validation set (expected format {FORMAT})")
+        expected = family_signature(family)
+        if data.get("family") != expected:
+            raise UTSDError(f"{source} was built for {_describe(data.get('family'))}, but this "
+                            f"run uses {_describe(expected)}; rebuild it with "
+                            "`utsd validation-set`")
+        try:
+            method = data["method"]
+            if method not in METHODS:
+                raise UTSDError(f"{source}: unknown method {method!r}")
+            raw = data["thetas"]
+            if not isinstance(raw, list) or not raw:
+                raise UTSDError(f"{source} holds no θ")
+            thetas = [family.validate(t, bounds="any") for t in raw]
+            k = len(thetas)
+            measures = objective = None
+            if data.get("measures") is not None:
+                measures = np.asarray(data["measures"], dtype=float)
+                if measures.shape != (k, len(family.measure_names)):
+                    raise UTSDError(f"{source}: measures have shape {measures.shape}, expected "
+                                    f"({k}, {len(family.measure_names)})")
+            if data.get("objective") is not None:
+                objective = np.asarray(data["objective"], dtype=float)
+                if objective.shape != (k,):
+                    raise UTSDError(f"{source}: objective has {objective.size} values for {k} θ")
+            return cls(method=method, thetas=thetas,
+                       config=QDConfig.from_dict(data["config"]), seed=int(data["seed"]),
+                       family=expected, measure_names=list(data["measure_names"]),
+                       measure_bounds=[list(map(float, b)) for b in data["measure_bounds"]],
+                       measures=measures, objective=objective,
+                       coverage=_opt_float(data.get("coverage")),
+                       qd_score=_opt_float(data.get("qd_score")), archive=data.get("archive"))
+        except UTSDError as exc:
+            if str(exc).startswith(str(source)):
+                raise
+            raise UTSDError(f"{source} is corrupt: {exc}") from None
+        except (KeyError, TypeError, ValueError) as exc:
+            raise UTSDError(f"{source} is corrupt ({type(exc).__name__}: {exc})") from None
+
+
+def _opt_float(value: Any) -> float | None:
+    return None if value is None else float(value)
+
+
+def _describe(signature: Any) -> str:
+    if not isinstance(signature, Mapping):
+        return "an unknown family"
+    rest = ", ".join(f"{k}={v}" for k, v in signature.items() if k != "name")
+    return f"{signature.get('name')}({rest})"
+
+
+def build_validation_set(family: EnvFamily, method: str = "qd", config: QDConfig | None = None,
+                         seed: int = 0, progress: bool = False) -> ValidationSet:
+    """Train the reference policies, select θ by ``method`` and describe them in the grid."""
+    from tqdm.auto import tqdm
+
+    if method not in METHODS:
+        raise unknown_name("validation method", method, METHODS)
+    config = config or QDConfig()
+    if len(config.grid) != len(family.measure_bounds):
+        make_archive(family, config.grid, seed)  # raises the dimension-mismatch error
+    fixed = {"qd": None, "all": all_thetas, "uniform": lambda f: uniform_thetas(f, config.size)
+             }[method]
+    thetas = fixed(family) if fixed is not None else []  # fail on a bad family before training
+    refs = parse_references(config.references)
+    total = sum(r.steps for r in refs) + (config.iterations if method == "qd" else 0)
+    with tqdm(total=total, desc=f"validation set ({method})", unit="step",
+              disable=not progress, leave=False) as bar:
+        policies = train_references(family, refs, seed, config.chunk,
+                                    on_progress=lambda n: bar.update(n))
+        evaluate = ReferenceEvaluator(family, policies, config.episodes, config.eval_seed)
+        archive = None
+        if method == "qd":
+            def tick(row: dict[str, Any]) -> None:
+                bar.update(1)
+                bar.set_postfix(coverage=f"{row['coverage']:.3f}", qd=f"{row['qd_score']:.2f}")
+
+            result = map_elites(family, evaluate, config, seed, on_iteration=tick)
+            idx = select_elites(result.thetas, result.objective, result.measures, config.size,
+                                family.measure_bounds)
+            thetas = [family.validate(t) for t in result.thetas[idx]]
+            measures, objective = result.measures[idx], result.objective[idx]
+            order = np.lexsort(tuple(result.thetas.T[::-1]))
+            archive = {
+                "thetas": [family.theta_to_json(t) for t in result.thetas[order]],
+                "measures": result.measures[order].tolist(),
+                "objective": result.objective[order].tolist(),
+                "coverage": result.coverage, "qd_score": result.qd_score,
+                "unique_evaluations": evaluate.unique_evaluations,
+                "history": result.history,
+            }
+        else:
+            objective, measures, _ = evaluate(np.stack(thetas))
+    coverage, qd_score = set_statistics(family, config.grid, thetas, measures, objective)
+    return ValidationSet(method=method, thetas=thetas, config=config, seed=int(seed),
+                         family=family_signature(family), measure_names=list(family.measure_names),
+                         measure_bounds=[list(map(float, b)) for b in family.measure_bounds],
+                         measures=np.asarray(measures), objective=np.asarray(objective),
+                         coverage=coverage, qd_score=qd_score, archive=archive)
+
+
+def save_validation_set(vset: ValidationSet, path: str | os.PathLike, family: EnvFamily) -> None:
+    write_json_atomic(path, vset.to_json(family))
+
+
+def load_validation_set(path: str | os.PathLike, family: EnvFamily) -> ValidationSet:
+    """Load ``validation_set.json`` (or a directory holding one), checked against ``family``."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / FILENAME
+    return ValidationSet.from_json(read_json(path), family, str(path))
+
+
+def cache_key(family: EnvFamily, method: str, config: QDConfig, seed: int) -> str:
+    """A hash of everything the set depends on: family settings, method, config and seed."""
+    blob = json.dumps({"family": family_signature(family), "method": method,
+                       "config": config.to_dict(), "seed": int(seed), "format": FORMAT},
+                      sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def default_cache_dir() -> Path:
+    """``$UTSD_CACHE_DIR``, else ``~/.cache/utsd``; validation sets go to its
+    ``validation_sets`` folder."""
+    root = os.environ.get("UTSD_CACHE_DIR") or os.path.join(os.path.expanduser("~"), ".cache",
+                                                             "utsd")
+    return Path(root) / "validation_sets"
+
+
+def cached_validation_set(family: EnvFamily, method: str = "qd", config: QDConfig | None = None,
+                          seed: int = 0, cache_dir: str | os.PathLike | None = None,
+                          progress: bool = False) -> ValidationSet:
+    """Load the set for (family, method, config, seed) from the cache, or build and store it.
+
+    A cache file that does not load (corrupt, or written by an older format) is rebuilt: the
+    cache holds derived data only.
+    """
+    config = config or QDConfig()
+    folder = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    path = folder / f"{family.name}-{method}-{cache_key(family, method, config, seed)}.json"
+    if path.exists():
+        try:
+            return load_validation_set(path, family)
+        except UTSDError:
+            pass
+    vset = build_validation_set(family, method, config, seed, progress=progress)
+    save_validation_set(vset, path, family)
+    return vset
+
+
+def check_validation(family: EnvFamily, value: Any) -> None:
+    """Reject a bad ``validation`` setting before anything is trained or written.
+
+    Names are checked against the family (``all`` needs integer θ); a path is loaded and
+    checked, so a corrupt or mismatched file fails here. ``qd`` is only built when used.
+    """
+    if not isinstance(value, str):
+        raise UTSDError(f"validation={value!r} must be default, qd, uniform, all or a path")
+    if value == "all":
+        all_thetas(family)
+    elif value not in ("default", "qd", "uniform"):
+        resolve_validation(family, value)
+
+
+def resolve_validation(family: EnvFamily, value: str, cache_dir: str | os.PathLike | None = None,
+                       progress: bool = False) -> list[Theta]:
+    """θ of a run's ``validation`` setting: ``default``, ``qd``, ``uniform``, ``all`` or a path.
+
+    ``qd`` uses the default builder config and seed 0, so every run of a family shares one
+    cached set; ``uniform`` has the default size K; a path loads ``validation_set.json``.
+    """
+    value = str(value)
+    if value == "default":
+        return family.default_validation_set()
+    if value == "qd":
+        return cached_validation_set(family, "qd", cache_dir=cache_dir, progress=progress).thetas
+    if value == "uniform":
+        return uniform_thetas(family, QDConfig().size)
+    if value == "all":
+        return all_thetas(family)
+    if os.path.exists(value):
+        return load_validation_set(value, family).thetas
+    raise UTSDError(f"validation {value!r}: choose default, qd, uniform, all, or the path of a "
+                    f"{FILENAME}")
+
+
+def plot_archive(vset: ValidationSet, path: str | os.PathLike) -> None:
+    """Heat-map of the archive's objective over the behaviour grid; the set's θ are circled.
+
+    Families with more than two measures are shown over their first two (the cell keeps the
+    largest objective of the elites projected onto it).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if vset.measures is None or vset.objective is None:
+        raise UTSDError("this validation set has no measures to plot (it was not evaluated)")
+    arc = vset.archive or {"measures": np.asarray(vset.measures).tolist(),
+                           "objective": np.asarray(vset.objective).tolist()}
+    bounds = np.asarray(vset.measure_bounds, float)
+    grid = list(vset.config.grid)
+    m_all = np.asarray(arc["measures"], float).reshape(len(arc["objective"]), -1)
+    o_all = np.asarray(arc["objective"], float)
+    m_set = np.asarray(vset.measures, float)
+    if m_all.shape[1] == 1:  # one measure: a single row of cells
+        m_all, m_set = np.c_[m_all, np.zeros(len(m_all))], np.c_[m_set, np.zeros(len(m_set))]
+        bounds, grid = np.vstack([bounds, [0.0, 1.0]]), grid + [1]
+    bounds, grid = bounds[:2], grid[:2]
+    span = bounds[:, 1] - bounds[:, 0]
+    cells = np.clip(((m_all[:, :2] - bounds[:, 0]) / span * grid).astype(int), 0,
+                    np.array(grid) - 1)
+    heat = np.full((grid[1], grid[0]), np.nan)
+    for (cx, cy), obj in zip(cells, o_all):
+        heat[cy, cx] = obj if np.isnan(heat[cy, cx]) else max(heat[cy, cx], obj)
+    fig, ax = plt.subplots(figsize=(6.4, 5.2))
+    img = ax.imshow(heat, origin="lower", cmap="viridis", aspect="auto", vmin=0.0,
+                    extent=(bounds[0, 0], bounds[0, 1], bounds[1, 0], bounds[1, 1]))
+    fig.colorbar(img, ax=ax, label="objective: std of reference scores")
+    ax.scatter(m_set[:, 0], m_set[:, 1], s=90, facecolors="none", edgecolors="red",
+               label="validation set")
+    for theta, (x, y) in zip(vset.thetas, m_set[:, :2]):
+        ax.annotate(_theta_label(theta), (x, y), textcoords="offset points", xytext=(5, 5),
+                    color="red", fontsize=8)
+    ax.set_xlabel(vset.measure_names[0])
+    ax.set_ylabel(vset.measure_names[1] if len(vset.measure_names) > 1 else "")
+    cov = f"coverage {vset.archive['coverage']:.3f}" if vset.archive else \
+        f"set coverage {vset.coverage:.3f}"
+    ax.set_title(f"{vset.family.get('name')} validation set ({vset.method}, K={len(vset.thetas)}),"
+                 f" {cov}", fontsize=9)
+    ax.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(path).with_name(f".{Path(path).name}.tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    os.replace(tmp, path)
+
+
+def _theta_label(theta: Theta) -> str:
+    vals = np.asarray(theta, float).reshape(-1)
+    return ",".join(f"{v:g}" for v in vals)
+
+
+__all__ = ["METHODS", "FILENAME", "HEATMAP", "ValidationSet", "build_validation_set",
+           "load_validation_set", "save_validation_set", "cached_validation_set",
+           "resolve_validation", "check_validation", "uniform_thetas", "all_thetas", "plot_archive", "cache_key",
+           "family_signature", "set_statistics"]
