@@ -32,10 +32,12 @@ def main() -> None:
 from utsd.cli import compare as _compare  # noqa: E402
 from utsd.cli import run as _run  # noqa: E402
 from utsd.cli import train_teacher as _train_teacher  # noqa: E402
+from utsd.cli import transfer as _transfer  # noqa: E402
 from utsd.cli import validation_set as _validation_set  # noqa: E402
 
 main.add_command(_run.run)
 main.add_command(_train_teacher.train_teacher_cmd)
+main.add_command(_transfer.transfer)
 main.add_command(_compare.compare)
 main.add_command(_compare.report)
 main.add_command(_validation_set.validation_set)

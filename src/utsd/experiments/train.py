@@ -14,7 +14,8 @@ Parallel collection (``workers`` > 1) needs a teacher that splits acting from le
 
 - ``build(validation_size)`` creates its networks;
 - ``policy_state()`` returns picklable weights (+ context) for acting;
-- ``load_policy_state(state)`` turns a fresh teacher in a worker into a pure actor;
+- ``load_policy_state(state, seed)`` turns a fresh teacher in a worker into a pure actor
+  with its own exploration seed;
 - ``episode_record()`` returns the worker's episode as plain data;
 - ``learn_from(records)`` stores the records and updates in the main process.
 
@@ -34,6 +35,7 @@ import time
 from pathlib import Path
 from typing import Any, Mapping
 
+import torch
 import yaml
 from tqdm.auto import tqdm
 
@@ -98,7 +100,7 @@ def _collect_episode(job: dict[str, Any]) -> tuple[dict[str, Any], Any]:
     setup_process()
     family = make_family(job["domain"], **job["domain_options"])
     teacher = make_teacher(job["teacher"], family, **job["teacher_options"])
-    teacher.load_policy_state(job["policy_state"])
+    teacher.load_policy_state(job["policy_state"], derive_seed(job["episode_seed"], "actions"))
     teacher.training = True
     spec = parse_spec(job["spec"])
     summary = run_sequence(family, teacher, make_student(family, spec),
@@ -231,6 +233,8 @@ class TeacherTrainer:
 
     def train(self, progress: bool = True) -> dict[str, Any]:
         setup_process()
+        # Exploration noise of in-process episodes, reproducible from the seed and the counter.
+        torch.manual_seed(derive_seed(self.config.seed, "torch", self.episodes_done))
         self.teacher.training = True
         total = self.config.episodes
         start = time.perf_counter()

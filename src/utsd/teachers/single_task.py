@@ -239,9 +239,12 @@ class SingleTaskTeacher(Teacher):
         """What a worker process needs to act like this teacher (weights and context)."""
         return {"arrays": self._arrays(full=False), "meta": self._meta()}
 
-    def load_policy_state(self, state: dict[str, Any]) -> None:
-        """Become a pure actor with the weights of :meth:`policy_state` (see module doc)."""
+    def load_policy_state(self, state: dict[str, Any], seed: int) -> None:
+        """Become a pure actor with the weights of :meth:`policy_state` (see module doc);
+        ``seed`` gives each worker's episode its own exploration noise."""
         self._restore(state["arrays"], state["meta"], full=False)
+        self._rng = np.random.default_rng(seed)
+        torch.manual_seed(seed)
         self._actor_only = True
 
     def extra_summary(self) -> dict[str, Any]:

@@ -1,0 +1,171 @@
+"""Adaptation to unseen students (``utsd transfer``): normalized test score vs teacher step.
+
+For every student of a population split (default: the held-out students) and every seed, a
+fresh copy of the teacher — a trained checkpoint, or a non-learning baseline such as ``human``
+or ``dr`` — designs one sequence for a fresh student. The meta-teacher adapts through its
+context only: it starts from the prior for a student it has never seen and re-infers the
+posterior after every step; no weights change. Runs are independent jobs on an executor.
+
+Curves: step 0 is the student before any environment; after the teacher MDP terminates (the
+student is competent on the validation set) the student trains no more, so its last test score
+is carried to the horizon. Output: ``results.json`` (every run, per-student and overall
+aggregates) and ``curves.csv`` (one row per student, seed and step).
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import os
+import time
+from typing import Any
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from utsd.domains import make_family
+from utsd.errors import UTSDError
+from utsd.experiments.run import run_sequence
+from utsd.runtime import (derive_seed, prepare_run_dir, setup_process, write_json_atomic,
+                          write_text_atomic)
+from utsd.runtime.checkpoint import checkpoint_kind, resolve_checkpoint
+from utsd.runtime.executor import make_executor
+from utsd.students import make_student, parse_spec
+from utsd.students.population import load_population
+from utsd.teacher_mdp import TeacherMDPConfig
+from utsd.teachers import make_teacher
+
+
+@dataclasses.dataclass
+class TransferConfig:
+    """What ``utsd transfer`` runs."""
+
+    domain: str = "bitflip"
+    domain_options: dict[str, Any] = dataclasses.field(default_factory=dict)
+    teacher: str | None = None
+    teacher_checkpoint: str | None = None
+    teacher_options: dict[str, Any] = dataclasses.field(default_factory=dict)
+    population: str | None = None
+    students: str = "heldout"
+    seeds: int = 5
+    seed: int = 0
+    mdp: dict[str, Any] = dataclasses.field(default_factory=dict)
+    validation_set: list[Any] | None = None
+    workers: int | None = None
+
+    def resolve_teacher(self) -> str:
+        """The teacher name: the checkpoint's kind, or the name given for a baseline."""
+        if self.teacher_checkpoint is None:
+            if self.teacher is None:
+                raise UTSDError("transfer needs --teacher-checkpoint DIR (a trained teacher) or "
+                                "--teacher NAME (a baseline such as human or dr)")
+            return self.teacher
+        kind = checkpoint_kind(self.teacher_checkpoint)
+        if self.teacher is not None and self.teacher != kind:
+            raise UTSDError(f"--teacher {self.teacher} does not match the checkpoint's {kind!r}")
+        return kind
+
+
+def adaptation_curve(initial: float, scores: list[float], horizon: int) -> list[float]:
+    """Test score at teacher steps 0..H, the last score carried past termination."""
+    curve = [initial, *scores]
+    return curve + [curve[-1]] * (horizon + 1 - len(curve))
+
+
+def _transfer_job(job: dict[str, Any]) -> dict[str, Any]:
+    """One (student, seed) run with a fresh copy of the teacher; module-level for workers."""
+    setup_process()
+    family = make_family(job["domain"], **job["domain_options"])
+    teacher = make_teacher(job["teacher"], family, **job["teacher_options"])
+    if job["checkpoint"] is not None:
+        teacher.load(job["checkpoint"])
+    spec = parse_spec(job["spec"])
+    mdp = TeacherMDPConfig.from_dict(job["mdp"])
+    summary = run_sequence(family, teacher, make_student(family, spec), mdp, job["run_seed"],
+                           validation_set=job["validation_set"],
+                           make_student_fn=lambda s: make_student(family, spec.with_seed(s)))
+    return {"student": job["label"], "member": job["member"], "seed_index": job["seed_index"],
+            "spec": spec.to_string(), "sequence": summary["sequence"],
+            "sequence_length": summary["sequence_length"], "terminated": summary["terminated"],
+            "validation_scores": summary["validation_scores"],
+            "curve": adaptation_curve(summary["initial_test_score"], summary["test_scores"],
+                                      mdp.horizon),
+            "final_test_score": summary["final_test_score"],
+            "wall_seconds": summary["wall_seconds"]}
+
+
+def _mean_sd(values: list[float]) -> dict[str, float]:
+    arr = np.asarray(values, dtype=float)
+    return {"mean": float(arr.mean()), "sd": float(arr.std(ddof=1)) if arr.size > 1 else 0.0}
+
+
+def aggregate(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """Mean ± sd of sequence length and final test score, and the mean curve."""
+    return {"runs": len(runs),
+            "sequence_length": _mean_sd([r["sequence_length"] for r in runs]),
+            "final_test_score": _mean_sd([r["final_test_score"] for r in runs]),
+            "competent_fraction": float(np.mean([r["terminated"] for r in runs])),
+            "mean_curve": np.mean([r["curve"] for r in runs], axis=0).tolist()}
+
+
+def curves_csv(runs: list[dict[str, Any]]) -> str:
+    buf = io.StringIO()
+    writer = csv.writer(buf)
+    writer.writerow(["student", "seed_index", "step", "theta", "test_score", "validation_score"])
+    for r in runs:
+        for step, score in enumerate(r["curve"]):
+            theta = r["sequence"][step - 1] if 0 < step <= len(r["sequence"]) else ""
+            val = r["validation_scores"][step - 1] if 0 < step <= len(r["sequence"]) else ""
+            writer.writerow([r["student"], r["seed_index"], step, theta, f"{score:.6f}",
+                             val if val == "" else f"{val:.6f}"])
+    return buf.getvalue()
+
+
+def run_transfer(config: TransferConfig, out: str | os.PathLike, *, overwrite: bool = False,
+                 progress: bool = True) -> dict[str, Any]:
+    """``utsd transfer``: every (student, seed) run, written to ``out``; returns the results."""
+    if not isinstance(config.seeds, int) or config.seeds < 1:
+        raise UTSDError(f"--seeds {config.seeds!r} must be a positive integer")
+    teacher_name = config.resolve_teacher()
+    family = make_family(config.domain, **config.domain_options)
+    probe = make_teacher(teacher_name, family, **config.teacher_options)
+    checkpoint = None
+    if config.teacher_checkpoint is not None:
+        checkpoint = str(resolve_checkpoint(config.teacher_checkpoint))
+        probe.load(checkpoint)  # fail here, not in every worker, on a bad checkpoint
+    elif probe.trainable:
+        raise UTSDError(f"teacher {teacher_name!r} is trainable: give --teacher-checkpoint")
+    population = load_population(family, config.students, config.population)
+    mdp = TeacherMDPConfig.from_dict(config.mdp)
+    validation = [family.validate(t, bounds="any") for t in
+                  (config.validation_set or family.default_validation_set())]
+    out_dir = prepare_run_dir(out, overwrite)
+    jobs = []
+    for i, spec in enumerate(population.members):
+        for s in range(config.seeds):
+            jobs.append({"domain": config.domain, "domain_options": config.domain_options,
+                         "teacher": teacher_name, "teacher_options": config.teacher_options,
+                         "checkpoint": checkpoint, "member": i, "label": spec.label,
+                         "seed_index": s,
+                         "spec": spec.with_seed(derive_seed(config.seed, "transfer", i, s))
+                         .to_dict(),
+                         "run_seed": derive_seed(config.seed, "transfer-run", i, s),
+                         "mdp": dataclasses.asdict(mdp), "validation_set": validation})
+    start = time.perf_counter()
+    runs: list[dict[str, Any] | None] = [None] * len(jobs)
+    with make_executor(config.workers) as executor:
+        for idx, res in tqdm(executor.map(_transfer_job, jobs), total=len(jobs), unit="run",
+                             desc=f"transfer {teacher_name}", disable=not progress):
+            runs[idx] = res
+    done = [r for r in runs if r is not None]
+    per_student = {label: aggregate([r for r in done if r["student"] == label])
+                   for label in dict.fromkeys(r["student"] for r in done)}
+    results = {"teacher": teacher_name, "teacher_checkpoint": checkpoint,
+               "domain": family.name, "students": population.name, "seeds": config.seeds,
+               "mdp": dataclasses.asdict(mdp), "overall": aggregate(done),
+               "per_student": per_student, "runs": done,
+               "wall_seconds": time.perf_counter() - start}
+    write_json_atomic(out_dir / "results.json", results)
+    write_text_atomic(out_dir / "curves.csv", curves_csv(done))
+    return results
