@@ -262,6 +262,22 @@ def test_adversary_learning_resumes_identically_after_load(bitflip, tmp_path):
 def test_corrupt_adversary_checkpoint_is_a_clear_error(bitflip, tmp_path):
     teacher, _ = _run(bitflip, "minimax")
     teacher.save(str(tmp_path))
-    (tmp_path / "adversary.safetensors").write_bytes(b"not a tensor file")
-    with pytest.raises(UTSDError, match="adversary.safetensors"):
+    with pytest.raises(UTSDError, match="not 'paired'"):
+        make_teacher("paired", bitflip).load(str(tmp_path))
+    (tmp_path / "tensors.safetensors").write_bytes(b"not a tensor file")
+    with pytest.raises(UTSDError, match="corrupt"):
         make_teacher("minimax", bitflip).load(str(tmp_path))
+
+
+def test_adversary_acts_in_a_worker_and_learns_in_the_main_process(bitflip):
+    main, _ = _run(bitflip, "minimax")
+    actor = make_teacher("minimax", bitflip)
+    actor.load_policy_state(main.policy_state())
+    _, summary = _run(bitflip, "minimax", seed=1, teacher=actor)
+    assert summary["teacher_metrics"] == {}  # the actor does not learn
+    record = actor.episode_record()
+    assert [r for _, _, r in record] == summary["adversary_rewards"]
+    before = {k: v.clone() for k, v in main.policy.state_dict().items()}
+    metrics = main.learn_from([record, record])
+    assert metrics["adversary_updates"] == 2
+    assert any(not torch.equal(before[k], v) for k, v in main.policy.state_dict().items())

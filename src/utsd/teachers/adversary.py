@@ -16,34 +16,27 @@ for families whose returns differ in scale.
 
 Discrete action spaces get a categorical head; Box spaces a diagonal Gaussian whose sample is
 squashed by tanh into the space's bounds. Actions are drawn with the sequence's numpy generator,
-so a run is reproducible from its seed. Checkpoints are safetensors (weights and Adam moments)
-plus JSON (architecture, settings, reward statistics); never pickle.
+so a run is reproducible from its seed. Checkpoints use :mod:`utsd.runtime.checkpoint`:
+safetensors for the weights and Adam moments, JSON for the architecture, settings and reward
+statistics; never pickle.
 """
 
 from __future__ import annotations
 
 import abc
-import json
-import os
-import tempfile
-from pathlib import Path
 from typing import Any, Sequence
 
 import gymnasium as gym
 import numpy as np
 import torch
-from safetensors import SafetensorError
-from safetensors.torch import load_file, save_file
 from torch import nn
 
 from utsd.domains.base import EnvFamily, Theta
 from utsd.errors import UTSDError
-from utsd.runtime.rundir import read_json, write_json_atomic
+from utsd.runtime.checkpoint import load_checkpoint, save_checkpoint
 from utsd.teachers.base import Teacher, TeachingContext, Transition
 
-WEIGHTS_FILE = "adversary.safetensors"
-STATE_FILE = "adversary.json"
-FORMAT = "utsd-adversary/1"
+ADVERSARY_FORMAT = 1
 
 
 def adversary_features(obs: np.ndarray, t: int, horizon: int) -> np.ndarray:
@@ -183,6 +176,7 @@ class AdversaryTeacher(Teacher):
         self.optimizer: torch.optim.Optimizer | None = None
         self.reward_stats = RunningStd()
         self.updates = 0
+        self._actor_only = False
 
     # ----------------------------------------------------------------- the reward
     @abc.abstractmethod
@@ -196,14 +190,18 @@ class AdversaryTeacher(Teacher):
             self.policy = AdversaryPolicy(obs_dim, self.action, self.hidden)
         self.optimizer = torch.optim.Adam(self.policy.parameters(), lr=self.lr)
 
-    def begin(self, ctx: TeachingContext) -> None:
-        super().begin(ctx)
-        obs_dim = len(ctx.validation_set) + 1
+    def build(self, validation_size: int) -> None:
+        """Create the networks for a validation set of ``validation_size`` envs (once)."""
+        obs_dim = int(validation_size) + 1
         if self.policy is None:
             self._build(obs_dim)
         elif self.policy.obs_dim != obs_dim:
             raise UTSDError(f"{self.name}: the adversary was built for {self.policy.obs_dim - 1} "
                             f"validation envs, this run has {obs_dim - 1}")
+
+    def begin(self, ctx: TeachingContext) -> None:
+        super().begin(ctx)
+        self.build(len(ctx.validation_set))
         self._pending: tuple[np.ndarray, np.ndarray] | None = None
         self.batch: list[tuple[np.ndarray, np.ndarray, float]] = []
         self.rewards: list[float] = []
@@ -225,12 +223,23 @@ class AdversaryTeacher(Teacher):
         self.batch.append((x, u, reward))
 
     def end(self) -> dict[str, float]:
-        """One REINFORCE step on this sequence's decisions (learning stays on in transfer)."""
-        if not self.batch:
+        """One REINFORCE step on this sequence's decisions (learning stays on in transfer).
+
+        A pure actor (a collection worker of ``utsd train-teacher``) keeps its decisions for
+        :meth:`episode_record` instead; the main process learns from them.
+        """
+        if self._actor_only:
             return {}
-        x = torch.as_tensor(np.stack([b[0] for b in self.batch]))
-        u = torch.as_tensor(np.stack([b[1] for b in self.batch]))
-        raw = np.array([b[2] for b in self.batch])
+        metrics = self._update(self.batch)
+        self.batch = []
+        return metrics
+
+    def _update(self, batch: list[tuple[np.ndarray, np.ndarray, float]]) -> dict[str, float]:
+        if not batch:
+            return {}
+        x = torch.as_tensor(np.stack([np.asarray(b[0], np.float32) for b in batch]))
+        u = torch.as_tensor(np.stack([np.asarray(b[1], np.float32) for b in batch]))
+        raw = np.array([b[2] for b in batch], dtype=float)
         self.reward_stats.update(raw)
         reward = torch.as_tensor(raw / self.reward_stats.std, dtype=torch.float32)
         log_prob, entropy = self.policy.log_prob_entropy(x, u)
@@ -240,13 +249,38 @@ class AdversaryTeacher(Teacher):
         loss.backward()
         self.optimizer.step()
         self.updates += 1
-        self.batch = []
         return {"adversary_loss": float(loss.item()), "adversary_entropy":
                 float(entropy.mean().item()), "adversary_reward_mean": float(raw.mean()),
                 "adversary_updates": self.updates}
 
     def extra_summary(self) -> dict[str, Any]:
         return {**self.counts, "adversary_rewards": list(self.rewards)}
+
+    # ----------------------------------------------------------------- parallel collection
+    def policy_state(self) -> dict[str, Any]:
+        """Picklable weights and settings for an acting copy in a worker process."""
+        return {"state": self._state(),
+                "weights": {k: v.detach().numpy().copy()
+                            for k, v in self.policy.state_dict().items()}}
+
+    def load_policy_state(self, state: dict[str, Any], seed: int | None = None) -> None:
+        """Become a pure actor with the shipped weights (it records, the main process learns).
+
+        ``seed`` is accepted for the loop's interface; the adversary draws its actions from the
+        sequence's own generator, which the run loop already seeds per episode.
+        """
+        self._build(int(state["state"]["obs_dim"]))
+        self.policy.load_state_dict({k: torch.as_tensor(v) for k, v in state["weights"].items()})
+        self._actor_only = True
+
+    def episode_record(self) -> list[tuple[list[float], list[float], float]]:
+        """This actor's decisions of the last sequence as plain data."""
+        return [(x.tolist(), u.tolist(), float(r)) for x, u, r in self.batch]
+
+    def learn_from(self, records: list[list[tuple[list[float], list[float], float]]]
+                   ) -> dict[str, float]:
+        """One REINFORCE step on the decisions of several workers' sequences."""
+        return self._update([step for record in records for step in record])
 
     def evaluate_returns(self, student, theta: Theta, seed: int) -> np.ndarray:
         """Greedy evaluation returns of ``student`` on θ (no training), counted."""
@@ -257,7 +291,7 @@ class AdversaryTeacher(Teacher):
 
     # ----------------------------------------------------------------- persistence
     def _state(self) -> dict[str, Any]:
-        return {"format": FORMAT, "teacher": self.name, "obs_dim": self.policy.obs_dim,
+        return {"adversary_format": ADVERSARY_FORMAT, "obs_dim": self.policy.obs_dim,
                 "action": self.action, "hidden": self.hidden, "lr": self.lr,
                 "entropy_coef": self.entropy_coef, "eval_episodes": self.eval_episodes,
                 "seed": self.seed, "updates": self.updates,
@@ -268,46 +302,37 @@ class AdversaryTeacher(Teacher):
     def save(self, directory: str) -> None:
         if self.policy is None:
             raise UTSDError(f"{self.name}: nothing to save before the first sequence")
-        out = Path(directory)
-        out.mkdir(parents=True, exist_ok=True)
-        tensors = {f"policy.{k}": v.detach().contiguous()
-                   for k, v in self.policy.state_dict().items()}
+        tensors = {f"policy.{k}": v.detach().numpy() for k, v in self.policy.state_dict().items()}
         for idx, st in self.optimizer.state_dict()["state"].items():
             for key in ("exp_avg", "exp_avg_sq"):
-                tensors[f"optim.{idx}.{key}"] = st[key].contiguous()
-        fd, tmp = tempfile.mkstemp(dir=out, suffix=".tmp")
-        os.close(fd)
-        save_file(tensors, tmp)
-        os.replace(tmp, out / WEIGHTS_FILE)
-        write_json_atomic(out / STATE_FILE, self._state())
+                tensors[f"optim.{idx}.{key}"] = st[key].numpy()
+        save_checkpoint(directory, tensors, {"kind": self.name, **self._state()})
 
     def load(self, directory: str) -> None:
-        path = Path(directory)
-        state = read_json(path / STATE_FILE)
-        if not isinstance(state, dict) or state.get("format") != FORMAT:
-            raise UTSDError(f"{path / STATE_FILE} is not a utsd adversary checkpoint")
+        tensors, state = load_checkpoint(directory, kind=self.name)
+        if state.get("adversary_format") != ADVERSARY_FORMAT:
+            raise UTSDError(f"{directory} is not a utsd adversary checkpoint")
         if state["action"] != self.action:
-            raise UTSDError(f"{path}: the adversary was trained for teacher actions "
+            raise UTSDError(f"{directory}: the adversary was trained for teacher actions "
                             f"{state['action']}, this family has {self.action}")
-        try:
-            tensors = load_file(str(path / WEIGHTS_FILE))
-        except (OSError, SafetensorError) as exc:
-            raise UTSDError(f"cannot read {path / WEIGHTS_FILE}: {exc}") from None
         self.hidden = [int(h) for h in state["hidden"]]
         self.lr, self.entropy_coef = float(state["lr"]), float(state["entropy_coef"])
         self.eval_episodes, self.seed = int(state["eval_episodes"]), int(state["seed"])
         self._build(int(state["obs_dim"]))
-        weights = {k[len("policy."):]: v for k, v in tensors.items() if k.startswith("policy.")}
+        weights = {k[len("policy."):]: torch.as_tensor(v) for k, v in tensors.items()
+                   if k.startswith("policy.")}
         try:
             self.policy.load_state_dict(weights)
         except RuntimeError as exc:
-            raise UTSDError(f"{path / WEIGHTS_FILE} does not match its JSON state: {exc}") from None
+            raise UTSDError(f"{directory}: weights do not match the adversary's settings: "
+                            f"{exc}") from None
         optim = self.optimizer.state_dict()
         for idx_s, step in state.get("optimizer_steps", {}).items():
             idx = int(idx_s)
             optim["state"][idx] = {"step": torch.tensor(step),
-                                   "exp_avg": tensors[f"optim.{idx}.exp_avg"],
-                                   "exp_avg_sq": tensors[f"optim.{idx}.exp_avg_sq"]}
+                                   "exp_avg": torch.as_tensor(tensors[f"optim.{idx}.exp_avg"]),
+                                   "exp_avg_sq": torch.as_tensor(
+                                       tensors[f"optim.{idx}.exp_avg_sq"])}
         self.optimizer.load_state_dict(optim)
         self.updates = int(state["updates"])
         self.reward_stats = RunningStd(**state["reward_stats"])
