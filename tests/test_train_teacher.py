@@ -1,0 +1,156 @@
+"""The generic train-teacher loop, resume, the CLI commands and transfer, with tiny real runs."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from utsd.cli import main
+from utsd.domains import make_family
+from utsd.errors import UTSDError
+from utsd.experiments.train import TrainConfig, train_teacher
+from utsd.runtime import read_json, setup_process
+from utsd.runtime.checkpoint import resolve_checkpoint
+from utsd.teachers import make_teacher
+
+setup_process()
+
+TINY = {"hidden": [32, 32], "encoder_hidden": [32], "updates_per_episode": 5}
+TINY_MDP = {"budget": 128, "horizon": 2, "eval_episodes": 5}
+POPULATION = """
+train:
+  - {algo: ppo, net: [16, 16]}
+  - {algo: ppo, net: [32, 32], pretrain: 256}
+heldout:
+  - {algo: a2c, net: [16, 16]}
+"""
+
+
+@pytest.fixture(scope="module")
+def population(tmp_path_factory):
+    path = tmp_path_factory.mktemp("pop") / "tiny.yaml"
+    path.write_text(POPULATION)
+    return str(path)
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory, population):
+    out = tmp_path_factory.mktemp("train") / "meta"
+    config = TrainConfig(episodes=2, workers=1, checkpoint_every=1, seed=5, population=population,
+                         teacher_options=TINY, mdp=TINY_MDP)
+    result = train_teacher(config, out, progress=False)
+    return out, config, result
+
+
+def _rows(out):
+    return [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+
+
+def test_tiny_train_changes_weights_and_logs_every_episode(trained):
+    out, _, result = trained
+    rows = _rows(out)
+    assert [r["episode"] for r in rows] == [0, 1]
+    for r in rows:
+        assert 1 <= r["sequence_length"] <= TINY_MDP["horizon"]
+        assert -r["sequence_length"] <= r["return"] <= 0
+        assert np.isfinite(r["critic_loss"]) and np.isfinite(r["kl"])
+    assert result["teacher_steps"] == sum(r["sequence_length"] for r in rows)
+    family = make_family("bitflip")
+    fresh = make_teacher("meta", family, **TINY)
+    fresh.build(len(family.default_validation_set()))
+    loaded = make_teacher("meta", family)
+    loaded.load(str(resolve_checkpoint(out)))
+    before = fresh.sac.head.actor[0].weight.detach().numpy()
+    after = loaded.sac.head.actor[0].weight.detach().numpy()
+    assert before.shape == after.shape and not np.allclose(before, after)
+    assert not np.allclose(fresh.encoder.net[0].weight.detach().numpy(),
+                           loaded.encoder.net[0].weight.detach().numpy())
+    assert loaded.updates == 2 * TINY["updates_per_episode"]
+    assert len(loaded.buffers) >= 1
+
+
+def test_resume_continues_the_counters_and_drops_rows_after_the_checkpoint(trained, tmp_path):
+    out, config, result = trained
+    copy = tmp_path / "meta"
+    shutil.copytree(out, copy)
+    # An interruption after the checkpoint: a row of an episode that was never checkpointed and a
+    # half-written line.
+    with open(copy / "metrics.jsonl", "a") as fh:
+        fh.write(json.dumps({"episode": 2, "return": 99.0}) + "\n{\"episode\": 3, \"ret")
+    config.episodes = 3
+    resumed = train_teacher(config, copy, resume=True, progress=False)
+    rows = _rows(copy)
+    assert [r["episode"] for r in rows] == [0, 1, 2]
+    assert rows[2]["return"] != 99.0
+    assert resumed["episodes_done"] == 3
+    assert resumed["teacher_steps"] == result["teacher_steps"] + rows[2]["sequence_length"]
+    assert rows[2]["teacher_steps"] == resumed["teacher_steps"]
+    state = read_json(resolve_checkpoint(copy) / "trainer.json")
+    assert state["episodes_done"] == 3
+    teacher = make_teacher("meta", make_family("bitflip"))
+    teacher.load(str(resolve_checkpoint(copy)))
+    assert teacher.updates == 3 * TINY["updates_per_episode"]
+
+
+def test_train_refuses_a_used_directory_and_untrainable_teachers(trained, tmp_path, population):
+    out, config, _ = trained
+    with pytest.raises(UTSDError, match="earlier run"):
+        train_teacher(config, out, progress=False)
+    with pytest.raises(UTSDError, match="does not learn"):
+        train_teacher(TrainConfig(teacher="dr", population=population), tmp_path / "dr",
+                      progress=False)
+    with pytest.raises(UTSDError, match="no teacher checkpoint"):
+        train_teacher(config, tmp_path / "empty", resume=True, progress=False)
+
+
+def test_single_task_teacher_trains_through_the_same_loop(tmp_path, population):
+    config = TrainConfig(teacher="single-task", episodes=1, workers=1, population=population,
+                         teacher_options={"hidden": [16], "updates_per_episode": 3}, mdp=TINY_MDP)
+    result = train_teacher(config, tmp_path / "st", progress=False)
+    assert result["episodes_done"] == 1
+    teacher = make_teacher("single-task", make_family("bitflip"))
+    teacher.load(str(resolve_checkpoint(tmp_path / "st")))
+    assert teacher.updates == 3 and len(teacher.buffer) == result["teacher_steps"]
+
+
+def test_cli_run_with_checkpoint_and_transfer(trained, tmp_path, population):
+    out, _, _ = trained
+    runner = CliRunner()
+    res = runner.invoke(main, ["run", "--teacher", "meta", "--teacher-checkpoint", str(out),
+                               "--budget", "128", "--horizon", "2", "--eval-episodes", "5",
+                               "--out", str(tmp_path / "run"), "--no-progress"])
+    assert res.exit_code == 0, res.output
+    summary = read_json(tmp_path / "run" / "summary.json")
+    assert 1 <= summary["sequence_length"] <= 2
+    res = runner.invoke(main, ["run", "--teacher", "human", "--teacher-checkpoint", str(out),
+                               "--out", str(tmp_path / "bad")])
+    assert res.exit_code == 2 and "takes no checkpoint" in res.output
+    res = runner.invoke(main, ["transfer", "--teacher-checkpoint", str(out), "--population",
+                               population, "--seeds", "2", "--workers", "1", "--budget", "128",
+                               "--horizon", "2", "--eval-episodes", "5",
+                               "--out", str(tmp_path / "tr"), "--no-progress"])
+    assert res.exit_code == 0, res.output
+    results = read_json(tmp_path / "tr" / "results.json")
+    assert results["teacher"] == "meta" and len(results["runs"]) == 2
+    for run in results["runs"]:
+        assert len(run["curve"]) == 3  # steps 0..H
+        assert run["student"].startswith("a2c")
+    lines = (tmp_path / "tr" / "curves.csv").read_text().splitlines()
+    assert lines[0].startswith("student,seed_index,step") and len(lines) == 1 + 2 * 3
+
+
+@pytest.mark.slow
+def test_two_workers_collect_a_batch_and_the_teacher_learns_from_it(tmp_path, population):
+    config = TrainConfig(episodes=2, workers=2, checkpoint_every=2, seed=1, population=population,
+                         teacher_options=TINY, mdp=TINY_MDP)
+    result = train_teacher(config, tmp_path / "par", progress=False)
+    rows = _rows(tmp_path / "par")
+    assert sorted(r["episode"] for r in rows) == [0, 1]
+    assert result["episodes_done"] == 2
+    teacher = make_teacher("meta", make_family("bitflip"))
+    teacher.load(str(resolve_checkpoint(tmp_path / "par")))
+    assert teacher.updates == 2 * TINY["updates_per_episode"]
