@@ -151,10 +151,10 @@ def _ctx(bitflip, seed=0):
 
 
 def test_adversary_learns_towards_its_reward(bitflip):
-    teacher = _TargetReward(bitflip, lr=0.05, entropy_coef=0.0)
+    teacher = _TargetReward(bitflip, lr=0.01)
     obs = np.zeros(12, dtype=np.float32)
     x = torch.as_tensor(np.append(obs, 0.0)[None], dtype=torch.float32)
-    for seed in range(60):
+    for seed in range(30):
         _train_target(teacher, bitflip, seed)
     with torch.no_grad():
         p = teacher.policy.distribution(x).probs[0, 4].item()
@@ -212,7 +212,7 @@ def test_paired_runs_a_sequence_and_counts_the_antagonist(bitflip):
     assert summary["sequence_length"] == 3
     assert summary["antagonist_sequence_steps"] == summary["student_steps"] == 3 * 256
     assert summary["adversary_rewards"] == summary["regrets"]
-    assert summary["teacher_metrics"]["adversary_updates"] == 1
+    assert summary["teacher_metrics"]["adversary_updates"] == 3  # one per decision
     assert summary["evaluation_only_rollouts"] == 6  # antagonist + protagonist per step
 
 
@@ -235,7 +235,7 @@ def test_minimax_saves_and_loads_identical_actions(bitflip, tmp_path):
         t.begin(_ctx(bitflip, seed=7))
         actions.append([t.act(obs, {"t": k % 4}) for k in range(20)])
     assert actions[0] == actions[1]
-    assert loaded.updates == teacher.updates == 1
+    assert loaded.updates == teacher.updates == 3
 
 
 def _train_target(teacher, bitflip, seed):
@@ -247,7 +247,7 @@ def _train_target(teacher, bitflip, seed):
 
 
 def test_adversary_learning_resumes_identically_after_load(bitflip, tmp_path):
-    teacher = _TargetReward(bitflip, lr=0.05)
+    teacher = _TargetReward(bitflip, lr=0.01)
     for seed in range(3):
         _train_target(teacher, bitflip, seed)
     teacher.save(str(tmp_path))
@@ -279,5 +279,5 @@ def test_adversary_acts_in_a_worker_and_learns_in_the_main_process(bitflip):
     assert [r for _, _, r in record] == summary["adversary_rewards"]
     before = {k: v.clone() for k, v in main.policy.state_dict().items()}
     metrics = main.learn_from([record, record])
-    assert metrics["adversary_updates"] == 2
+    assert metrics["adversary_updates"] == main.updates == 3 + 2 * len(record)
     assert any(not torch.equal(before[k], v) for k, v in main.policy.state_dict().items())

@@ -10,7 +10,8 @@ PAIRED (Dennis et al. 2020) each adversary episode builds one environment and is
 with that environment's regret, so every decision here is a one-step episode: there is no
 credit to assign over time, and the policy-gradient estimate needs no critic bootstrapping.
 A student contributes at most H decisions, too few for PPO's several clipped epochs over a
-batch to pay off, so each finished sequence gives one on-policy gradient step. Rewards are
+batch to pay off, so the adversary takes one on-policy gradient step per decision as soon as
+its reward is known (and so keeps adapting within a transferred sequence). Rewards are
 divided by a running standard deviation (saved with the weights) so one learning rate works
 for families whose returns differ in scale.
 
@@ -127,6 +128,15 @@ class AdversaryPolicy(nn.Module):
         return dist.log_prob(u), dist.entropy()
 
 
+def _mean_metrics(rows: list[dict[str, float]]) -> dict[str, float]:
+    """Average per-update metrics; the update counter is the latest one."""
+    if not rows:
+        return {}
+    out = {k: float(np.mean([r[k] for r in rows])) for k in rows[0] if k != "adversary_updates"}
+    out["adversary_updates"] = rows[-1]["adversary_updates"]
+    return out
+
+
 class RunningStd:
     """Running mean and variance (Welford) of the rewards, for reward scaling."""
 
@@ -205,6 +215,7 @@ class AdversaryTeacher(Teacher):
         self._pending: tuple[np.ndarray, np.ndarray] | None = None
         self.batch: list[tuple[np.ndarray, np.ndarray, float]] = []
         self.rewards: list[float] = []
+        self._step_metrics: list[dict[str, float]] = []
         self.counts = {"evaluation_only_rollouts": 0, "evaluation_only_env_steps": 0}
 
     def act(self, obs: np.ndarray, info: dict[str, Any]) -> Any:
@@ -221,18 +232,18 @@ class AdversaryTeacher(Teacher):
         reward = float(self.adversary_reward(self.family.decode(transition.action)))
         self.rewards.append(reward)
         self.batch.append((x, u, reward))
+        if not self._actor_only:
+            self._step_metrics.append(self._update([(x, u, reward)]))
 
     def end(self) -> dict[str, float]:
-        """One REINFORCE step on this sequence's decisions (learning stays on in transfer).
+        """This sequence's learning metrics.
 
-        A pure actor (a collection worker of ``utsd train-teacher``) keeps its decisions for
-        :meth:`episode_record` instead; the main process learns from them.
+        The adversary learns online, one REINFORCE step per decision as soon as its reward is
+        known, so it also adapts within a single sequence — a transferred teacher keeps
+        learning, as in the paper. A pure actor (a collection worker of ``utsd train-teacher``)
+        only records its decisions for :meth:`episode_record`; the main process learns from them.
         """
-        if self._actor_only:
-            return {}
-        metrics = self._update(self.batch)
-        self.batch = []
-        return metrics
+        return _mean_metrics(self._step_metrics)
 
     def _update(self, batch: list[tuple[np.ndarray, np.ndarray, float]]) -> dict[str, float]:
         if not batch:
@@ -279,8 +290,8 @@ class AdversaryTeacher(Teacher):
 
     def learn_from(self, records: list[list[tuple[list[float], list[float], float]]]
                    ) -> dict[str, float]:
-        """One REINFORCE step on the decisions of several workers' sequences."""
-        return self._update([step for record in records for step in record])
+        """One REINFORCE step per decision of several workers' sequences, in order."""
+        return _mean_metrics([self._update([step]) for record in records for step in record])
 
     def evaluate_returns(self, student, theta: Theta, seed: int) -> np.ndarray:
         """Greedy evaluation returns of ``student`` on θ (no training), counted."""
