@@ -24,12 +24,15 @@ from utsd.experiments.run import RunConfig, execute_run
 @click.option("--eval-episodes", type=int, help="Evaluation episodes per validation/test env.")
 @click.option("--validation", help="Validation set: default, qd (MAP-Elites, built once and "
                                    "cached), uniform, all, or a validation_set.json path.")
+@click.option("--teacher-checkpoint", type=click.Path(),
+              help="Trainable teachers (meta, single-task): load this checkpoint or the newest "
+                   "one of a train-teacher directory.")
 @click.option("--out", required=True, type=click.Path(file_okay=False),
               help="Run directory for config.yaml and summary.json.")
 @click.option("--overwrite", is_flag=True, help="Replace an earlier run in --out.")
 @click.option("--progress/--no-progress", default=True, help="Show a progress bar.")
 def run(config_path, domain, teacher, student, seed, sequence, budget, horizon, epsilon,
-        eval_episodes, validation, out, overwrite, progress):
+        eval_episodes, validation, teacher_checkpoint, out, overwrite, progress):
     """Run one training sequence for one student and write OUT/summary.json."""
     config = RunConfig.from_yaml(config_path) if config_path else RunConfig()
     apply_overrides(config, domain=domain, teacher=teacher, student=student, seed=seed,
@@ -37,6 +40,8 @@ def run(config_path, domain, teacher, student, seed, sequence, budget, horizon, 
                     eval_episodes=eval_episodes)
     if validation is not None:
         config.validation = validation
+    if teacher_checkpoint is not None:
+        config.teacher_checkpoint = teacher_checkpoint
     if sequence is not None:
         if config.teacher not in ("human", "fixed"):
             raise UTSDError("--sequence applies to the fixed teacher only")

@@ -19,6 +19,7 @@ from tqdm.auto import tqdm
 from utsd.domains import EnvFamily, make_family
 from utsd.errors import UTSDError
 from utsd.runtime import derive_seed, prepare_run_dir, setup_process, write_json_atomic
+from utsd.runtime.checkpoint import resolve_checkpoint
 from utsd.runtime.rundir import write_yaml_atomic
 from utsd.students import Student, StudentSpec, make_student, parse_spec
 from utsd.teacher_mdp import TeacherMDP, TeacherMDPConfig
@@ -39,6 +40,8 @@ class RunConfig:
     mdp: dict[str, Any] = dataclasses.field(default_factory=dict)
     #: Validation set: default, qd, uniform, all, or the path of a validation_set.json.
     validation: str = "default"
+    #: A trainable teacher's checkpoint (``utsd train-teacher --out DIR`` or a checkpoint dir).
+    teacher_checkpoint: str | None = None
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any], source: str = "config") -> "RunConfig":
@@ -77,6 +80,11 @@ class RunConfig:
         mdp = TeacherMDPConfig.from_dict(self.mdp)
         check_validation(family, self.validation)
         teacher = make_teacher(self.teacher, family, **self.teacher_options)
+        if self.teacher_checkpoint is not None:
+            if not teacher.trainable:
+                raise UTSDError(f"teacher {self.teacher!r} learns nothing, so it takes no "
+                                "checkpoint; use --teacher meta (or another trainable teacher)")
+            teacher.load(str(resolve_checkpoint(self.teacher_checkpoint)))
         return ResolvedRun(self, family, spec, mdp, teacher)
 
     def to_dict(self) -> dict[str, Any]:
