@@ -273,15 +273,16 @@ class PPOPopulation:
         vecs = [self.vecs[i] for i in active]
         obs = torch.as_tensor(self._last_obs[active])
         starts = torch.as_tensor(self._last_starts[active])
+        # Inverse-CDF action sampling from each member's own stream keeps members independent.
+        uniforms = torch.as_tensor(np.stack([r.random((steps, e)) for r in rngs]),
+                                   dtype=torch.float32).transpose(0, 1).unsqueeze(-1)
         with torch.no_grad():
             params = self._member_params(active)
             for t in range(steps):
                 logits, values = towers_forward(obs, params)
                 log_probs = torch.log_softmax(logits, dim=-1)
-                # Inverse-CDF sampling from each member's own stream keeps members independent.
-                u = torch.as_tensor(np.stack([r.random(e) for r in rngs]), dtype=torch.float32)
                 cdf = torch.cumsum(log_probs.exp(), dim=-1)
-                actions = torch.clamp((cdf < u.unsqueeze(-1)).sum(-1), max=self.n_actions - 1)
+                actions = torch.clamp((cdf < uniforms[t]).sum(-1), max=self.n_actions - 1)
                 act_np = actions.numpy()
                 next_obs = np.empty((k, e, self.obs_dim), dtype=np.float32)
                 rewards = np.empty((k, e), dtype=np.float32)
