@@ -166,6 +166,12 @@ def test_corrupt_or_mismatched_files_raise_clear_errors(tmp_path, family, qd_set
     path.write_text(json.dumps({k: v for k, v in good.items() if k != "config"}))
     with pytest.raises(UTSDError, match="corrupt"):
         load_validation_set(path, family)
+    path.write_text(json.dumps({**good, "measure_names": ["fuel", "time"]}))
+    with pytest.raises(UTSDError, match="now measures"):
+        load_validation_set(path, family)
+    path.write_text(json.dumps({**good, "config": {**good["config"], "size": -1}}))
+    with pytest.raises(UTSDError, match="corrupt.*size"):
+        load_validation_set(path, family)
     path.write_text(json.dumps({"hello": 1}))
     with pytest.raises(UTSDError, match="not a utsd validation set"):
         load_validation_set(path, family)

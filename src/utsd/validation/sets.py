@@ -26,7 +26,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from utsd.domains.base import EnvFamily, Theta
+from utsd.domains.base import EnvFamily, PolicyFn, Theta
 from utsd.errors import UTSDError, unknown_name
 from utsd.runtime.rundir import read_json, write_json_atomic
 from utsd.validation.qd import (QDConfig, ReferenceEvaluator, make_archive, map_elites,
@@ -134,34 +134,44 @@ class ValidationSet:
         try:
             method = data["method"]
             if method not in METHODS:
-                raise UTSDError(f"{source}: unknown method {method!r}")
+                raise UTSDError(f"{source} is corrupt: unknown method {method!r}")
             raw = data["thetas"]
             if not isinstance(raw, list) or not raw:
-                raise UTSDError(f"{source} holds no θ")
-            thetas = [family.validate(t, bounds="any") for t in raw]
+                raise UTSDError(f"{source} is corrupt: it holds no θ")
+            try:
+                thetas = [family.validate(t, bounds="any") for t in raw]
+            except UTSDError as exc:
+                raise UTSDError(f"{source} is corrupt: {exc}") from None
             k = len(thetas)
             measures = objective = None
             if data.get("measures") is not None:
                 measures = np.asarray(data["measures"], dtype=float)
                 if measures.shape != (k, len(family.measure_names)):
-                    raise UTSDError(f"{source}: measures have shape {measures.shape}, expected "
-                                    f"({k}, {len(family.measure_names)})")
+                    raise UTSDError(f"{source} is corrupt: measures have shape "
+                                    f"{measures.shape}, expected ({k}, "
+                                    f"{len(family.measure_names)})")
             if data.get("objective") is not None:
                 objective = np.asarray(data["objective"], dtype=float)
                 if objective.shape != (k,):
-                    raise UTSDError(f"{source}: objective has {objective.size} values for {k} θ")
-            return cls(method=method, thetas=thetas,
-                       config=QDConfig.from_dict(data["config"]), seed=int(data["seed"]),
+                    raise UTSDError(f"{source} is corrupt: objective has {objective.size} "
+                                    f"values for {k} θ")
+            if list(data["measure_names"]) != list(family.measure_names):
+                raise UTSDError(f"{source} describes θ by {data['measure_names']}, but "
+                                f"{family.name} now measures {list(family.measure_names)}; "
+                                "rebuild it with `utsd validation-set`")
+            try:
+                config = QDConfig.from_dict(data["config"])
+            except UTSDError as exc:
+                raise UTSDError(f"{source} is corrupt: {exc}") from None
+            return cls(method=method, thetas=thetas, config=config, seed=int(data["seed"]),
                        family=expected, measure_names=list(data["measure_names"]),
                        measure_bounds=[list(map(float, b)) for b in data["measure_bounds"]],
                        measures=measures, objective=objective,
                        coverage=_opt_float(data.get("coverage")),
                        qd_score=_opt_float(data.get("qd_score")), archive=data.get("archive"))
-        except UTSDError as exc:
-            if str(exc).startswith(str(source)):
-                raise
-            raise UTSDError(f"{source} is corrupt: {exc}") from None
-        except (KeyError, TypeError, ValueError) as exc:
+        except UTSDError:
+            raise
+        except (KeyError, TypeError, ValueError) as exc:  # missing keys, non-numeric values
             raise UTSDError(f"{source} is corrupt ({type(exc).__name__}: {exc})") from None
 
 
@@ -177,8 +187,13 @@ def _describe(signature: Any) -> str:
 
 
 def build_validation_set(family: EnvFamily, method: str = "qd", config: QDConfig | None = None,
-                         seed: int = 0, progress: bool = False) -> ValidationSet:
-    """Train the reference policies, select θ by ``method`` and describe them in the grid."""
+                         seed: int = 0, progress: bool = False,
+                         policies: Sequence[PolicyFn] | None = None) -> ValidationSet:
+    """Train the reference policies, select θ by ``method`` and describe them in the grid.
+
+    ``policies`` replaces the trained references (e.g. to build several methods' sets under the
+    same ones); ``config.references`` is then only recorded, not trained.
+    """
     from tqdm.auto import tqdm
 
     if method not in METHODS:
@@ -190,11 +205,14 @@ def build_validation_set(family: EnvFamily, method: str = "qd", config: QDConfig
              }[method]
     thetas = fixed(family) if fixed is not None else []  # fail on a bad family before training
     refs = parse_references(config.references)
-    total = sum(r.steps for r in refs) + (config.iterations if method == "qd" else 0)
+    train = policies is None
+    total = (sum(r.steps for r in refs) if train else 0) + \
+        (config.iterations if method == "qd" else 0)
     with tqdm(total=total, desc=f"validation set ({method})", unit="step",
               disable=not progress, leave=False) as bar:
-        policies = train_references(family, refs, seed, config.chunk,
-                                    on_progress=lambda n: bar.update(n))
+        if train:
+            policies = train_references(family, refs, seed, config.chunk,
+                                        on_progress=lambda n: bar.update(n))
         evaluate = ReferenceEvaluator(family, policies, config.episodes, config.eval_seed)
         archive = None
         if method == "qd":
