@@ -78,7 +78,7 @@ def train_references(family: EnvFamily, references: Sequence[ReferenceSpec], see
         while student.steps_trained < ref.steps:
             before = student.steps_trained
             student.learn(family.sample(tasks), min(chunk, ref.steps - before))
-            if on_progress is not None:
-                on_progress(student.steps_trained - before)
+            if on_progress is not None:  # algorithms may round up to whole rollouts
+                on_progress(min(student.steps_trained, ref.steps) - before)
         policies.append(student.policy())
     return policies
