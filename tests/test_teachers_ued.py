@@ -1,7 +1,12 @@
+import json
+
 import numpy as np
 import pytest
 import torch
+from click.testing import CliRunner
 from gymnasium import spaces
+
+from utsd.cli import main
 
 from utsd.errors import UTSDError
 from utsd.experiments.run import run_sequence
@@ -281,3 +286,23 @@ def test_adversary_acts_in_a_worker_and_learns_in_the_main_process(bitflip):
     metrics = main.learn_from([record, record])
     assert metrics["adversary_updates"] == main.updates == 3 + 2 * len(record)
     assert any(not torch.equal(before[k], v) for k, v in main.policy.state_dict().items())
+
+
+def test_regret_of_a_dqn_student_uses_max_q(bitflip):
+    student = make_student(bitflip, parse_spec("dqn:learning_starts=10,buffer_size=500",
+                                               bitflip.student_defaults).with_seed(0))
+    est = estimate_regret(student, np.array([3.0]), 4, 0, "max_mc")
+    tr = collect_trajectories(student, np.array([3.0]), 4, 0)
+    assert est.score == pytest.approx(max_mc(tr.values, tr.mask, tr.returns.max()))
+
+
+@pytest.mark.parametrize("name", ["accel", "paired"])
+def test_utsd_run_with_a_ued_teacher_reports_its_costs(tmp_path, name):
+    out = tmp_path / name
+    res = CliRunner().invoke(main, ["run", "--teacher", name, "--out", str(out), "--budget", "64",
+                                    "--horizon", "2", "--eval-episodes", "5", "--no-progress",
+                                    "--student", TINY])
+    assert res.exit_code == 0, res.output
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["teacher"] == name and summary["evaluation_only_rollouts"] > 0
+    assert ("antagonist_sequence_steps" in summary) == (name == "paired")

@@ -26,7 +26,7 @@ from utsd.domains.base import EnvFamily, Theta
 from utsd.errors import UTSDError
 from utsd.teachers.base import Teacher, TeachingContext, Transition
 from utsd.teachers.level_sampler import LevelBuffer, LevelBufferConfig
-from utsd.teachers.regret import SCORE_FUNCTIONS, estimate_regret
+from utsd.teachers.regret import SCORE_FUNCTIONS, RegretEstimate, estimate_regret
 
 
 class PLRTeacher(Teacher):
@@ -98,7 +98,7 @@ class PLRTeacher(Teacher):
         }
 
     # ----------------------------------------------------------------- scoring
-    def _score(self, theta: Theta, previous_max_return: float = -np.inf):
+    def _score(self, theta: Theta, previous_max_return: float = -np.inf) -> RegretEstimate:
         """Regret estimate of the student on θ from evaluation rollouts (no training)."""
         est = estimate_regret(self.ctx.student, theta, self.regret_episodes,
                               int(self.ctx.rng.integers(2**31 - 1)), self.score_function,
