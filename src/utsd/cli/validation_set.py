@@ -9,7 +9,7 @@ import click
 from utsd.domains import make_family
 from utsd.errors import UTSDError
 from utsd.runtime import setup_process
-from utsd.validation.qd import QDConfig
+from utsd.validation.qd import DEFAULT_CELLS, QDConfig
 from utsd.validation.references import DEFAULT_REFERENCES
 from utsd.validation.sets import (FILENAME, HEATMAP, METHODS, build_validation_set, plot_archive,
                                   save_validation_set)
@@ -51,7 +51,7 @@ def _parse_grid(text: str | None) -> tuple[int, ...] | None:
 @click.option("--iterations", type=int, help=f"MAP-Elites rounds [{QDConfig.iterations}].")
 @click.option("--batch-size", type=int, help=f"θ asked per round [{QDConfig.batch_size}].")
 @click.option("--grid", help="Archive cells per behaviour measure, e.g. 10x10 "
-                             f"[{'x'.join(map(str, QDConfig.grid))}].")
+                             f"[{DEFAULT_CELLS} per measure].")
 @click.option("--sigma", type=float, help="Emitter step as a fraction of the θ range "
                                           f"[{QDConfig.sigma}].")
 @click.option("--episodes", type=int, help="Evaluation episodes per θ and reference "

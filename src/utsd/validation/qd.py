@@ -39,7 +39,7 @@ class QDConfig:
     size: int = 6                      # K, the most environments the validation set keeps
     iterations: int = 30               # MAP-Elites ask/tell rounds
     batch_size: int = 8                # θ asked per round
-    grid: tuple[int, ...] = (10, 10)   # archive cells per measure
+    grid: tuple[int, ...] | None = None  # archive cells per measure (None: 10 per measure)
     sigma: float = 0.25                # Gaussian emitter step, as a fraction of each θ range
     episodes: int = 30                 # evaluation episodes per θ and reference policy
     references: tuple[str, ...] = DEFAULT_REFERENCES  # SPEC@STEPS reference students
@@ -51,16 +51,19 @@ class QDConfig:
             val = getattr(self, key)
             if not isinstance(val, (int, np.integer)) or isinstance(val, bool) or val < 1:
                 raise UTSDError(f"validation-set {key}={val!r} must be a positive integer")
-        if not self.grid or any(not isinstance(g, (int, np.integer)) or g < 1 for g in self.grid):
+        if self.grid is not None and (not self.grid or any(
+                not isinstance(g, (int, np.integer)) or g < 1 for g in self.grid)):
             raise UTSDError(f"validation-set grid={self.grid!r} must be positive cell counts")
         if not 0.0 < float(self.sigma) <= 1.0:
             raise UTSDError(f"validation-set sigma={self.sigma!r} must lie in (0, 1]")
-        object.__setattr__(self, "grid", tuple(int(g) for g in self.grid))
+        if self.grid is not None:
+            object.__setattr__(self, "grid", tuple(int(g) for g in self.grid))
         object.__setattr__(self, "references", tuple(str(r) for r in self.references))
 
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
-        d["grid"], d["references"] = list(self.grid), list(self.references)
+        d["grid"] = None if self.grid is None else list(self.grid)
+        d["references"] = list(self.references)
         return d
 
     @classmethod
@@ -72,7 +75,7 @@ class QDConfig:
                             f"{', '.join(sorted(names))}")
         clean = dict(data)
         for key in ("grid", "references"):
-            if key in clean:
+            if clean.get(key) is not None:
                 clean[key] = tuple(clean[key])
         return cls(**clean)
 
@@ -156,13 +159,23 @@ class QDResult:
         return float(self.history[-1]["qd_score"]) if self.history else 0.0
 
 
-def make_archive(family: EnvFamily, grid: Sequence[int], seed: int) -> GridArchive:
+#: Archive cells per behaviour measure when the config does not set a grid.
+DEFAULT_CELLS = 10
+
+
+def grid_dims(grid: Sequence[int] | None, n_measures: int) -> tuple[int, ...]:
+    """The archive's cells per measure: ``grid``, or :data:`DEFAULT_CELLS` for each measure."""
+    return tuple(grid) if grid else (DEFAULT_CELLS,) * n_measures
+
+
+def make_archive(family: EnvFamily, grid: Sequence[int] | None, seed: int) -> GridArchive:
     """A grid archive over the family's behaviour-measure bounds."""
     bounds = family.measure_bounds
-    if len(grid) != len(bounds):
-        raise UTSDError(f"validation-set grid has {len(grid)} dimension(s) but {family.name} has "
+    dims = grid_dims(grid, len(bounds))
+    if len(dims) != len(bounds):
+        raise UTSDError(f"validation-set grid has {len(dims)} dimension(s) but {family.name} has "
                         f"{len(bounds)} behaviour measure(s): {', '.join(family.measure_names)}")
-    return GridArchive(solution_dim=family.theta_dim, dims=tuple(grid), ranges=bounds,
+    return GridArchive(solution_dim=family.theta_dim, dims=dims, ranges=bounds,
                        qd_score_offset=0.0, seed=seed)
 
 

@@ -29,8 +29,8 @@ import numpy as np
 from utsd.domains.base import EnvFamily, PolicyFn, Theta
 from utsd.errors import UTSDError, unknown_name
 from utsd.runtime.rundir import read_json, write_json_atomic
-from utsd.validation.qd import (QDConfig, ReferenceEvaluator, make_archive, map_elites,
-                                select_elites)
+from utsd.validation.qd import (QDConfig, ReferenceEvaluator, grid_dims, make_archive,
+                                map_elites, select_elites)
 from utsd.validation.references import parse_references, train_references
 
 METHODS = ("qd", "uniform", "all")
@@ -199,8 +199,7 @@ def build_validation_set(family: EnvFamily, method: str = "qd", config: QDConfig
     if method not in METHODS:
         raise unknown_name("validation method", method, METHODS)
     config = config or QDConfig()
-    if len(config.grid) != len(family.measure_bounds):
-        make_archive(family, config.grid, seed)  # raises the dimension-mismatch error
+    make_archive(family, config.grid, seed)  # a grid that does not fit the measures fails here
     fixed = {"qd": None, "all": all_thetas, "uniform": lambda f: uniform_thetas(f, config.size)
              }[method]
     thetas = fixed(family) if fixed is not None else []  # fail on a bad family before training
@@ -345,7 +344,7 @@ def plot_archive(vset: ValidationSet, path: str | os.PathLike) -> None:
     arc = vset.archive or {"measures": np.asarray(vset.measures).tolist(),
                            "objective": np.asarray(vset.objective).tolist()}
     bounds = np.asarray(vset.measure_bounds, float)
-    grid = list(vset.config.grid)
+    grid = list(grid_dims(vset.config.grid, len(bounds)))
     m_all = np.asarray(arc["measures"], float).reshape(len(arc["objective"]), -1)
     o_all = np.asarray(arc["objective"], float)
     m_set = np.asarray(vset.measures, float)
