@@ -203,3 +203,13 @@ def test_learning_matches_sb3_ppo_in_distribution():
     p = stats.mannwhitneyu(sb3_scores, ours).pvalue
     assert p > 0.01, (sb3_scores, ours.tolist())
     assert abs(np.mean(sb3_scores) - np.mean(ours)) < 0.1
+
+
+def test_run_config_checks_the_student_backend():
+    from utsd.experiments.run import RunConfig
+
+    RunConfig(student_backend="batched").resolve()
+    with pytest.raises(UTSDError, match="unknown student backend"):
+        RunConfig(student_backend="jax").resolve()
+    with pytest.raises(UTSDError, match="ppo only"):
+        RunConfig(student="dqn", student_backend="batched").resolve()

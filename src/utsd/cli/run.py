@@ -16,6 +16,8 @@ from utsd.experiments.run import RunConfig, execute_run
 @click.option("--teacher", help="Teacher: human (= fixed), dr, ...")
 @click.option("--student", help="Student spec, e.g. 'ppo:net=128x128,lr=3e-4,pretrain=5000', "
                                 "or a YAML file.")
+@click.option("--student-backend", type=click.Choice(["sb3", "batched"]),
+              help="sb3 (default) or batched: utsd's own PPO, same learning, faster.")
 @click.option("--seed", type=int, help="Seed of the student, the teacher and the run.")
 @click.option("--sequence", help="Fixed teacher only: comma-separated θ, e.g. 1,2,4,8,12.")
 @click.option("--budget", type=int, help="Student steps per environment (B).")
@@ -31,7 +33,7 @@ from utsd.experiments.run import RunConfig, execute_run
               help="Run directory for config.yaml and summary.json.")
 @click.option("--overwrite", is_flag=True, help="Replace an earlier run in --out.")
 @click.option("--progress/--no-progress", default=True, help="Show a progress bar.")
-def run(config_path, domain, teacher, student, seed, sequence, budget, horizon, epsilon,
+def run(config_path, domain, teacher, student, student_backend, seed, sequence, budget, horizon, epsilon,
         eval_episodes, validation, teacher_checkpoint, out, overwrite, progress):
     """Run one training sequence for one student and write OUT/summary.json."""
     config = RunConfig.from_yaml(config_path) if config_path else RunConfig()
@@ -40,6 +42,8 @@ def run(config_path, domain, teacher, student, seed, sequence, budget, horizon, 
                     eval_episodes=eval_episodes)
     if validation is not None:
         config.validation = validation
+    if student_backend is not None:
+        config.student_backend = student_backend
     if teacher_checkpoint is not None:
         config.teacher_checkpoint = teacher_checkpoint
     if sequence is not None:

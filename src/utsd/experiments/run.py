@@ -22,6 +22,7 @@ from utsd.runtime import derive_seed, prepare_run_dir, setup_process, write_json
 from utsd.runtime.checkpoint import resolve_checkpoint
 from utsd.runtime.rundir import write_yaml_atomic
 from utsd.students import Student, StudentSpec, make_student, parse_spec
+from utsd.students.sb3 import check_student_backend
 from utsd.teacher_mdp import TeacherMDP, TeacherMDPConfig
 from utsd.teachers import Teacher, TeachingContext, Transition, make_teacher
 from utsd.validation.sets import check_validation, resolve_validation
@@ -42,6 +43,9 @@ class RunConfig:
     validation: str = "default"
     #: A trainable teacher's checkpoint (``utsd train-teacher --out DIR`` or a checkpoint dir).
     teacher_checkpoint: str | None = None
+    #: Student backend: ``sb3`` (stable-baselines3) or ``batched`` (utsd's own PPO,
+    #: students/batched.py; learns like SB3 PPO, faster; ppo only).
+    student_backend: str = "sb3"
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any], source: str = "config") -> "RunConfig":
@@ -78,6 +82,7 @@ class RunConfig:
         spec = parse_spec(self.student, family.student_defaults).with_seed(
             derive_seed(self.seed, "student"))
         mdp = TeacherMDPConfig.from_dict(self.mdp)
+        check_student_backend(family, spec, self.student_backend)
         check_validation(family, self.validation)
         teacher = make_teacher(self.teacher, family, **self.teacher_options)
         if self.teacher_checkpoint is not None:
@@ -184,10 +189,12 @@ def execute_run(config: RunConfig, out: str, overwrite: bool = False,
                       {**config.to_dict(), "student": resolved.spec.to_dict(),
                        "mdp": dataclasses.asdict(resolved.mdp)})
     family, spec = resolved.family, resolved.spec
-    student = make_student(family, spec)
+    backend = config.student_backend
+    student = make_student(family, spec, backend)
     summary = run_sequence(
         family, resolved.teacher, student, resolved.mdp, config.seed,
         validation_set=validation_set,
-        make_student_fn=lambda s: make_student(family, spec.with_seed(s)), progress=progress)
+        make_student_fn=lambda s: make_student(family, spec.with_seed(s), backend),
+        progress=progress)
     write_json_atomic(out_dir / "summary.json", summary)
     return summary

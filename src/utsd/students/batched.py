@@ -185,6 +185,17 @@ def towers_forward(x: torch.Tensor, weights: Sequence[torch.Tensor]
 
 
 # --------------------------------------------------------------------------- population
+def check_batched_spec(family: EnvFamily, spec: StudentSpec) -> None:
+    """Raise :class:`UTSDError` unless this backend can train ``spec`` on ``family``."""
+    if spec.algo.lower() != "ppo":
+        raise UTSDError(f"the batched student backend supports ppo only, not {spec.algo!r}")
+    if not isinstance(family.action_space, spaces.Discrete):
+        raise UTSDError("the batched student backend needs a Discrete action space")
+    if spec.explore_steps is not None:
+        raise UTSDError("student key explore_steps: ppo has no ε-greedy exploration")
+    PPOHyper.from_spec(spec)
+
+
 class PPOPopulation:
     """``len(seeds)`` PPO students of one spec, trained and evaluated together.
 
@@ -193,10 +204,7 @@ class PPOPopulation:
     """
 
     def __init__(self, family: EnvFamily, spec: StudentSpec, seeds: Sequence[int]):
-        if spec.algo.lower() != "ppo":
-            raise UTSDError(f"the batched student backend supports ppo only, not {spec.algo!r}")
-        if not isinstance(family.action_space, spaces.Discrete):
-            raise UTSDError("the batched student backend needs a Discrete action space")
+        check_batched_spec(family, spec)
         if len(seeds) < 1:
             raise UTSDError("a student population needs at least one seed")
         self.family = family

@@ -123,18 +123,27 @@ class SB3Student(Student):
 STUDENT_BACKENDS = ("sb3", "batched")
 
 
+def check_student_backend(family: EnvFamily, spec: StudentSpec, backend: str) -> None:
+    """Raise :class:`UTSDError` unless ``backend`` can build ``spec`` for ``family``."""
+    if backend not in STUDENT_BACKENDS:
+        raise UTSDError(f"unknown student backend {backend!r}; choose one of: "
+                        f"{', '.join(STUDENT_BACKENDS)}")
+    if backend == "batched":
+        from utsd.students.batched import check_batched_spec
+
+        check_batched_spec(family, spec)
+
+
 def make_student(family: EnvFamily, spec: StudentSpec, backend: str = "sb3") -> Student:
     """Build a student for ``family`` from ``spec``.
 
     ``backend="batched"``: utsd's own population-batched PPO (students/batched.py), here as a
     population of one; build a :class:`~utsd.students.batched.PPOPopulation` to train many.
     """
-    if backend == "sb3":
-        return SB3Student(family, spec)
+    check_student_backend(family, spec, backend)
     if backend == "batched":
         from utsd.students.batched import PPOPopulation
 
         return PPOPopulation(family, spec, [spec.seed]).member(0)
-    raise UTSDError(f"unknown student backend {backend!r}; choose one of: "
-                    f"{', '.join(STUDENT_BACKENDS)}")
+    return SB3Student(family, spec)
 
