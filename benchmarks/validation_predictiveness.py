@@ -69,6 +69,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--size", type=int, default=QDConfig.size, help="K of the QD set")
     ap.add_argument("--out", help="write the sets, snapshots and correlations as JSON")
     args = ap.parse_args(argv)
+    sys.stdout.reconfigure(line_buffering=True)  # show progress when piped to a file
     setup_process()
     start = time.perf_counter()
     family = make_family("bitflip")

@@ -243,3 +243,20 @@ def test_run_uses_a_validation_set_file_and_rejects_bad_values(tmp_path, family,
     for bad in ("grid", str(tmp_path / "nope.json")):
         with pytest.raises(UTSDError, match="validation"):
             RunConfig(validation=bad).resolve()
+
+
+@pytest.mark.slow
+def test_default_bitflip_set_is_built_once_and_cached_for_runs(tmp_path, monkeypatch, family):
+    """The default builder (about a minute): spans easy to hard tasks, and runs share it."""
+    monkeypatch.setenv("UTSD_CACHE_DIR", str(tmp_path))
+    thetas = resolve_validation(family, "qd")
+    ms = [int(t[0]) for t in thetas]
+    assert len(ms) == QDConfig().size and ms[0] == 1 and ms[-1] >= 9
+    (cached,) = (tmp_path / "validation_sets").glob("bitflip-qd-*.json")
+    vset = load_validation_set(cached, family)
+    history = vset.archive["history"]
+    assert history[-1]["coverage"] > history[0]["coverage"]
+    assert history[-1]["qd_score"] > history[0]["qd_score"]
+    stamp = cached.stat().st_mtime_ns
+    assert [int(t[0]) for t in resolve_validation(family, "qd")] == ms
+    assert cached.stat().st_mtime_ns == stamp
