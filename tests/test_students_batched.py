@@ -213,3 +213,46 @@ def test_run_config_checks_the_student_backend():
         RunConfig(student_backend="jax").resolve()
     with pytest.raises(UTSDError, match="ppo only"):
         RunConfig(student="dqn", student_backend="batched").resolve()
+
+
+def test_one_ppo_update_matches_sb3_exactly(family):
+    """SB3's PPO.train and ours, from the same weights on SB3's rollout buffer (full-batch
+    minibatches, so shuffling cannot matter), end at the same weights: the losses, advantage
+    normalization, gradient clipping and Adam agree."""
+    from stable_baselines3 import PPO
+
+    spec = small_spec(family, "ppo:net=16x16,n_envs=4,n_steps=32,batch_size=128,n_epochs=3,"
+                              "lr=3e-3,ent_coef=0.01")
+    model = PPO("MlpPolicy", family.make_vec([m(3)] * 4, seed=0), n_steps=32, batch_size=128,
+                n_epochs=3, learning_rate=3e-3, ent_coef=0.01, seed=0,
+                policy_kwargs={"net_arch": [16, 16]})
+    pop = PPOPopulation(family, spec, [0])
+    pol = model.policy
+    towers = (pol.mlp_extractor.policy_net, pol.mlp_extractor.value_net)
+
+    def sb3_layers():
+        hidden = [[t[0], t[2]] for t in towers]
+        return [(hidden[0][j], hidden[1][j]) for j in range(2)] + [(pol.action_net,
+                                                                    pol.value_net)]
+
+    with torch.no_grad():
+        for j, (lin_pi, lin_vf) in enumerate(sb3_layers()):
+            w, b = pop.params[2 * j], pop.params[2 * j + 1]
+            w.zero_(), b.zero_()
+            for k, lin in enumerate((lin_pi, lin_vf)):
+                w[0, k, :, :lin.out_features] = lin.weight.T
+                b[0, k, 0, :lin.out_features] = lin.bias
+    model.learn(128)
+    rb = model.rollout_buffer  # flattened by SB3's get(): (n_steps · n_envs, ...)
+    buf = {"obs": torch.as_tensor(rb.observations)[None],
+           "actions": torch.as_tensor(rb.actions).long().reshape(1, -1),
+           "log_probs": torch.as_tensor(rb.log_probs).reshape(1, -1),
+           "advantages": torch.as_tensor(rb.advantages).reshape(1, -1),
+           "returns": torch.as_tensor(rb.returns).reshape(1, -1)}
+    pop._update(np.array([0]), buf)
+    for j, (lin_pi, lin_vf) in enumerate(sb3_layers()):
+        for k, lin in enumerate((lin_pi, lin_vf)):
+            ours_w = pop.params[2 * j][0, k, :, :lin.out_features].detach()
+            assert torch.allclose(ours_w, lin.weight.detach().T, atol=1e-5), (j, k)
+            ours_b = pop.params[2 * j + 1][0, k, 0, :lin.out_features].detach()
+            assert torch.allclose(ours_b, lin.bias.detach(), atol=1e-5), (j, k)
