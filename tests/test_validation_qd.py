@@ -8,7 +8,7 @@ from click.testing import CliRunner
 
 from conftest import perfect_policy, random_policy
 from utsd.cli import main
-from utsd.domains import make_family
+from utsd.domains import BitFlipFamily, EnvFamily, make_family
 from utsd.errors import UTSDError
 from utsd.experiments.run import RunConfig, execute_run
 from utsd.students import make_student, parse_spec
@@ -197,6 +197,35 @@ def test_cache_is_keyed_by_config_and_rebuilds_a_corrupt_entry(tmp_path, family)
     files[0].write_text("{ not json")
     third = cached_validation_set(family, "qd", config, seed=1, cache_dir=tmp_path)
     assert [t.tolist() for t in third.thetas] == [t.tolist() for t in first.thetas]
+
+
+class GenericMeasuresBitFlip(BitFlipFamily):
+    """Bit-Flipping with the base class's behaviour measures (success rate, normalized score)."""
+
+    measure_names = EnvFamily.measure_names
+    behavior = EnvFamily.behavior
+
+
+class LengthOnlyBitFlip(BitFlipFamily):
+    """Bit-Flipping described by one measure, episode length."""
+
+    measure_names = ("episode length / max_steps",)
+
+    def behavior(self, result):
+        return BitFlipFamily.behavior(self, result)[:, :1]
+
+
+@pytest.mark.parametrize("cls", [GenericMeasuresBitFlip, LengthOnlyBitFlip])
+def test_other_measure_sets_build_and_plot(tmp_path, cls):
+    fam = cls()
+    config = QDConfig(size=4, iterations=4, batch_size=4, episodes=5,
+                      references=("ppo@0", "ppo@512"))
+    vset = build_validation_set(fam, "qd", config, seed=0)
+    assert np.asarray(vset.measures).shape == (len(vset.thetas), len(fam.measure_names))
+    assert np.all((vset.measures >= 0.0) & (vset.measures <= 1.0))
+    assert vset.archive["history"][-1]["coverage"] > 0.0
+    plot_archive(vset, tmp_path / "archive.png")
+    assert (tmp_path / "archive.png").stat().st_size > 1000
 
 
 # ----------------------------------------------------------------- CLI and the run switch

@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
+from tqdm.auto import tqdm
 
 from utsd.domains.base import EnvFamily, PolicyFn, Theta
 from utsd.errors import UTSDError, unknown_name
@@ -194,15 +195,15 @@ def build_validation_set(family: EnvFamily, method: str = "qd", config: QDConfig
     ``policies`` replaces the trained references (e.g. to build several methods' sets under the
     same ones); ``config.references`` is then only recorded, not trained.
     """
-    from tqdm.auto import tqdm
-
     if method not in METHODS:
         raise unknown_name("validation method", method, METHODS)
     config = config or QDConfig()
     make_archive(family, config.grid, seed)  # a grid that does not fit the measures fails here
-    fixed = {"qd": None, "all": all_thetas, "uniform": lambda f: uniform_thetas(f, config.size)
-             }[method]
-    thetas = fixed(family) if fixed is not None else []  # fail on a bad family before training
+    # uniform and all are fixed by the family: fail on a bad family before training anything
+    if method == "all":
+        thetas = all_thetas(family)
+    elif method == "uniform":
+        thetas = uniform_thetas(family, config.size)
     refs = parse_references(config.references)
     train = policies is None
     total = (sum(r.steps for r in refs) if train else 0) + \
