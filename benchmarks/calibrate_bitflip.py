@@ -11,7 +11,7 @@ the first task after which a seed had mastered every m, and the wall time per ru
 
     python benchmarks/calibrate_bitflip.py --seeds 5 --student ppo
     python benchmarks/calibrate_bitflip.py --seeds 0,1 --sequences human,direct \\
-        --student ppo:lr=3e-4 --family-opt rest_bits=zeros --out calib.json
+        --student ppo:lr=3e-4 --family-opt rest_bits=random --out calib.json
 """
 
 from __future__ import annotations
@@ -153,7 +153,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--threshold", type=float, default=0.95,
                     help="'mastered' = normalized score ≥ this on every m (0.95)")
     ap.add_argument("--family-opt", action="append", default=[], metavar="KEY=VALUE",
-                    help="BitFlipFamily option, e.g. rest_bits=zeros (repeatable)")
+                    help="BitFlipFamily option, e.g. rest_bits=random (repeatable)")
     ap.add_argument("--workers", type=int, default=1, help="parallel processes (1)")
     ap.add_argument("--out", help="write all per-task scores and the summary as JSON here")
     args = ap.parse_args(argv)

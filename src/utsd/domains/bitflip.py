@@ -1,14 +1,18 @@
 """Bit-Flipping (Andrychowicz et al. 2017), parameterized by the number of free bits m.
 
 Task m ∈ {1..n}: the first m bits of the start and target vectors are uniformly random, the
-other n − m bits are random too but equal in both; the student flips one bit per step, gets
+other n − m bits are equal in both: zero (``rest_bits="zeros"``, the default) or random
+(``rest_bits="random"``); the student flips one bit per step, gets
 reward −1 per step and 0 on the step that reaches the target, which ends the episode; at most
 ``max_steps`` (= n) steps. Start and target always differ: if the draw makes them equal, one
 random free bit of the start is flipped.
 
 Observation: current ‖ target ‖ (current ⊕ target), as float32 in {0, 1}. The ⊕ block is the
 calibration choice documented in docs/results.md: without it no SB3 student learned the task,
-with or without a curriculum.
+with or without a curriculum. ``rest_bits="zeros"`` is the calibrated default too: with random
+rest bits the default PPO student did not master m ≥ 5 along the human sequence 1..12, with
+zero rest bits it does, while direct training on m = 12 still mostly fails (docs/results.md,
+"Bit-Flipping calibration").
 
 Normalized score of one episode (``bitflip_score``): with d the initial Hamming distance, a
 success after k flips has return R = −(k − 1), the optimum is R* = −(d − 1) and a failure gives
@@ -231,7 +235,7 @@ class BitFlipVecEnv(VecEnv):
         return [False] * len(list(self._get_indices(indices)))
 
 
-#: Calibrated student settings per algorithm (see docs/results.md, "Calibration").
+#: Calibrated student settings per algorithm (see docs/results.md, "Bit-Flipping calibration").
 STUDENT_DEFAULTS: dict[str, dict[str, Any]] = {
     "ppo": {"net": [64, 64], "lr": 1e-3, "n_envs": 8, "n_steps": 64, "batch_size": 128,
             "n_epochs": 10},
@@ -243,7 +247,11 @@ STUDENT_DEFAULTS: dict[str, dict[str, Any]] = {
 
 
 class BitFlipFamily(EnvFamily):
-    """The Bit-Flipping family: θ = (m,), the number of free bits, in 1..n_bits."""
+    """The Bit-Flipping family: θ = (m,), the number of free bits, in 1..n_bits.
+
+    ``rest_bits`` says what the n − m non-free bits hold (equal in start and target): ``"zeros"``
+    (default) or ``"random"``; ``xor_features`` appends current ⊕ target to the observation.
+    """
 
     name = "bitflip"
     integer_theta = True
@@ -312,7 +320,7 @@ class BitFlipFamily(EnvFamily):
         return [np.array([float(m)]) for m in range(1, self.n_bits + 1)]
 
     def student_defaults(self, algo: str) -> dict[str, Any]:
-        """The calibrated defaults (docs/results.md, "Calibration")."""
+        """The calibrated defaults (docs/results.md, "Bit-Flipping calibration")."""
         return dict(STUDENT_DEFAULTS.get(algo.lower(), {}))
 
     def make_env(self, theta: Theta) -> BitFlipEnv:
