@@ -13,6 +13,7 @@
 
     python benchmarks/validation_predictiveness.py
     python benchmarks/validation_predictiveness.py --budget 1000 --stages 0,4,8,12 --out p.json
+    python benchmarks/validation_predictiveness.py --reference ppo@0 --reference dqn@24000 ...
 """
 
 from __future__ import annotations
@@ -67,17 +68,20 @@ def main(argv: list[str] | None = None) -> int:
                     help="snapshot after this many tasks of the human sequence")
     ap.add_argument("--episodes", type=int, default=100, help="evaluation episodes per θ")
     ap.add_argument("--size", type=int, default=QDConfig.size, help="K of the QD set")
+    ap.add_argument("--reference", action="append", metavar="SPEC@STEPS",
+                    help="reference student (repeatable; default: the builder's)")
     ap.add_argument("--out", help="write the sets, snapshots and correlations as JSON")
     args = ap.parse_args(argv)
     sys.stdout.reconfigure(line_buffering=True)  # show progress when piped to a file
     setup_process()
     start = time.perf_counter()
     family = make_family("bitflip")
-    config = QDConfig(size=args.size)
+    config = QDConfig(size=args.size, **({"references": tuple(args.reference)}
+                                         if args.reference else {}))
     policies = train_references(family, parse_references(config.references), args.seed,
                                 config.chunk)
     sets = {"qd": build_validation_set(family, "qd", config, args.seed, policies=policies)}
-    uniform_config = QDConfig(size=len(sets["qd"].thetas))
+    uniform_config = QDConfig(size=len(sets["qd"].thetas), references=config.references)
     sets["uniform"] = build_validation_set(family, "uniform", uniform_config, args.seed,
                                            policies=policies)
     sets["all"] = build_validation_set(family, "all", config, args.seed, policies=policies)
