@@ -23,7 +23,11 @@ def _table(results: dict) -> None:
               help="YAML comparison config (e.g. configs/compare_bitflip.yaml); flags override.")
 @click.option("--domain", help="Environment family.")
 @click.option("--teachers", help="Comma-separated teachers (default: all).")
-@click.option("--students", help="Held-out student specs separated by ';'.")
+@click.option("--students", help="Held-out students: a population split (heldout) or specs "
+                                 "separated by ';'.")
+@click.option("--population", help="Population file (name or YAML) for training and held-out "
+                                   "students.")
+@click.option("--validation", help="Validation set: default, qd, uniform, all, or a file.")
 @click.option("--seeds", type=int, help="Independent seeds per teacher.")
 @click.option("--budget", type=int, help="Student steps per environment (B).")
 @click.option("--horizon", type=int, help="Maximum sequence length (H).")
@@ -34,7 +38,7 @@ def _table(results: dict) -> None:
 @click.option("--resume", is_flag=True, help="Skip finished runs in --out and continue.")
 @click.option("--overwrite", is_flag=True, help="Replace an earlier comparison in --out.")
 @click.option("--progress/--no-progress", default=True, help="Show progress bars.")
-def compare(config_path, domain, teachers, students, seeds, budget, horizon, eval_episodes,
+def compare(config_path, domain, teachers, students, population, validation, seeds, budget, horizon, eval_episodes,
             train_episodes, workers, out, resume, overwrite, progress):
     """Run every teacher on the same held-out students and seeds; write results and a report."""
     config = CompareConfig.from_yaml(config_path) if config_path else CompareConfig()
@@ -43,7 +47,12 @@ def compare(config_path, domain, teachers, students, seeds, budget, horizon, eva
     if teachers:
         config.teachers = [t.strip() for t in teachers.split(",") if t.strip()]
     if students:
-        config.students = [s.strip() for s in students.split(";") if s.strip()]
+        config.students = (students.strip() if students.strip() in ("heldout", "train")
+                           else [s.strip() for s in students.split(";") if s.strip()])
+    if population:
+        config.population = population
+    if validation:
+        config.validation = validation
     if seeds is not None:
         config.seeds = seeds
     for key, val in (("budget", budget), ("horizon", horizon), ("eval_episodes", eval_episodes)):

@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import shutil
 from typing import Any, Callable, Mapping
 
 import yaml
@@ -30,9 +31,11 @@ from utsd.errors import UTSDError
 from utsd.runtime import derive_seed, prepare_run_dir, setup_process, write_json_atomic
 from utsd.runtime.executor import make_executor
 from utsd.runtime.rundir import write_yaml_atomic
-from utsd.students import make_student, parse_spec
+from utsd.students import StudentSpec, make_student, parse_spec
+from utsd.students.population import load_population
 from utsd.teacher_mdp import TeacherMDPConfig
 from utsd.teachers import TEACHERS, make_teacher
+from utsd.validation.sets import check_validation, resolve_validation
 
 ALL_TEACHERS = ["human", "dr", "minimax", "paired", "plr", "accel", "single-task", "meta"]
 
@@ -45,9 +48,15 @@ class CompareConfig:
     domain_options: dict[str, Any] = dataclasses.field(default_factory=dict)
     teachers: list[str] = dataclasses.field(default_factory=lambda: list(ALL_TEACHERS))
     teacher_options: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
-    students: list[Any] = dataclasses.field(default_factory=lambda: ["ppo"])
+    #: Held-out students: a population split name ("heldout") or a list of specs.
+    students: Any = "heldout"
+    #: Population file (name or YAML path) for the training and held-out students.
+    population: str | None = None
     seeds: int = 5
     mdp: dict[str, Any] = dataclasses.field(default_factory=dict)
+    #: Validation set shared by every teacher: default, qd, uniform, all, or a file.
+    validation: str = "default"
+    #: Settings of teacher training (``episodes``, ``workers``, ``checkpoint_every``).
     train: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     @classmethod
@@ -84,11 +93,21 @@ class CompareConfig:
         unknown = sorted(set(self.teacher_options) - set(self.teachers))
         if unknown:
             raise UTSDError(f"teacher_options for teachers not compared: {', '.join(unknown)}")
+        self.held_out_specs(family)
+        TeacherMDPConfig.from_dict(self.mdp)
+        check_validation(family, self.validation)
+        unknown = sorted(set(self.train) - {"episodes", "workers", "checkpoint_every"})
+        if unknown:
+            raise UTSDError(f"train: unknown key(s) {', '.join(unknown)}; valid keys: "
+                            "checkpoint_every, episodes, workers")
+
+    def held_out_specs(self, family) -> list[StudentSpec]:
+        """The held-out students every teacher is measured on."""
+        if isinstance(self.students, str):
+            return list(load_population(family, self.students, self.population).members)
         if not self.students:
             raise UTSDError("no held-out students")
-        for s in self.students:
-            parse_spec(s, family.student_defaults)
-        TeacherMDPConfig.from_dict(self.mdp)
+        return [parse_spec(s, family.student_defaults) for s in self.students]
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -119,6 +138,7 @@ def run_job(job: dict[str, Any]) -> dict[str, Any]:
 
         summary = run_sequence(
             family, teacher, make_student(family, spec), mdp, job["run_seed"],
+            validation_set=job["validation_set"],
             make_student_fn=lambda s: make_student(family, spec.with_seed(s)), on_step=on_step)
     summary.update({"teacher_seed": job["teacher_seed"], "student_index": job["student_index"],
                     "checkpoint": job.get("checkpoint")})
@@ -127,15 +147,14 @@ def run_job(job: dict[str, Any]) -> dict[str, Any]:
             "final_test_score": summary["final_test_score"]}
 
 
-def plan_runs(config: CompareConfig, root: str,
-              checkpoints: Mapping[tuple[str, int], str]) -> list[dict[str, Any]]:
+def plan_runs(config: CompareConfig, root: str, checkpoints: Mapping[tuple[str, int], str],
+              validation_set: list[Any]) -> list[dict[str, Any]]:
     """Every (teacher, seed, held-out student) job of the comparison."""
     family = make_family(config.domain, **config.domain_options)
     jobs = []
     for teacher in config.teachers:
         for k in range(config.seeds):
-            for i, text in enumerate(config.students):
-                spec = parse_spec(text, family.student_defaults)
+            for i, spec in enumerate(config.held_out_specs(family)):
                 jobs.append({
                     "domain": config.domain, "domain_options": config.domain_options,
                     "teacher": teacher, "teacher_options": config.teacher_options.get(teacher, {}),
@@ -143,12 +162,39 @@ def plan_runs(config: CompareConfig, root: str,
                     "student_seed": derive_seed(k, "heldout-student", i),
                     "run_seed": derive_seed(k, "run", i), "teacher_seed": k,
                     "mdp": config.mdp, "checkpoint": checkpoints.get((teacher, k)),
+                    "validation_set": validation_set,
                     "out": os.path.join(root, "runs", teacher, f"seed{k}", f"{i}-{spec.label}"),
                 })
     return jobs
 
 
-TrainFn = Callable[[CompareConfig, str, int, str, bool], str]
+TrainFn = Callable[[CompareConfig, str, int, str, bool, list], str]
+
+
+def train_for_comparison(config: CompareConfig, teacher: str, seed: int, out: str,
+                         resume: bool, validation_set: list[Any]) -> str:
+    """Train ``teacher`` with seed ``seed`` on the training population; return its checkpoint.
+
+    With ``resume`` a finished training is reused and an interrupted one continues.
+    """
+    from utsd.experiments.train import TrainConfig, train_teacher
+    from utsd.runtime.checkpoint import resolve_checkpoint
+
+    train_cfg = TrainConfig(
+        domain=config.domain, domain_options=config.domain_options, teacher=teacher,
+        teacher_options=config.teacher_options.get(teacher, {}), population=config.population,
+        validation_set=validation_set, mdp=config.mdp, seed=seed, **config.train)
+    started = os.path.isfile(os.path.join(out, "config.yaml"))
+    if resume and started:
+        metrics = os.path.join(out, "metrics.jsonl")
+        done = sum(1 for _ in open(metrics)) if os.path.isfile(metrics) else 0
+        if done >= train_cfg.episodes:
+            try:
+                return str(resolve_checkpoint(out))
+            except UTSDError:
+                pass
+    train_teacher(train_cfg, out, resume=resume and started, progress=False)
+    return str(resolve_checkpoint(out))
 
 
 def run_comparison(config: CompareConfig, root: str, *, workers: int | None = None,
@@ -166,16 +212,20 @@ def run_comparison(config: CompareConfig, root: str, *, workers: int | None = No
                             "the same settings or choose another --out")
     else:
         prepare_run_dir(root, overwrite=overwrite)
+        if overwrite:  # replacing an earlier comparison: its runs and trained teachers go too
+            for sub in ("runs", "train", "figures"):
+                shutil.rmtree(os.path.join(root, sub), ignore_errors=True)
     write_yaml_atomic(os.path.join(root, "config.yaml"), config.to_dict())
+    family = make_family(config.domain, **config.domain_options)
+    validation_set = [family.theta_to_json(t) for t in
+                      resolve_validation(family, config.validation, progress=progress)]
     checkpoints: dict[tuple[str, int], str] = {}
     to_train = [(t, k) for t in config.teachers if trainable(t) for k in range(config.seeds)]
-    if to_train:
-        if train_fn is None:
-            from utsd.experiments.train import train_for_comparison as train_fn
-        for teacher, k in tqdm(to_train, desc="train teachers", disable=not progress):
-            out = os.path.join(root, "train", teacher, f"seed{k}")
-            checkpoints[(teacher, k)] = train_fn(config, teacher, k, out, resume)
-    jobs = plan_runs(config, root, checkpoints)
+    train_fn = train_fn or train_for_comparison
+    for teacher, k in tqdm(to_train, desc="train teachers", disable=not progress or not to_train):
+        out = os.path.join(root, "train", teacher, f"seed{k}")
+        checkpoints[(teacher, k)] = train_fn(config, teacher, k, out, resume, validation_set)
+    jobs = plan_runs(config, root, checkpoints, validation_set)
     todo = [j for j in jobs if not os.path.isfile(os.path.join(j["out"], "summary.json"))]
     executor = make_executor(workers)
     with tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc="runs", unit="run",
