@@ -92,3 +92,22 @@ def test_aggregate_means_over_students_then_seeds():
     assert stats["sequence_length_mean"] == pytest.approx(np.mean([2.5, 3.0]))
     assert stats["sequence_length_sd"] == pytest.approx(np.std([2.5, 3.0], ddof=1))
     assert np.allclose(stats["score_matrix"], [[1.0, 0.5], [0.2, 0.4]])
+
+
+def test_compare_trains_learning_teachers_and_uses_their_checkpoints(tmp_path):
+    out = tmp_path / "cmp"
+    args = ["compare", "--teachers", "human,meta", "--seeds", "1", "--students",
+            "ppo:n_envs=2,n_steps=32,batch_size=32,n_epochs=1", "--budget", "64", "--horizon",
+            "2", "--eval-episodes", "5", "--train-episodes", "2", "--workers", "1",
+            "--no-progress", "--out", str(out)]
+    res = CliRunner().invoke(main, args)
+    assert res.exit_code == 0, res.output
+    assert len((out / "train" / "meta" / "seed0" / "metrics.jsonl").read_text().splitlines()) == 2
+    meta_runs = [r for r in load_runs(str(out)) if r["teacher"] == "meta"]
+    assert len(meta_runs) == 1 and "train/meta/seed0" in meta_runs[0]["checkpoint"]
+    # resuming a finished comparison trains nothing more and redoes no run
+    before = summaries(out)
+    res = CliRunner().invoke(main, args + ["--resume"])
+    assert res.exit_code == 0, res.output
+    assert summaries(out) == before
+    assert len((out / "train" / "meta" / "seed0" / "metrics.jsonl").read_text().splitlines()) == 2

@@ -64,6 +64,8 @@ def compare(config_path, domain, teachers, students, population, validation, see
         if train_episodes < 1:
             raise UTSDError(f"--train-episodes={train_episodes} must be positive")
         config.train["episodes"] = train_episodes
+    if workers is not None:
+        config.train.setdefault("workers", workers)
     results = run_comparison(config, out, workers=workers, resume=resume, overwrite=overwrite,
                              progress=progress)
     _table(results)
