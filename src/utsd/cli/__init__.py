@@ -30,6 +30,7 @@ def main() -> None:
 
 
 from utsd.cli import compare as _compare  # noqa: E402
+from utsd.cli import demo as _demo  # noqa: E402
 from utsd.cli import run as _run  # noqa: E402
 from utsd.cli import train_teacher as _train_teacher  # noqa: E402
 from utsd.cli import transfer as _transfer  # noqa: E402
@@ -41,5 +42,6 @@ main.add_command(_transfer.transfer)
 main.add_command(_compare.compare)
 main.add_command(_compare.report)
 main.add_command(_validation_set.validation_set)
+main.add_command(_demo.demo)
 
 __all__ = ["main"]
