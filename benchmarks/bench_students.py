@@ -59,8 +59,19 @@ FINAL_SEED = 777
 
 
 def peak_rss_mib() -> float:
-    """Peak resident memory of this process (Linux reports ru_maxrss in KiB)."""
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    """Peak resident memory of this process in MiB.
+
+    Linux's VmHWM where there is one: ``getrusage``'s ru_maxrss survives fork + exec, so a
+    spawned worker would report its parent's peak if that was larger.
+    """
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB on Linux
 
 
 def final_test_score(family, policy) -> float:
