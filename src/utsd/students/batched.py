@@ -30,7 +30,7 @@ import dataclasses
 import json
 import math
 import os
-from typing import Any, Sequence
+from typing import Sequence
 
 import numpy as np
 import torch
@@ -245,8 +245,8 @@ class PPOPopulation:
             raise UTSDError(f"learn: expected {self.size} θ (None to skip a member), "
                             f"got {len(thetas)}")
         active = np.array([i for i, t in enumerate(thetas) if t is not None], dtype=np.int64)
-        for i in active:
-            theta = self.family.validate(thetas[i], bounds="any")
+        valid = {i: self.family.validate(thetas[i], bounds="any") for i in active}
+        for i, theta in valid.items():
             self._last_obs[i] = self.vecs[i].set_thetas([theta] * self.n_envs)
             self._last_starts[i] = 1.0
         before = self.steps.copy()
