@@ -40,6 +40,11 @@ class VecTeacherMDP:
         self.sequences: list[list[Theta]] = [[] for _ in range(self.num_envs)]
         self._obs = np.zeros((self.num_envs, self.observation_space.shape[0]), dtype=np.float32)
 
+    @property
+    def mdp(self) -> TeacherMDP:
+        """The single teacher MDP whose validation/test sets and config every member shares."""
+        return self._mdp
+
     def _measure(self, i: int) -> tuple[np.ndarray, dict[str, Any]]:
         student = self.population.member(i)
         enc, test = self._mdp.measure(student, self.config.track_test)

@@ -25,22 +25,32 @@ from utsd.experiments.train import TrainConfig, load_train_config, train_teacher
 @click.option("--epsilon", type=float, help="Competence threshold: every validation score ≥ 1−ε.")
 @click.option("--eval-episodes", type=int, help="Evaluation episodes per validation/test env.")
 @click.option("--seed", type=int, default=None, help="Seed of the whole training run.")
+@click.option("--student-backend", type=click.Choice(["sb3", "batched"]), default=None,
+              help="sb3: one SB3 student per episode; batched: --batch-students PPO students "
+                   "taught in lockstep and trained together (much faster; PPO members only).")
+@click.option("--batch-students", type=int, default=None,
+              help="Students per lockstep batch with --student-backend batched (default 16).")
 @click.option("--progress/--no-progress", default=True, help="Show a progress bar.")
 def train_teacher_cmd(domain, teacher, population, out, episodes, workers, checkpoint_every,
-                      resume, budget, horizon, epsilon, eval_episodes, seed, progress):
+                      resume, budget, horizon, epsilon, eval_episodes, seed, student_backend,
+                      batch_students, progress):
     """Train a teacher (e.g. the PEARL meta-teacher) and write checkpoints into OUT."""
     mdp_flags = {"budget": budget, "horizon": horizon, "epsilon": epsilon,
                  "eval_episodes": eval_episodes}
     if resume:
         given = {k: v for k, v in {"domain": domain, "teacher": teacher, "population": population,
-                                   "seed": seed, **mdp_flags}.items() if v is not None}
+                                   "seed": seed, "student_backend": student_backend,
+                                   "batch_students": batch_students, **mdp_flags}.items()
+                 if v is not None}
         if given:
             raise UTSDError(f"--resume continues the run as configured; drop "
                             f"{', '.join('--' + k.replace('_', '-') for k in given)}")
         config = load_train_config(out)
     else:
         config = TrainConfig(domain=domain or "bitflip", teacher=teacher or "meta",
-                             population=population, seed=seed or 0)
+                             population=population, seed=seed or 0,
+                             student_backend=student_backend or "sb3",
+                             batch_students=batch_students or 16)
         for key, val in mdp_flags.items():
             if val is not None:
                 config.mdp[key] = val

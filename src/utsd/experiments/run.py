@@ -105,6 +105,68 @@ class ResolvedRun:
     teacher: Teacher
 
 
+class SequenceRecord:
+    """Collects one training sequence's rows and turns them into its ``summary.json``.
+
+    Shared by :func:`run_sequence` (one student) and lockstep collection over a population.
+    """
+
+    def __init__(self, family: EnvFamily, teacher: Teacher, student: Student,
+                 mdp: TeacherMDP, seed: int, obs: np.ndarray, info: dict[str, Any]):
+        self.family, self.teacher, self.student, self.mdp, self.seed = (
+            family, teacher, student, mdp, seed)
+        self.initial_validation = float(np.mean(obs))
+        self.initial_test = info.get("test_score")
+        self.rows: list[dict[str, Any]] = []
+        self.start = time.perf_counter()
+
+    def add(self, next_obs: np.ndarray, reward: float, info: dict[str, Any]) -> dict[str, Any]:
+        row = {
+            "step": info["t"],
+            "theta": self.family.theta_to_json(info["theta"]),
+            "validation_score": float(np.mean(next_obs)),
+            "test_score": info.get("test_score"),
+            "reward": float(reward),
+            "student_steps": info["student_steps"],
+        }
+        self.rows.append(row)
+        return row
+
+    def summary(self, terminated: bool, obs: np.ndarray, info: dict[str, Any],
+                teacher_metrics: dict[str, Any]) -> dict[str, Any]:
+        family, rows, cfg = self.family, self.rows, self.mdp.config
+        test_scores = [r["test_score"] for r in rows]
+        return {
+            "domain": family.name,
+            "teacher": self.teacher.name,
+            "student": self.student.spec.to_string(),
+            "student_label": self.student.spec.label,
+            "seed": self.seed,
+            "sequence": [r["theta"] for r in rows],
+            "sequence_length": len(rows),
+            "terminated": bool(terminated),
+            "horizon": cfg.horizon,
+            "budget": cfg.budget,
+            "initial_validation_score": self.initial_validation,
+            "initial_test_score": self.initial_test,
+            "validation_scores": [r["validation_score"] for r in rows],
+            "validation_encoding": [float(v) for v in obs],
+            "test_scores": test_scores,
+            "final_test_score": test_scores[-1] if test_scores else None,
+            "final_test_scores_per_theta": (
+                {str(family.theta_to_json(t)): float(s)
+                 for t, s in zip(self.mdp.test_set, info["test_scores"])}
+                if "test_scores" in info else None),
+            "rewards": [r["reward"] for r in rows],
+            "return": float(sum(r["reward"] for r in rows)),
+            "student_steps": self.student.steps_trained,
+            "validation_set": [family.theta_to_json(t) for t in self.mdp.validation_set],
+            "teacher_metrics": teacher_metrics,
+            **self.teacher.extra_summary(),
+            "wall_seconds": time.perf_counter() - self.start,
+        }
+
+
 def run_sequence(family: EnvFamily, teacher: Teacher, student: Student,
                  mdp_config: TeacherMDPConfig, seed: int, *,
                  validation_set: list | None = None,
@@ -112,16 +174,11 @@ def run_sequence(family: EnvFamily, teacher: Teacher, student: Student,
                  progress: bool = False, on_step: Callable[[dict], None] | None = None
                  ) -> dict[str, Any]:
     """Let ``teacher`` design one training sequence for ``student``; return the summary."""
-    start = time.perf_counter()
     val = validation_set if validation_set is not None else family.default_validation_set()
     mdp = TeacherMDP(family, None, val, mdp_config)
     obs, info = mdp.reset(seed=seed, options={"student": student})
-    ctx = TeachingContext(family, student, mdp_config, mdp.validation_set,
-                          np.random.default_rng(derive_seed(seed, "teacher")), make_student_fn)
-    teacher.begin(ctx)
-    initial_val = float(np.mean(obs))
-    initial_test = info.get("test_score")
-    rows: list[dict[str, Any]] = []
+    record = SequenceRecord(family, teacher, student, mdp, seed, obs, info)
+    teacher.begin(teaching_context(family, student, mdp, seed, make_student_fn))
     terminated = truncated = False
     bar = tqdm(total=mdp_config.horizon, desc=f"{teacher.name}", unit="env", disable=not progress,
                leave=False)
@@ -130,52 +187,20 @@ def run_sequence(family: EnvFamily, teacher: Teacher, student: Student,
             action = teacher.act(obs, info)
             next_obs, reward, terminated, truncated, info = mdp.step(action)
             teacher.observe(Transition(obs, action, reward, next_obs, terminated, truncated, info))
-            row = {
-                "step": info["t"],
-                "theta": family.theta_to_json(info["theta"]),
-                "validation_score": float(np.mean(next_obs)),
-                "test_score": info.get("test_score"),
-                "reward": reward,
-                "student_steps": info["student_steps"],
-            }
-            rows.append(row)
+            row = record.add(next_obs, reward, info)
             if on_step is not None:
                 on_step(row)
             bar.update(1)
             bar.set_postfix(theta=row["theta"], val=f"{row['validation_score']:.2f}")
             obs = next_obs
-    teacher_metrics = teacher.end()
-    wall = time.perf_counter() - start
-    test_scores = [r["test_score"] for r in rows]
-    return {
-        "domain": family.name,
-        "teacher": teacher.name,
-        "student": student.spec.to_string(),
-        "student_label": student.spec.label,
-        "seed": seed,
-        "sequence": [r["theta"] for r in rows],
-        "sequence_length": len(rows),
-        "terminated": bool(terminated),
-        "horizon": mdp_config.horizon,
-        "budget": mdp_config.budget,
-        "initial_validation_score": initial_val,
-        "initial_test_score": initial_test,
-        "validation_scores": [r["validation_score"] for r in rows],
-        "validation_encoding": [float(v) for v in obs],
-        "test_scores": test_scores,
-        "final_test_score": test_scores[-1] if test_scores else None,
-        "final_test_scores_per_theta": (
-            {str(family.theta_to_json(t)): float(s)
-             for t, s in zip(mdp.test_set, info["test_scores"])}
-            if "test_scores" in info else None),
-        "rewards": [r["reward"] for r in rows],
-        "return": float(sum(r["reward"] for r in rows)),
-        "student_steps": student.steps_trained,
-        "validation_set": [family.theta_to_json(t) for t in mdp.validation_set],
-        "teacher_metrics": teacher_metrics,
-        **teacher.extra_summary(),
-        "wall_seconds": wall,
-    }
+    return record.summary(terminated, obs, info, teacher.end())
+
+
+def teaching_context(family: EnvFamily, student: Student, mdp: TeacherMDP, seed: int,
+                     make_student_fn: Callable[[int], Student] | None = None) -> TeachingContext:
+    """The context a teacher gets for the sequence with run seed ``seed``."""
+    return TeachingContext(family, student, mdp.config, mdp.validation_set,
+                           np.random.default_rng(derive_seed(seed, "teacher")), make_student_fn)
 
 
 def execute_run(config: RunConfig, out: str, overwrite: bool = False,

@@ -47,7 +47,7 @@ from utsd.runtime import (derive_seed, prepare_run_dir, read_json, setup_process
 from utsd.runtime.checkpoint import CHECKPOINTS, LATEST, resolve_checkpoint
 from utsd.runtime.executor import default_workers, make_executor
 from utsd.students import make_student, parse_spec
-from utsd.students.population import load_population
+from utsd.students.population import Population, load_population
 from utsd.teacher_mdp import TeacherMDPConfig
 from utsd.teachers import Teacher, make_teacher
 
@@ -71,8 +71,18 @@ class TrainConfig:
     workers: int | None = None
     checkpoint_every: int = 10
     seed: int = 0
+    #: "sb3": one SB3 student per episode (serial or in worker processes); "batched": the
+    #: teacher teaches ``batch_students`` PPO students of one spec in lockstep, trained together
+    #: by the population-batched backend (PPO members of the population only).
+    student_backend: str = "sb3"
+    batch_students: int = 16
 
     def __post_init__(self) -> None:
+        if self.student_backend not in ("sb3", "batched"):
+            raise UTSDError(f"unknown student backend {self.student_backend!r}; choose one of: "
+                            "batched, sb3")
+        if not isinstance(self.batch_students, int) or self.batch_students < 1:
+            raise UTSDError(f"batch_students={self.batch_students!r} must be a positive integer")
         for key in ("episodes", "checkpoint_every"):
             val = getattr(self, key)
             if not isinstance(val, int) or isinstance(val, bool) or val < 1:
@@ -127,7 +137,11 @@ class TeacherTrainer:
             raise UTSDError(f"teacher {config.teacher!r} does not learn; train-teacher needs a "
                             "trainable teacher (meta, single-task, ...)")
         self.workers = config.workers or default_workers()
-        if self.workers > 1 and not all(hasattr(self.teacher, m) for m in PARALLEL_API):
+        if config.student_backend == "batched":
+            self.workers = 1  # one process trains the whole population
+            self.population = batchable(self.family, self.population)
+        needs_actors = self.workers > 1 or config.student_backend == "batched"
+        if needs_actors and not all(hasattr(self.teacher, m) for m in PARALLEL_API):
             raise UTSDError(f"teacher {config.teacher!r} cannot collect episodes in worker "
                             "processes; use --workers 1")
         self.episodes_done = 0
@@ -211,6 +225,22 @@ class TeacherTrainer:
         return [{**summary, "member": m, "teacher_metrics": metrics}
                 for (summary, _), m in zip(results, members)]
 
+    def _run_lockstep(self, episodes: list[int]) -> list[dict[str, Any]]:
+        """A batch of episodes with one spec's students, trained together in this process."""
+        from utsd.experiments.lockstep import collect_lockstep
+
+        self.teacher.build(len(self.validation_set))
+        member, spec = self.population.sample(self.config.seed, episodes[0])
+        results = collect_lockstep(
+            self.family, self.config.teacher, self.config.teacher_options,
+            self.teacher.policy_state(), spec,
+            [derive_seed(self.config.seed, "student", e) for e in episodes],
+            [derive_seed(self.config.seed, "episode", e) for e in episodes],
+            self.mdp, self.validation_set)
+        metrics = self.teacher.learn_from([rec for _, rec in results])
+        return [{**summary, "member": member, "teacher_metrics": metrics}
+                for summary, _ in results]
+
     def _log(self, episode: int, summary: dict[str, Any], wall: float) -> dict[str, Any]:
         self.teacher_steps += summary["sequence_length"]
         row = {
@@ -244,7 +274,11 @@ class TeacherTrainer:
         with bar, make_executor(self.workers) as executor:
             while self.episodes_done < total:
                 batch_start = time.perf_counter()
-                if self.workers == 1:
+                if self.config.student_backend == "batched":
+                    eps = list(range(self.episodes_done,
+                                     min(total, self.episodes_done + self.config.batch_students)))
+                    summaries = self._run_lockstep(eps)
+                elif self.workers == 1:
                     eps = [self.episodes_done]
                     summaries = [self._run_serial(self.episodes_done)]
                 else:
@@ -265,6 +299,24 @@ class TeacherTrainer:
         return {"episodes_done": self.episodes_done, "teacher_steps": self.teacher_steps,
                 "wall_seconds": time.perf_counter() - start,
                 "checkpoint": str(resolve_checkpoint(self.out))}
+
+
+def batchable(family, population: Population) -> Population:
+    """The members of ``population`` that the population-batched backend can train."""
+    from utsd.students.batched import check_batched_spec
+
+    keep = []
+    for spec, weight in zip(population.members, population.weights):
+        try:
+            check_batched_spec(family, spec)
+        except UTSDError:
+            continue
+        keep.append((spec, weight))
+    if not keep:
+        raise UTSDError(f"population {population.name} has no member the batched backend can "
+                        "train (PPO only); use --student-backend sb3")
+    return Population(population.name + "(batched)", tuple(s for s, _ in keep),
+                      tuple(w for _, w in keep))
 
 
 def load_train_config(out: str | os.PathLike) -> TrainConfig:

@@ -1,0 +1,49 @@
+import json
+
+import numpy as np
+from click.testing import CliRunner
+
+from utsd.cli import main
+from utsd.experiments.lockstep import collect_lockstep
+from utsd.students import parse_spec
+from utsd.teacher_mdp import TeacherMDPConfig
+from utsd.teachers import make_teacher
+
+TINY = TeacherMDPConfig(budget=128, horizon=3, eval_episodes=5)
+
+
+def test_lockstep_episodes_match_the_teacher_mdp_protocol(bitflip):
+    teacher = make_teacher("meta", bitflip)
+    teacher.build(12)
+    spec = parse_spec("ppo:n_envs=2,n_steps=32,batch_size=32,n_epochs=1",
+                      bitflip.student_defaults)
+    results = collect_lockstep(bitflip, "meta", {}, teacher.policy_state(), spec, [1, 2, 3],
+                               [10, 11, 12], TINY, bitflip.test_set())
+    assert len(results) == 3
+    for summary, record in results:
+        assert summary["sequence_length"] == 3 and len(summary["test_scores"]) == 3
+        assert summary["return"] == sum(summary["rewards"])
+        assert np.allclose(summary["rewards"], np.array(summary["validation_scores"]) - 1.0)
+        assert record["obs"].shape == (3, 12) and record["rew"].shape[0] == 3
+    # members are different students: their seeds give different sequences or scores
+    assert len({json.dumps(s["validation_scores"]) for s, _ in results}) > 1
+    before = teacher.policy_state()["arrays"]
+    metrics = teacher.learn_from([rec for _, rec in results])
+    after = teacher.policy_state()["arrays"]
+    assert metrics and any(not np.array_equal(before[k], after[k]) for k in before)
+
+
+def test_train_teacher_with_the_batched_backend(tmp_path):
+    out = tmp_path / "t"
+    args = ["train-teacher", "--teacher", "meta", "--student-backend", "batched",
+            "--batch-students", "3", "--episodes", "6", "--budget", "64", "--horizon", "2",
+            "--eval-episodes", "5", "--no-progress", "--out", str(out)]
+    res = CliRunner().invoke(main, args)
+    assert res.exit_code == 0, res.output
+    rows = [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
+    assert [r["episode"] for r in rows] == list(range(6))
+    assert all(r["student"].startswith("ppo") for r in rows)  # DQN members are left out
+    res = CliRunner().invoke(main, ["train-teacher", "--episodes", "9", "--resume", "--out",
+                                    str(out), "--no-progress"])
+    assert res.exit_code == 0, res.output
+    assert len((out / "metrics.jsonl").read_text().splitlines()) == 9
