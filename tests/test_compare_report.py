@@ -111,3 +111,24 @@ def test_compare_trains_learning_teachers_and_uses_their_checkpoints(tmp_path):
     assert res.exit_code == 0, res.output
     assert summaries(out) == before
     assert len((out / "train" / "meta" / "seed0" / "metrics.jsonl").read_text().splitlines()) == 2
+
+
+def test_compare_uses_a_given_checkpoint_instead_of_training(tmp_path):
+    train = tmp_path / "meta"
+    res = CliRunner().invoke(main, ["train-teacher", "--teacher", "meta", "--episodes", "1",
+                                    "--workers", "1", "--budget", "64", "--horizon", "2",
+                                    "--eval-episodes", "5", "--no-progress", "--out", str(train)])
+    assert res.exit_code == 0, res.output
+    out = tmp_path / "cmp"
+    args = ["compare", "--teachers", "meta", "--seeds", "2", "--students",
+            "ppo:n_envs=2,n_steps=32,batch_size=32,n_epochs=1", "--budget", "64", "--horizon",
+            "2", "--eval-episodes", "5", "--workers", "1", "--no-progress",
+            "--teacher-checkpoint", f"meta={train}", "--out", str(out)]
+    res = CliRunner().invoke(main, args)
+    assert res.exit_code == 0, res.output
+    assert not (out / "train").exists()
+    assert {r["checkpoint"] for r in load_runs(str(out))} == {str(train / "checkpoints" /
+                                                                  "ep000001")}
+    res = CliRunner().invoke(main, args[:-4] + ["--teacher-checkpoint", "dr=x", "--out",
+                                                str(tmp_path / "bad")])
+    assert res.exit_code == 2 and "not a compared learning teacher" in res.output

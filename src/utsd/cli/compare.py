@@ -34,12 +34,16 @@ def _table(results: dict) -> None:
 @click.option("--eval-episodes", type=int, help="Evaluation episodes per env.")
 @click.option("--train-episodes", type=int, help="Teacher-training episodes for learning teachers.")
 @click.option("--workers", type=int, help="Parallel worker processes (default: one per core).")
+@click.option("--teacher-checkpoint", "teacher_checkpoints", multiple=True, metavar="NAME=DIR",
+              help="Use an already trained learning teacher for every seed instead of training "
+                   "it (repeatable), e.g. meta=runs/meta-s0.")
 @click.option("--out", required=True, type=click.Path(file_okay=False), help="Comparison directory.")
 @click.option("--resume", is_flag=True, help="Skip finished runs in --out and continue.")
 @click.option("--overwrite", is_flag=True, help="Replace an earlier comparison in --out.")
 @click.option("--progress/--no-progress", default=True, help="Show progress bars.")
-def compare(config_path, domain, teachers, students, population, validation, seeds, budget, horizon, eval_episodes,
-            train_episodes, workers, out, resume, overwrite, progress):
+def compare(config_path, domain, teachers, students, population, validation, seeds, budget,
+            horizon, eval_episodes, train_episodes, workers, teacher_checkpoints, out, resume,
+            overwrite, progress):
     """Run every teacher on the same held-out students and seeds; write results and a report."""
     config = CompareConfig.from_yaml(config_path) if config_path else CompareConfig()
     if domain:
@@ -64,6 +68,11 @@ def compare(config_path, domain, teachers, students, population, validation, see
         if train_episodes < 1:
             raise UTSDError(f"--train-episodes={train_episodes} must be positive")
         config.train["episodes"] = train_episodes
+    for item in teacher_checkpoints:
+        name, sep, path = item.partition("=")
+        if not sep or not name or not path:
+            raise UTSDError(f"--teacher-checkpoint {item!r}: write NAME=DIR, e.g. meta=runs/meta")
+        config.teacher_checkpoints[name.strip()] = path.strip()
     if workers is not None:
         config.train.setdefault("workers", workers)
     results = run_comparison(config, out, workers=workers, resume=resume, overwrite=overwrite,

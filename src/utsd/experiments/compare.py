@@ -56,8 +56,12 @@ class CompareConfig:
     mdp: dict[str, Any] = dataclasses.field(default_factory=dict)
     #: Validation set shared by every teacher: default, qd, uniform, all, or a file.
     validation: str = "default"
-    #: Settings of teacher training (``episodes``, ``workers``, ``checkpoint_every``).
+    #: Settings of teacher training (``episodes``, ``workers``, ``checkpoint_every``,
+    #: ``student_backend``, ``batch_students``).
     train: dict[str, Any] = dataclasses.field(default_factory=dict)
+    #: Already trained teachers to use instead of training them here: teacher -> a checkpoint
+    #: or train-teacher directory (the same teacher then serves every seed).
+    teacher_checkpoints: dict[str, str] = dataclasses.field(default_factory=dict)
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any], source: str = "config") -> "CompareConfig":
@@ -96,10 +100,19 @@ class CompareConfig:
         self.held_out_specs(family)
         TeacherMDPConfig.from_dict(self.mdp)
         check_validation(family, self.validation)
-        unknown = sorted(set(self.train) - {"episodes", "workers", "checkpoint_every"})
+        train_keys = {"episodes", "workers", "checkpoint_every", "student_backend",
+                      "batch_students"}
+        unknown = sorted(set(self.train) - train_keys)
         if unknown:
             raise UTSDError(f"train: unknown key(s) {', '.join(unknown)}; valid keys: "
-                            "checkpoint_every, episodes, workers")
+                            f"{', '.join(sorted(train_keys))}")
+        for name, path in self.teacher_checkpoints.items():
+            if name not in self.teachers or not trainable(name):
+                raise UTSDError(f"teacher_checkpoints: {name!r} is not a compared learning "
+                                "teacher")
+            from utsd.runtime.checkpoint import resolve_checkpoint
+
+            resolve_checkpoint(path)
 
     def held_out_specs(self, family) -> list[StudentSpec]:
         """The held-out students every teacher is measured on."""
@@ -223,6 +236,11 @@ def run_comparison(config: CompareConfig, root: str, *, workers: int | None = No
     to_train = [(t, k) for t in config.teachers if trainable(t) for k in range(config.seeds)]
     train_fn = train_fn or train_for_comparison
     for teacher, k in tqdm(to_train, desc="train teachers", disable=not progress or not to_train):
+        if teacher in config.teacher_checkpoints:
+            from utsd.runtime.checkpoint import resolve_checkpoint
+
+            checkpoints[(teacher, k)] = str(resolve_checkpoint(config.teacher_checkpoints[teacher]))
+            continue
         out = os.path.join(root, "train", teacher, f"seed{k}")
         checkpoints[(teacher, k)] = train_fn(config, teacher, k, out, resume, validation_set)
     jobs = plan_runs(config, root, checkpoints, validation_set)
