@@ -18,7 +18,11 @@ def demo_config(train_episodes: int, seeds: int) -> CompareConfig:
     return CompareConfig(
         domain="bitflip", teachers=["human", "dr", "meta"], students=list(DEMO_STUDENTS),
         seeds=seeds, mdp={"budget": 5000, "horizon": 12, "epsilon": 0.05, "eval_episodes": 100},
-        validation="all", train={"episodes": train_episodes, "checkpoint_every": 10})
+        validation="all",
+        # The meta-teacher trains on PPO students taught 16 at a time in lockstep by the
+        # population-batched backend (docs/results.md, "Performance").
+        train={"episodes": train_episodes, "checkpoint_every": 16, "student_backend": "batched",
+               "batch_students": 16})
 
 
 def verdict(results: dict) -> str:
@@ -45,7 +49,7 @@ def verdict(results: dict) -> str:
 @click.command("demo")
 @click.option("--out", default="runs/demo", show_default=True, type=click.Path(file_okay=False),
               help="Directory for the demo's runs, report and figures.")
-@click.option("--train-episodes", default=40, show_default=True, type=int,
+@click.option("--train-episodes", default=48, show_default=True, type=int,
               help="Teacher episodes (one student's whole sequence each) to train the meta-teacher.")
 @click.option("--seeds", default=1, show_default=True, type=int, help="Independent seeds.")
 @click.option("--workers", type=int, help="Worker processes (default: one per core).")
