@@ -72,6 +72,15 @@ def test_resume_after_kill_does_not_redo_finished_runs(tmp_path):
     res = CliRunner().invoke(main, ["compare", *TINY[:-1], "--budget", "32", "--out", str(out),
                                     "--resume"])
     assert res.exit_code == 2 and "different config" in res.output
+    # a teacher can be added to a finished comparison; the earlier runs stay as they are
+    added = list(TINY)
+    added[1] = "human,dr,fixed"
+    res = CliRunner().invoke(main, ["compare", *added, "--out", str(out), "--resume"])
+    assert res.exit_code == 0, res.output
+    final = summaries(out)
+    assert len(final) == 6 and all(final[p] == m for p, m in after.items())
+    assert set(json.loads((out / "results.json").read_text())["teachers"]) == {"human", "dr",
+                                                                                "fixed"}
 
 
 def test_adaptation_curve_holds_last_score_after_termination():

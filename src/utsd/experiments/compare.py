@@ -210,6 +210,17 @@ def train_for_comparison(config: CompareConfig, teacher: str, seed: int, out: st
     return str(resolve_checkpoint(out))
 
 
+def resumable(earlier: dict[str, Any], now: dict[str, Any]) -> bool:
+    """A comparison may be resumed with the same settings, or with teachers added to it."""
+    added = ("teachers", "teacher_options", "teacher_checkpoints")
+    same = all(earlier.get(k) == now.get(k) for k in set(earlier) | set(now) if k not in added)
+    keeps = set(earlier.get("teachers", [])) <= set(now.get("teachers", []))
+    for key in added[1:]:
+        old, new = earlier.get(key) or {}, now.get(key) or {}
+        keeps = keeps and all(new.get(t) == v for t, v in old.items())
+    return same and keeps
+
+
 def run_comparison(config: CompareConfig, root: str, *, workers: int | None = None,
                    resume: bool = False, overwrite: bool = False, progress: bool = True,
                    train_fn: TrainFn | None = None) -> dict[str, Any]:
@@ -220,7 +231,7 @@ def run_comparison(config: CompareConfig, root: str, *, workers: int | None = No
     if resume and os.path.isfile(os.path.join(root, "config.yaml")):
         with open(os.path.join(root, "config.yaml")) as fh:
             earlier = yaml.safe_load(fh)
-        if earlier != json.loads(json.dumps(config.to_dict())):
+        if not resumable(earlier, json.loads(json.dumps(config.to_dict()))):
             raise UTSDError(f"{root} holds a comparison with a different config; resume it with "
                             "the same settings or choose another --out")
     else:
