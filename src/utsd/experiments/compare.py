@@ -28,6 +28,7 @@ from tqdm.auto import tqdm
 
 from utsd.domains import make_family
 from utsd.errors import UTSDError
+from utsd.runtime.config import dataclass_from_mapping, load_yaml_mapping
 from utsd.runtime import derive_seed, prepare_run_dir, setup_process, write_json_atomic
 from utsd.runtime.executor import make_executor
 from utsd.runtime.rundir import write_yaml_atomic
@@ -65,25 +66,11 @@ class CompareConfig:
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any], source: str = "config") -> "CompareConfig":
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - names)
-        if unknown:
-            raise UTSDError(f"{source}: unknown key(s) {', '.join(unknown)}; valid keys: "
-                            f"{', '.join(sorted(names))}")
-        return cls(**dict(data))
+        return dataclass_from_mapping(cls, data, source)
 
     @classmethod
     def from_yaml(cls, path: str) -> "CompareConfig":
-        if not os.path.isfile(path):
-            raise UTSDError(f"config file {path} does not exist")
-        with open(path) as fh:
-            try:
-                data = yaml.safe_load(fh) or {}
-            except yaml.YAMLError as exc:
-                raise UTSDError(f"config file {path} is not valid YAML: {exc}") from None
-        if not isinstance(data, Mapping):
-            raise UTSDError(f"config file {path} must hold a mapping")
-        return cls.from_mapping(data, source=path)
+        return cls.from_mapping(load_yaml_mapping(path), source=path)
 
     def validate(self) -> None:
         """Check everything before any run starts."""

@@ -8,16 +8,15 @@ from YAML (``configs/*.yaml``) and overridden from the command line.
 from __future__ import annotations
 
 import dataclasses
-import os
 import time
 from typing import Any, Callable, Mapping
 
 import numpy as np
-import yaml
 from tqdm.auto import tqdm
 
 from utsd.domains import EnvFamily, make_family
 from utsd.errors import UTSDError
+from utsd.runtime.config import dataclass_from_mapping, load_yaml_mapping
 from utsd.runtime import derive_seed, prepare_run_dir, setup_process, write_json_atomic
 from utsd.runtime.checkpoint import resolve_checkpoint
 from utsd.runtime.rundir import write_yaml_atomic
@@ -49,30 +48,11 @@ class RunConfig:
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any], source: str = "config") -> "RunConfig":
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - names)
-        if unknown:
-            raise UTSDError(f"{source}: unknown key(s) {', '.join(unknown)}; valid keys: "
-                            f"{', '.join(sorted(names))}")
-        for key in ("domain_options", "teacher_options", "mdp"):
-            if key in data and not isinstance(data[key] or {}, Mapping):
-                raise UTSDError(f"{source}: {key} must be a mapping")
-        clean = {k: (dict(v or {}) if k in ("domain_options", "teacher_options", "mdp") else v)
-                 for k, v in data.items()}
-        return cls(**clean)
+        return dataclass_from_mapping(cls, data, source)
 
     @classmethod
     def from_yaml(cls, path: str) -> "RunConfig":
-        if not os.path.isfile(path):
-            raise UTSDError(f"config file {path} does not exist")
-        with open(path) as fh:
-            try:
-                data = yaml.safe_load(fh) or {}
-            except yaml.YAMLError as exc:
-                raise UTSDError(f"config file {path} is not valid YAML: {exc}") from None
-        if not isinstance(data, Mapping):
-            raise UTSDError(f"config file {path} must hold a mapping")
-        return cls.from_mapping(data, source=path)
+        return cls.from_mapping(load_yaml_mapping(path), source=path)
 
     def resolve(self) -> "ResolvedRun":
         """Build and validate every part before anything is written or trained."""

@@ -36,7 +36,6 @@ from pathlib import Path
 from typing import Any, Mapping
 
 import torch
-import yaml
 from tqdm.auto import tqdm
 
 from utsd.domains import make_family
@@ -44,6 +43,7 @@ from utsd.errors import UTSDError
 from utsd.experiments.run import run_sequence
 from utsd.runtime import (derive_seed, prepare_run_dir, read_json, setup_process,
                           write_json_atomic, write_text_atomic, write_yaml_atomic)
+from utsd.runtime.config import dataclass_from_mapping, load_yaml_mapping
 from utsd.runtime.checkpoint import CHECKPOINTS, LATEST, resolve_checkpoint
 from utsd.runtime.executor import default_workers, make_executor
 from utsd.students import make_student, parse_spec
@@ -92,13 +92,7 @@ class TrainConfig:
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any], source: str = "config") -> "TrainConfig":
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - names)
-        if unknown:
-            raise UTSDError(f"{source}: unknown key(s) {', '.join(unknown)}; valid keys: "
-                            f"{', '.join(sorted(names))}")
-        return cls(**{k: (dict(v or {}) if k in ("domain_options", "teacher_options", "mdp")
-                          else v) for k, v in data.items()})
+        return dataclass_from_mapping(cls, data, source)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -323,11 +317,7 @@ def load_train_config(out: str | os.PathLike) -> TrainConfig:
     path = Path(out) / "config.yaml"
     if not path.is_file():
         raise UTSDError(f"--resume: {out} holds no training run (no config.yaml)")
-    try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except yaml.YAMLError as exc:
-        raise UTSDError(f"{path} is not valid YAML: {exc}") from None
-    return TrainConfig.from_mapping(data, source=str(path))
+    return TrainConfig.from_mapping(load_yaml_mapping(path), source=str(path))
 
 
 def train_teacher(config: TrainConfig, out: str | os.PathLike, *, resume: bool = False,
