@@ -74,9 +74,14 @@ def trained_dir(tmp_path_factory):
     """A meta-teacher trained for two tiny episodes (shared by the tests of this file)."""
     from utsd.experiments.train import TrainConfig, train_teacher
 
-    out = tmp_path_factory.mktemp("pearl") / "train"
+    root = tmp_path_factory.mktemp("pearl")
+    population = root / "tiny.yaml"  # small PPO students: the default population pre-trains DQN
+    population.write_text("train:\n  - {algo: ppo, n_envs: 2, n_steps: 32, batch_size: 32}\n"
+                          "  - {algo: ppo, net: [32, 32], n_envs: 2, n_steps: 32, batch_size: 32}\n"
+                          "heldout:\n  - {algo: a2c, n_envs: 2}\n")
+    out = root / "train"
     config = TrainConfig(episodes=2, workers=1, checkpoint_every=1, seed=3,
-                         teacher_options=TINY, mdp=TINY_MDP)
+                         population=str(population), teacher_options=TINY, mdp=TINY_MDP)
     train_teacher(config, out, progress=False)
     return out
 
