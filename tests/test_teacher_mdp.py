@@ -78,3 +78,13 @@ def test_bad_action_rejected(bitflip):
     mdp.reset(seed=0)
     with pytest.raises(UTSDError):
         mdp.step(12)
+
+
+def test_step_cost_charges_every_environment(bitflip):
+    assert teacher_reward(np.ones(3), step_cost=0.2) == pytest.approx(-0.2)
+    mdp = tiny_mdp(bitflip, step_cost=0.5)
+    obs, _ = mdp.reset(seed=0)
+    obs, reward, *_ = mdp.step(0)
+    assert reward == pytest.approx(float(np.mean(obs)) - 1.5)
+    with pytest.raises(UTSDError, match="step_cost"):
+        TeacherMDPConfig(step_cost=-1.0)

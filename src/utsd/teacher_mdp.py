@@ -35,6 +35,8 @@ class TeacherMDPConfig:
     eval_episodes: int = 100
     eval_seed: int = 12345
     track_test: bool = True
+    #: Constant cost per environment added to the reward (see ``teacher_reward``).
+    step_cost: float = 0.0
 
     def __post_init__(self) -> None:
         for key in ("budget", "horizon", "eval_episodes"):
@@ -43,6 +45,8 @@ class TeacherMDPConfig:
                 raise UTSDError(f"{key}={val!r} must be a positive integer")
         if not 0.0 <= float(self.epsilon) < 1.0:
             raise UTSDError(f"epsilon={self.epsilon!r} must lie in [0, 1)")
+        if not float(self.step_cost) >= 0.0:
+            raise UTSDError(f"step_cost={self.step_cost!r} must be a non-negative number")
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "TeacherMDPConfig":
@@ -126,7 +130,7 @@ class TeacherMDP(gym.Env):
         self._t += 1
         self._sequence.append(theta)
         enc, test = self.measure(self.student, self.config.track_test)
-        reward = teacher_reward(enc)
+        reward = teacher_reward(enc, self.config.step_cost)
         terminated = is_competent(enc, self.config.epsilon)
         truncated = (not terminated) and self._t >= self.config.horizon
         return enc, reward, terminated, truncated, self._info(enc, test)

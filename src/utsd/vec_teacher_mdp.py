@@ -88,7 +88,7 @@ class VecTeacherMDP:
         for i in running:
             self.t[i] += 1
             self._obs[i], infos[i] = self._measure(i)
-            rewards[i] = teacher_reward(self._obs[i])
+            rewards[i] = teacher_reward(self._obs[i], self.config.step_cost)
             terminated[i] = is_competent(self._obs[i], self.config.epsilon)
             truncated[i] = (not terminated[i]) and self.t[i] >= self.config.horizon
             self.done[i] = terminated[i] or truncated[i]

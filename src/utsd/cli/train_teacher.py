@@ -24,6 +24,7 @@ from utsd.experiments.train import TrainConfig, load_train_config, train_teacher
 @click.option("--horizon", type=int, help="Maximum sequence length (H).")
 @click.option("--epsilon", type=float, help="Competence threshold: every validation score ≥ 1−ε.")
 @click.option("--eval-episodes", type=int, help="Evaluation episodes per validation/test env.")
+@click.option("--step-cost", type=float, help="Constant reward cost per environment (default 0).")
 @click.option("--seed", type=int, default=None, help="Seed of the whole training run.")
 @click.option("--student-backend", type=click.Choice(["sb3", "batched"]), default=None,
               help="sb3: one SB3 student per episode; batched: --batch-students PPO students "
@@ -32,11 +33,12 @@ from utsd.experiments.train import TrainConfig, load_train_config, train_teacher
               help="Students per lockstep batch with --student-backend batched (default 16).")
 @click.option("--progress/--no-progress", default=True, help="Show a progress bar.")
 def train_teacher_cmd(domain, teacher, population, out, episodes, workers, checkpoint_every,
-                      resume, budget, horizon, epsilon, eval_episodes, seed, student_backend,
+                      resume, budget, horizon, epsilon, eval_episodes, step_cost, seed,
+                      student_backend,
                       batch_students, progress):
     """Train a teacher (e.g. the PEARL meta-teacher) and write checkpoints into OUT."""
     mdp_flags = {"budget": budget, "horizon": horizon, "epsilon": epsilon,
-                 "eval_episodes": eval_episodes}
+                 "eval_episodes": eval_episodes, "step_cost": step_cost}
     if resume:
         given = {k: v for k, v in {"domain": domain, "teacher": teacher, "population": population,
                                    "seed": seed, "student_backend": student_backend,

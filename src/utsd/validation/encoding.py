@@ -18,8 +18,8 @@ def encode(scores: np.ndarray) -> np.ndarray:
     return np.clip(enc, 0.0, 1.0)
 
 
-def teacher_reward(encoding: np.ndarray) -> float:
-    """Per-step teacher reward r_t = (1/K) Σ_i Enc_i(π_t) − 1, i.e. eq. 5 normalized.
+def teacher_reward(encoding: np.ndarray, step_cost: float = 0.0) -> float:
+    """Per-step teacher reward r_t = (1/K) Σ_i Enc_i(π_t) − 1 − c, i.e. eq. 5 normalized.
 
     Eq. 5 sums the validation performance; dividing by the validation-set size K puts it in
     [0, 1] whatever K is, and subtracting 1 makes every step that ends short of competence cost
@@ -27,8 +27,12 @@ def teacher_reward(encoding: np.ndarray) -> float:
     −Σ_t (1 − mean score_t) is larger for sequences that reach competence in fewer environments
     and that keep the student's validation performance high along the way; a teacher that
     merely prolongs the episode is never paid for it.
+
+    The optional step cost c ≥ 0 charges every environment the same: near competence the gap
+    term alone is tiny (a student at 0.98 costs 0.02 a step), so without c a teacher gains
+    almost nothing from finishing the last few tasks and ending the sequence early.
     """
-    return float(np.mean(encoding) - 1.0)
+    return float(np.mean(encoding) - 1.0 - step_cost)
 
 
 def is_competent(encoding: np.ndarray, epsilon: float) -> bool:
