@@ -138,6 +138,13 @@ def test_compare_uses_a_given_checkpoint_instead_of_training(tmp_path):
     assert not (out / "train").exists()
     assert {r["checkpoint"] for r in load_runs(str(out))} == {str(train / "checkpoints" /
                                                                   "ep000001")}
+    # a teacher's reward setting reaches its runs only
+    res = CliRunner().invoke(main, [*args[:-1], str(tmp_path / "cost"), "--teachers",
+                                    "meta,human", "--teacher-step-cost", "meta=0.5"])
+    assert res.exit_code == 0, res.output
+    for r in load_runs(str(tmp_path / "cost")):
+        shift = 0.5 if r["teacher"] == "meta" else 0.0
+        assert np.allclose(r["rewards"], np.array(r["validation_scores"]) - 1.0 - shift)
     res = CliRunner().invoke(main, args[:-4] + ["--teacher-checkpoint", "dr=x", "--out",
                                                 str(tmp_path / "bad")])
     assert res.exit_code == 2 and "not a compared learning teacher" in res.output

@@ -37,13 +37,16 @@ def _table(results: dict) -> None:
 @click.option("--teacher-checkpoint", "teacher_checkpoints", multiple=True, metavar="NAME=DIR",
               help="Use an already trained learning teacher for every seed instead of training "
                    "it (repeatable), e.g. meta=runs/meta-s0.")
+@click.option("--teacher-step-cost", "teacher_step_costs", multiple=True, metavar="NAME=C",
+              help="Reward step cost of one teacher's runs and training (repeatable), e.g. "
+                   "meta=0.2; the protocol stays the same for every teacher.")
 @click.option("--out", required=True, type=click.Path(file_okay=False), help="Comparison directory.")
 @click.option("--resume", is_flag=True, help="Skip finished runs in --out and continue.")
 @click.option("--overwrite", is_flag=True, help="Replace an earlier comparison in --out.")
 @click.option("--progress/--no-progress", default=True, help="Show progress bars.")
 def compare(config_path, domain, teachers, students, population, validation, seeds, budget,
-            horizon, eval_episodes, train_episodes, workers, teacher_checkpoints, out, resume,
-            overwrite, progress):
+            horizon, eval_episodes, train_episodes, workers, teacher_checkpoints,
+            teacher_step_costs, out, resume, overwrite, progress):
     """Run every teacher on the same held-out students and seeds; write results and a report."""
     config = CompareConfig.from_yaml(config_path) if config_path else CompareConfig()
     if domain:
@@ -73,6 +76,14 @@ def compare(config_path, domain, teachers, students, population, validation, see
         if not sep or not name or not path:
             raise UTSDError(f"--teacher-checkpoint {item!r}: write NAME=DIR, e.g. meta=runs/meta")
         config.teacher_checkpoints[name.strip()] = path.strip()
+    for item in teacher_step_costs:
+        name, sep, cost = item.partition("=")
+        try:
+            config.teacher_mdp.setdefault(name.strip(), {})["step_cost"] = float(cost)
+        except ValueError:
+            raise UTSDError(f"--teacher-step-cost {item!r}: write NAME=C, e.g. meta=0.2") from None
+        if not sep:
+            raise UTSDError(f"--teacher-step-cost {item!r}: write NAME=C, e.g. meta=0.2")
     if workers is not None:
         config.train.setdefault("workers", workers)
     results = run_comparison(config, out, workers=workers, resume=resume, overwrite=overwrite,

@@ -38,6 +38,7 @@ from utsd.teacher_mdp import TeacherMDPConfig
 from utsd.teachers import TEACHERS, make_teacher
 from utsd.validation.sets import check_validation, resolve_validation
 
+REWARD_KEYS = {"step_cost"}
 ALL_TEACHERS = ["human", "dr", "minimax", "paired", "plr", "accel", "single-task", "meta"]
 
 
@@ -63,6 +64,15 @@ class CompareConfig:
     #: Already trained teachers to use instead of training them here: teacher -> a checkpoint
     #: or train-teacher directory (the same teacher then serves every seed).
     teacher_checkpoints: dict[str, str] = dataclasses.field(default_factory=dict)
+    #: Per-teacher changes of the teacher's reward only (``step_cost``): the reward is part of
+    #: a learning teacher's design and is what its context encoder saw in training, while the
+    #: protocol every teacher is measured on (budget, horizon, ε, evaluation, validation and
+    #: students) stays the same for all.
+    teacher_mdp: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
+
+    def mdp_for(self, teacher: str) -> dict[str, Any]:
+        """The teacher-MDP settings of ``teacher``'s runs."""
+        return {**self.mdp, **self.teacher_mdp.get(teacher, {})}
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any], source: str = "config") -> "CompareConfig":
@@ -93,6 +103,12 @@ class CompareConfig:
         if unknown:
             raise UTSDError(f"train: unknown key(s) {', '.join(unknown)}; valid keys: "
                             f"{', '.join(sorted(train_keys))}")
+        for name, changes in self.teacher_mdp.items():
+            if name not in self.teachers or not isinstance(changes, Mapping) or \
+                    set(changes) - REWARD_KEYS:
+                raise UTSDError(f"teacher_mdp: {name!r} must be a compared teacher with only "
+                                f"reward settings ({', '.join(sorted(REWARD_KEYS))})")
+            TeacherMDPConfig.from_dict(self.mdp_for(name))
         for name, path in self.teacher_checkpoints.items():
             if name not in self.teachers or not trainable(name):
                 raise UTSDError(f"teacher_checkpoints: {name!r} is not a compared learning "
@@ -161,7 +177,7 @@ def plan_runs(config: CompareConfig, root: str, checkpoints: Mapping[tuple[str, 
                     "student": spec.to_dict(), "student_index": i,
                     "student_seed": derive_seed(k, "heldout-student", i),
                     "run_seed": derive_seed(k, "run", i), "teacher_seed": k,
-                    "mdp": config.mdp, "checkpoint": checkpoints.get((teacher, k)),
+                    "mdp": config.mdp_for(teacher), "checkpoint": checkpoints.get((teacher, k)),
                     "validation_set": validation_set,
                     "out": os.path.join(root, "runs", teacher, f"seed{k}", f"{i}-{spec.label}"),
                 })
@@ -183,7 +199,7 @@ def train_for_comparison(config: CompareConfig, teacher: str, seed: int, out: st
     train_cfg = TrainConfig(
         domain=config.domain, domain_options=config.domain_options, teacher=teacher,
         teacher_options=config.teacher_options.get(teacher, {}), population=config.population,
-        validation_set=validation_set, mdp=config.mdp, seed=seed, **config.train)
+        validation_set=validation_set, mdp=config.mdp_for(teacher), seed=seed, **config.train)
     started = os.path.isfile(os.path.join(out, "config.yaml"))
     if resume and started:
         metrics = os.path.join(out, "metrics.jsonl")
@@ -199,7 +215,7 @@ def train_for_comparison(config: CompareConfig, teacher: str, seed: int, out: st
 
 def resumable(earlier: dict[str, Any], now: dict[str, Any]) -> bool:
     """A comparison may be resumed with the same settings, or with teachers added to it."""
-    added = ("teachers", "teacher_options", "teacher_checkpoints")
+    added = ("teachers", "teacher_options", "teacher_checkpoints", "teacher_mdp")
     same = all(earlier.get(k) == now.get(k) for k in set(earlier) | set(now) if k not in added)
     keeps = set(earlier.get("teachers", [])) <= set(now.get("teachers", []))
     for key in added[1:]:
