@@ -143,7 +143,7 @@ def test_compare_uses_a_given_checkpoint_instead_of_training(tmp_path):
                                     "meta,human", "--teacher-step-cost", "meta=0.5"])
     assert res.exit_code == 0, res.output
     for r in load_runs(str(tmp_path / "cost")):
-        shift = 0.5 if r["teacher"] == "meta" else 0.0
+        shift = 0.5 if r["teacher"] == "meta" else 0.2  # 0.2: the default
         assert np.allclose(r["rewards"], np.array(r["validation_scores"]) - 1.0 - shift)
     res = CliRunner().invoke(main, args[:-4] + ["--teacher-checkpoint", "dr=x", "--out",
                                                 str(tmp_path / "bad")])

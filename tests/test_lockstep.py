@@ -23,7 +23,7 @@ def test_lockstep_episodes_match_the_teacher_mdp_protocol(bitflip):
     for summary, record in results:
         assert summary["sequence_length"] == 3 and len(summary["test_scores"]) == 3
         assert summary["return"] == sum(summary["rewards"])
-        assert np.allclose(summary["rewards"], np.array(summary["validation_scores"]) - 1.0)
+        assert np.allclose(summary["rewards"], np.array(summary["validation_scores"]) - 1.0 - TINY.step_cost)
         assert record["obs"].shape == (3, 12) and record["rew"].shape[0] == 3
     # members are different students: their seeds give different sequences or scores
     assert len({json.dumps(s["validation_scores"]) for s, _ in results}) > 1

@@ -175,7 +175,7 @@ def test_vec_teacher_mdp_steps_members_in_lockstep(family):
     assert obs.shape == (3, 6) and len(infos) == 3
     obs, rew, term, trunc, infos = vec.step([0, 1, 2])
     assert pop.steps.tolist() == [128] * 3
-    assert np.allclose(rew, obs.mean(axis=1) - 1.0)
+    assert np.allclose(rew, obs.mean(axis=1) - 1.0 - cfg.step_cost)
     assert [info["theta"][0] for info in infos] == [1.0, 2.0, 3.0]
     obs, rew, term, trunc, infos = vec.step([0, 1, 2])
     assert np.all(term | trunc) and vec.done.all()

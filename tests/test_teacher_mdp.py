@@ -29,7 +29,7 @@ def test_step_trains_reencodes_and_truncates_at_horizon(bitflip):
     for t in range(1, 4):
         obs, reward, term, trunc, info = mdp.step(t - 1)
         assert mdp.observation_space.contains(obs)
-        assert reward == pytest.approx(float(np.mean(obs)) - 1.0)
+        assert reward == pytest.approx(float(np.mean(obs)) - 1.0 - mdp.config.step_cost)
         assert info["student_steps"] > steps
         steps = info["student_steps"]
         assert [int(x[0]) for x in info["sequence"]] == list(range(1, t + 1))
@@ -48,7 +48,7 @@ def test_terminates_when_competent(bitflip):
         obs, reward, term, trunc, info = mdp.step(0)
         if term:
             break
-    assert term and not trunc and obs[0] >= 0.95 and reward > -0.05
+    assert term and not trunc and obs[0] >= 0.95 and reward > -0.05 - mdp.config.step_cost
     assert "test_score" not in info
 
 

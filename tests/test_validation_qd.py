@@ -125,7 +125,7 @@ def test_encoding_has_the_sets_length_and_lies_in_unit_interval(family, qd_set):
     for enc in (obs, obs2):
         assert enc.shape == (len(qd_set.thetas),)
         assert np.all((enc >= 0.0) & (enc <= 1.0))
-    assert reward == pytest.approx(float(np.mean(obs2)) - 1.0)
+    assert reward == pytest.approx(float(np.mean(obs2)) - 1.0 - mdp.config.step_cost)
 
 
 def test_perfect_policy_scores_one_and_random_policy_scores_low(family, qd_set):

@@ -35,8 +35,9 @@ class TeacherMDPConfig:
     eval_episodes: int = 100
     eval_seed: int = 12345
     track_test: bool = True
-    #: Constant cost per environment added to the reward (see ``teacher_reward``).
-    step_cost: float = 0.0
+    #: Constant cost per environment in the reward (see ``teacher_reward``): without it the
+    #: meta-teacher never learned to end sequences early (docs/results.md, "Meta-teacher").
+    step_cost: float = 0.2
 
     def __post_init__(self) -> None:
         for key in ("budget", "horizon", "eval_episodes"):

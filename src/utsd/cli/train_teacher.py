@@ -24,7 +24,7 @@ from utsd.experiments.train import TrainConfig, load_train_config, train_teacher
 @click.option("--horizon", type=int, help="Maximum sequence length (H).")
 @click.option("--epsilon", type=float, help="Competence threshold: every validation score ≥ 1−ε.")
 @click.option("--eval-episodes", type=int, help="Evaluation episodes per validation/test env.")
-@click.option("--step-cost", type=float, help="Constant reward cost per environment (default 0).")
+@click.option("--step-cost", type=float, help="Constant reward cost per environment (default 0.2).")
 @click.option("--seed", type=int, default=None, help="Seed of the whole training run.")
 @click.option("--student-backend", type=click.Choice(["sb3", "batched"]), default=None,
               help="sb3: one SB3 student per episode; batched: --batch-students PPO students "
