@@ -10,10 +10,13 @@ mdp:
   horizon: 12
   epsilon: 0.05
   eval_episodes: 100
+  step_cost: 0.2      # reward cost per environment (only learning teachers see rewards)
 # The validation set of the teacher MDP. On Bit-Flipping the QD set leaves out the hardest
 # tasks (docs/results.md, "QD validation set"), so competence on it does not imply competence
 # on m = 12; the 12 tasks themselves are cheap to evaluate in one batched rollout.
 validation: all
 train:
-  episodes: 200
-  checkpoint_every: 10
+  episodes: 320
+  checkpoint_every: 16
+  student_backend: batched   # the meta-teacher's students are taught 16 at a time
+  batch_students: 16

@@ -49,7 +49,7 @@ def verdict(results: dict) -> str:
 @click.command("demo")
 @click.option("--out", default="runs/demo", show_default=True, type=click.Path(file_okay=False),
               help="Directory for the demo's runs, report and figures.")
-@click.option("--train-episodes", default=48, show_default=True, type=int,
+@click.option("--train-episodes", default=64, show_default=True, type=int,
               help="Teacher episodes (one student's whole sequence each) to train the meta-teacher.")
 @click.option("--seeds", default=1, show_default=True, type=int, help="Independent seeds.")
 @click.option("--workers", type=int, help="Worker processes (default: one per core).")
