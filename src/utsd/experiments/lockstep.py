@@ -18,6 +18,7 @@ import numpy as np
 from utsd.domains.base import EnvFamily, Theta
 from utsd.experiments.run import SequenceRecord, teaching_context
 from utsd.runtime.seeding import derive_seed
+from utsd.students import make_student
 from utsd.students.batched import make_population
 from utsd.students.spec import StudentSpec
 from utsd.teacher_mdp import TeacherMDPConfig
@@ -41,7 +42,9 @@ def collect_lockstep(family: EnvFamily, teacher_name: str, teacher_options: dict
         actor.load_policy_state(policy_state, derive_seed(episode_seeds[i], "actions"))
         actor.training = True
         student = population.member(i)
-        actor.begin(teaching_context(family, student, vmdp.mdp, episode_seeds[i]))
+        # A second student of the same spec (PAIRED's antagonist) is a plain SB3 student.
+        actor.begin(teaching_context(family, student, vmdp.mdp, episode_seeds[i],
+                                     lambda s: make_student(family, spec.with_seed(s))))
         actors.append(actor)
         records.append(SequenceRecord(family, actor, student, vmdp.mdp, episode_seeds[i],
                                       obs[i], infos[i]))
