@@ -96,5 +96,6 @@ def aggregate_intervals(intervals: dict[str, dict[str, float]], path: str, domai
         ax.set_xlabel("normalized test score")
         ax.grid(axis="x", alpha=0.3)
     axes[0].set_yticks(range(len(names)), names)
+    axes[0].invert_yaxis()  # first teacher on top, as in the table
     fig.suptitle(f"{domain}: aggregate generalization (stratified bootstrap 95% CIs)", fontsize=10)
     return _save(fig, path)
