@@ -184,11 +184,11 @@ def plan_runs(config: CompareConfig, root: str, checkpoints: Mapping[tuple[str, 
     return jobs
 
 
-TrainFn = Callable[[CompareConfig, str, int, str, bool, list], str]
+TrainFn = Callable[..., str]
 
 
 def train_for_comparison(config: CompareConfig, teacher: str, seed: int, out: str,
-                         resume: bool, validation_set: list[Any]) -> str:
+                         resume: bool, validation_set: list[Any], progress: bool = False) -> str:
     """Train ``teacher`` with seed ``seed`` on the training population; return its checkpoint.
 
     With ``resume`` a finished training is reused and an interrupted one continues.
@@ -209,7 +209,7 @@ def train_for_comparison(config: CompareConfig, teacher: str, seed: int, out: st
                 return str(resolve_checkpoint(out))
             except UTSDError:
                 pass
-    train_teacher(train_cfg, out, resume=resume and started, progress=False)
+    train_teacher(train_cfg, out, resume=resume and started, progress=progress)
     return str(resolve_checkpoint(out))
 
 
@@ -256,7 +256,8 @@ def run_comparison(config: CompareConfig, root: str, *, workers: int | None = No
             checkpoints[(teacher, k)] = str(resolve_checkpoint(config.teacher_checkpoints[teacher]))
             continue
         out = os.path.join(root, "train", teacher, f"seed{k}")
-        checkpoints[(teacher, k)] = train_fn(config, teacher, k, out, resume, validation_set)
+        checkpoints[(teacher, k)] = train_fn(config, teacher, k, out, resume, validation_set,
+                                             progress=progress)
     jobs = plan_runs(config, root, checkpoints, validation_set)
     todo = [j for j in jobs if not os.path.isfile(os.path.join(j["out"], "summary.json"))]
     executor = make_executor(workers)
