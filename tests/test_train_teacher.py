@@ -15,6 +15,7 @@ from utsd.errors import UTSDError
 from utsd.experiments.train import TrainConfig, train_teacher
 from utsd.runtime import read_json, setup_process
 from utsd.runtime.checkpoint import resolve_checkpoint
+from utsd.teacher_mdp import TeacherMDPConfig
 from utsd.teachers import make_teacher
 
 setup_process()
@@ -56,7 +57,9 @@ def test_tiny_train_changes_weights_and_logs_every_episode(trained):
     assert [r["episode"] for r in rows] == [0, 1]
     for r in rows:
         assert 1 <= r["sequence_length"] <= TINY_MDP["horizon"]
-        assert -r["sequence_length"] <= r["return"] <= 0
+        # every step costs its gap (≤ 1) plus the default step cost
+        cost = 1.0 + TeacherMDPConfig().step_cost
+        assert -cost * r["sequence_length"] <= r["return"] <= 0
         assert np.isfinite(r["critic_loss"]) and np.isfinite(r["kl"])
     assert result["teacher_steps"] == sum(r["sequence_length"] for r in rows)
     family = make_family("bitflip")
