@@ -19,14 +19,14 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
 import numpy as np
-from ribs.archives import GridArchive
-from ribs.emitters import GaussianEmitter
-from ribs.schedulers import Scheduler
 
 from utsd.domains.base import EnvFamily, PolicyFn
+
+if TYPE_CHECKING:
+    from ribs.archives import GridArchive
 from utsd.errors import UTSDError
 from utsd.runtime.seeding import derive_seed
 from utsd.validation.references import DEFAULT_REFERENCES
@@ -170,6 +170,9 @@ def grid_dims(grid: Sequence[int] | None, n_measures: int) -> tuple[int, ...]:
 
 def make_archive(family: EnvFamily, grid: Sequence[int] | None, seed: int) -> GridArchive:
     """A grid archive over the family's behaviour-measure bounds."""
+    # pyribs pulls in scikit-learn and joblib; import it only where an archive is built.
+    from ribs.archives import GridArchive
+
     bounds = family.measure_bounds
     dims = grid_dims(grid, len(bounds))
     if len(dims) != len(bounds):
@@ -187,6 +190,9 @@ def map_elites(family: EnvFamily, evaluate: Callable[[np.ndarray], tuple], confi
     Coverage = occupied cells / all cells and QD-score = Σ f over elites (eq. 2); MAP-Elites
     never empties a cell or lowers its objective, so both are non-decreasing over rounds.
     """
+    from ribs.emitters import GaussianEmitter
+    from ribs.schedulers import Scheduler
+
     low, high = family.bounds("teacher")
     archive = make_archive(family, config.grid, derive_seed(seed, "archive"))
     emitter = GaussianEmitter(archive, sigma=config.sigma * (high - low), x0=(low + high) / 2.0,
