@@ -21,6 +21,7 @@ from gymnasium import spaces
 
 from utsd.domains.base import EnvFamily, Theta
 from utsd.errors import UTSDError
+from utsd.runtime.config import dataclass_from_mapping
 from utsd.students.base import Student
 from utsd.validation.encoding import encode, is_competent, teacher_reward
 
@@ -51,12 +52,7 @@ class TeacherMDPConfig:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "TeacherMDPConfig":
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - names)
-        if unknown:
-            raise UTSDError(f"unknown teacher-MDP key(s) {', '.join(unknown)}; valid keys: "
-                            f"{', '.join(sorted(names))}")
-        return cls(**data)
+        return dataclass_from_mapping(cls, data, "teacher MDP")
 
 
 class TeacherMDP(gym.Env):
