@@ -13,7 +13,8 @@ from utsd.experiments.run import RunConfig, execute_run
 @click.option("--config", "config_path", type=click.Path(dir_okay=False),
               help="YAML run config (e.g. configs/bitflip.yaml); flags override it.")
 @click.option("--domain", help="Environment family: bitflip, or package.module:Class.")
-@click.option("--teacher", help="Teacher: human (= fixed), dr, ...")
+@click.option("--teacher", help="Teacher: human (= fixed), dr, plr, accel, paired, minimax, meta, "
+                                 "single-task (learning teachers take --teacher-checkpoint).")
 @click.option("--student", help="Student spec, e.g. 'ppo:net=128x128,lr=3e-4,pretrain=5000', "
                                 "or a YAML file.")
 @click.option("--student-backend", type=click.Choice(["sb3", "batched"]),
