@@ -27,14 +27,20 @@ def _save(fig, path: str) -> str:
     return path
 
 
-def generalization_bars(stats: dict[str, Any], path: str, domain: str, horizon: int) -> str:
-    """Figure 4: normalized generalization after at most H environments, per teacher."""
+def _teacher_bars(stats: dict[str, Any], key: str):
+    """A bar per teacher of ``stats[teacher][key + '_mean']`` with ± sd error bars."""
     names = list(stats)
     col = _colors(names)
     fig, ax = plt.subplots(figsize=(1.2 * len(names) + 2, 3.6))
-    means = [stats[n]["final_test_mean"] for n in names]
-    sds = [stats[n]["final_test_sd"] for n in names]
+    means = [stats[n][f"{key}_mean"] for n in names]
+    sds = [stats[n][f"{key}_sd"] for n in names]
     ax.bar(names, means, yerr=sds, capsize=4, color=[col[n] for n in names])
+    return fig, ax, means
+
+
+def generalization_bars(stats: dict[str, Any], path: str, domain: str, horizon: int) -> str:
+    """Figure 4: normalized generalization after at most H environments, per teacher."""
+    fig, ax, means = _teacher_bars(stats, "final_test")
     ax.set_ylim(0, 1.05)
     ax.set_ylabel("normalized test score")
     ax.set_title(f"{domain}: generalization after ≤ {horizon} environments (mean ± sd over seeds)")
@@ -45,12 +51,7 @@ def generalization_bars(stats: dict[str, Any], path: str, domain: str, horizon: 
 
 def sequence_length_bars(stats: dict[str, Any], path: str, domain: str, horizon: int) -> str:
     """Sequence length (environments until competence, H if never) per teacher."""
-    names = list(stats)
-    col = _colors(names)
-    fig, ax = plt.subplots(figsize=(1.2 * len(names) + 2, 3.6))
-    means = [stats[n]["sequence_length_mean"] for n in names]
-    sds = [stats[n]["sequence_length_sd"] for n in names]
-    ax.bar(names, means, yerr=sds, capsize=4, color=[col[n] for n in names])
+    fig, ax, _ = _teacher_bars(stats, "sequence_length")
     ax.axhline(horizon, color="grey", ls="--", lw=1, label=f"horizon H = {horizon}")
     ax.set_ylim(0, horizon + 1)
     ax.set_ylabel("sequence length (environments)")
