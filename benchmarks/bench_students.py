@@ -13,7 +13,7 @@ after every task, as the teacher MDP does.
 - ``utsd-sb3``: utsd's path with the same SB3 algorithm: ``SB3Student`` on the natively batched
   ``BitFlipVecEnv`` and one batched rollout per measurement (``run_sequence``);
 - ``utsd-batched``: ``--population`` students of the same spec in utsd's population-batched
-  PPO, taught in lockstep by ``VecTeacherMDP``; its wall time per teacher episode is the
+  backend (PPO or DQN), taught in lockstep by ``VecTeacherMDP``; its wall time per teacher episode is the
   population's wall time divided by the population size (one core).
 
 Seeds of ``plain`` and ``utsd-sb3`` are interleaved so both see the same machine load. The
@@ -49,7 +49,9 @@ from utsd.experiments.run import run_sequence
 from utsd.runtime import derive_seed, setup_process
 from utsd.runtime.executor import ProcessExecutor
 from utsd.students import SB3Student, parse_spec, resolve_algorithm
-from utsd.students.batched import PPOPopulation, batched_adam_step, towers_forward
+from utsd.students.sb3 import AbsoluteLinearEpsilon
+from utsd.students.batched import (PPOPopulation, batched_adam_step, make_population,
+                                   towers_forward)
 from utsd.teacher_mdp import TeacherMDPConfig
 from utsd.teachers import make_teacher
 from utsd.vec_teacher_mdp import VecTeacherMDP
@@ -104,6 +106,10 @@ def plain_episode(job: dict[str, Any]) -> dict[str, Any]:
     model = cls("MlpPolicy", vec_for(sequence[0]), learning_rate=spec.lr, seed=spec.seed,
                 policy_kwargs={"net_arch": list(spec.net)}, device="cpu", verbose=0,
                 **dict(spec.hyper))
+    if spec.explore_steps is not None:  # the spec's ε schedule over the whole sequence
+        model.exploration_schedule = AbsoluteLinearEpsilon(
+            model, model.exploration_initial_eps, model.exploration_final_eps,
+            spec.explore_steps)
     train_s = eval_s = train_cpu = 0.0
 
     def measure() -> None:
@@ -161,7 +167,7 @@ def utsd_batched_population(job: dict[str, Any]) -> dict[str, Any]:
                            epsilon=0.0)
     seeds = [derive_seed(s, "batched") for s in range(job["population"])]
     start, cpu_start = time.perf_counter(), time.process_time()
-    pop = PPOPopulation(family, spec, seeds)
+    pop = make_population(family, spec, seeds)
     vec = VecTeacherMDP(family, pop, family.default_validation_set(), cfg)
     vec.reset()
     actions = [family.encode(t) for t in family.human_sequence()[:job["horizon"]]]
@@ -413,7 +419,9 @@ def main(argv: list[str] | None = None) -> int:
                   f" peak memory per worker {r['peak_rss_mib_max']:.0f} MiB")
         print(f"  2 vs 1: {ws['ratio_2_vs_1']:.2f}x", flush=True)
 
-    if "ceiling" not in skip:
+    if "ceiling" not in skip and spec.algo.lower() != "ppo":
+        print("\nCeiling: measured for PPO students only; skipped")
+    elif "ceiling" not in skip:
         ce = ceiling(family, spec, args.population, args.ceiling_repeats)
         results["ceiling"] = ce
         print("\nCeiling: bare forward/backward + Adam of PPO at these sizes")

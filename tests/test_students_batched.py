@@ -14,7 +14,7 @@ from utsd.experiments.run import run_sequence
 from utsd.runtime import setup_process
 from utsd.students import make_student, parse_spec
 from utsd.students.batched import (PPOPopulation, batched_adam_step, clip_coefficients,
-                                   gae_advantages)
+                                   gae_advantages, make_population)
 from utsd.teacher_mdp import TeacherMDPConfig
 from utsd.teachers import make_teacher
 from utsd.vec_teacher_mdp import VecTeacherMDP
@@ -110,8 +110,8 @@ def test_save_load_round_trip(family, tmp_path):
 
 
 def test_rejects_what_it_cannot_do(family):
-    with pytest.raises(UTSDError, match="ppo only"):
-        PPOPopulation(family, parse_spec("a2c", family.student_defaults), [0])
+    with pytest.raises(UTSDError, match="ppo and dqn only"):
+        make_population(family, parse_spec("a2c", family.student_defaults), [0])
     with pytest.raises(UTSDError, match="does not support target_kl"):
         PPOPopulation(family, small_spec(family, SMALL + ",target_kl=0.02"), [0])
     pop = PPOPopulation(family, small_spec(family), [0])
@@ -211,8 +211,8 @@ def test_run_config_checks_the_student_backend():
     RunConfig(student_backend="batched").resolve()
     with pytest.raises(UTSDError, match="unknown student backend"):
         RunConfig(student_backend="jax").resolve()
-    with pytest.raises(UTSDError, match="ppo only"):
-        RunConfig(student="dqn", student_backend="batched").resolve()
+    with pytest.raises(UTSDError, match="ppo and dqn only"):
+        RunConfig(student="a2c", student_backend="batched").resolve()
 
 
 def test_one_ppo_update_matches_sb3_exactly(family):

@@ -1,6 +1,6 @@
 """N teacher MDPs stepped in lockstep over a population of batched students.
 
-Member i of a :class:`~utsd.students.batched.PPOPopulation` is the student of teacher MDP i.
+Member i of a :class:`~utsd.students.batched_core.BatchedPopulation` is the student of teacher MDP i.
 One :meth:`VecTeacherMDP.step` trains every still-running member on its own θ in one batched
 ``learn`` call, then measures each member exactly as :class:`~utsd.teacher_mdp.TeacherMDP`
 does (validation + test in one batched rollout on the fixed ``eval_seed`` episodes), with the
@@ -16,7 +16,7 @@ import numpy as np
 
 from utsd.domains.base import EnvFamily, Theta
 from utsd.errors import UTSDError
-from utsd.students.batched import PPOPopulation
+from utsd.students.batched_core import BatchedPopulation
 from utsd.teacher_mdp import TeacherMDP, TeacherMDPConfig
 from utsd.validation.encoding import is_competent, teacher_reward
 
@@ -24,7 +24,7 @@ from utsd.validation.encoding import is_competent, teacher_reward
 class VecTeacherMDP:
     """``population.size`` teacher MDPs sharing one validation set and configuration."""
 
-    def __init__(self, family: EnvFamily, population: PPOPopulation,
+    def __init__(self, family: EnvFamily, population: BatchedPopulation,
                  validation_set: Sequence[Theta], config: TeacherMDPConfig | None = None,
                  test_set: Sequence[Theta] | None = None):
         self.family = family

@@ -43,7 +43,7 @@ class RunConfig:
     #: A trainable teacher's checkpoint (``utsd train-teacher --out DIR`` or a checkpoint dir).
     teacher_checkpoint: str | None = None
     #: Student backend: ``sb3`` (stable-baselines3) or ``batched`` (utsd's own PPO,
-    #: students/batched.py; learns like SB3 PPO, faster; ppo only).
+    #: students/batched.py; learns like SB3 PPO or DQN, faster; ppo and dqn only).
     student_backend: str = "sb3"
 
     @classmethod

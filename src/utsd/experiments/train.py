@@ -308,7 +308,7 @@ def batchable(family, population: Population) -> Population:
         keep.append((spec, weight))
     if not keep:
         raise UTSDError(f"population {population.name} has no member the batched backend can "
-                        "train (PPO only); use --student-backend sb3")
+                        "train (PPO and DQN only); use --student-backend sb3")
     return Population(population.name + "(batched)", tuple(s for s, _ in keep),
                       tuple(w for _, w in keep))
 

@@ -138,12 +138,12 @@ def make_student(family: EnvFamily, spec: StudentSpec, backend: str = "sb3") -> 
     """Build a student for ``family`` from ``spec``.
 
     ``backend="batched"``: utsd's own population-batched PPO (students/batched.py), here as a
-    population of one; build a :class:`~utsd.students.batched.PPOPopulation` to train many.
+    population of one; build one with :func:`~utsd.students.batched.make_population` to train many.
     """
     check_student_backend(family, spec, backend)
     if backend == "batched":
-        from utsd.students.batched import PPOPopulation
+        from utsd.students.batched import make_population
 
-        return PPOPopulation(family, spec, [spec.seed]).member(0)
+        return make_population(family, spec, [spec.seed]).member(0)
     return SB3Student(family, spec)
 

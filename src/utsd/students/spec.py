@@ -132,6 +132,10 @@ def _check_hyper(algo: str, hyper: dict[str, Any]) -> None:
                 f"unknown student key {key!r} for {algo}; valid keys: "
                 f"{', '.join(sorted(set(OWN_KEYS) | set(params)))}")
         default = params[key].default
+        # Trust a float annotation over an int default (SB3's DQN: max_grad_norm: float = 10).
+        if "float" in str(params[key].annotation) and isinstance(default, int) \
+                and not isinstance(default, bool):
+            default = float(default)
         if isinstance(default, bool):
             ok = isinstance(val, bool)
         elif isinstance(default, int):

@@ -1,0 +1,301 @@
+"""What every population-batched student backend shares.
+
+A population is ``len(seeds)`` students of one spec. Each member is its own student: its own
+weights, optimizer moments and step counts, random streams (initialization, exploration,
+minibatch order, environments) and θ. What members share is the arithmetic: their weights are
+stacked along a leading population axis and every forward/backward pass is one batched matmul
+for the whole population, so torch's per-call cost, which dominates tiny networks, is paid once
+per minibatch instead of once per student.
+
+:class:`BatchedPopulation` holds the members' environments, random streams, step counts,
+per-member gradient clipping and Adam, acting, evaluation and persistence; an algorithm
+(``batched_ppo.py``, ``batched_dqn.py``) adds its networks, its experience collection and its
+update. Members are independent: the loss is a sum of per-member losses, clipping and Adam act
+per member, and a member that is not trained in a call keeps its state bit for bit.
+"""
+
+from __future__ import annotations
+
+import abc
+import json
+import math
+import os
+from typing import Sequence
+
+import numpy as np
+import torch
+from safetensors.torch import load_file, save_file
+
+from utsd.domains.base import EnvFamily, PolicyFn, Theta
+from utsd.errors import UTSDError
+from utsd.students.base import Student
+from utsd.students.spec import StudentSpec
+
+
+# --------------------------------------------------------------------------- pure functions
+def clip_coefficients(grads: Sequence[torch.Tensor], max_norm: float) -> torch.Tensor:
+    """Per-member factor min(1, max_norm / (‖g‖₂ + 1e-6)) of ``clip_grad_norm_``, where ‖g‖ is
+    the norm of all of one member's gradients (leading axis = member)."""
+    sq = sum(g.reshape(g.shape[0], -1).pow(2).sum(dim=1) for g in grads)
+    return torch.clamp(max_norm / (sq.sqrt() + 1e-6), max=1.0)
+
+
+def batched_adam_step(params: Sequence[torch.Tensor], grads: Sequence[torch.Tensor],
+                      exp_avg: Sequence[torch.Tensor], exp_avg_sq: Sequence[torch.Tensor],
+                      step: torch.Tensor, lr: float, betas: tuple[float, float] = (0.9, 0.999),
+                      eps: float = 1e-5) -> None:
+    """Adam (Kingma & Ba 2015, Alg. 1) in place on the members whose rows are given.
+
+    Tensors have the member axis first; ``step`` holds each member's own update count (already
+    incremented), so bias corrections 1 − β^t are per member, as with one optimizer each.
+    """
+    b1, b2 = betas
+    shape = (-1,) + (1,) * (params[0].dim() - 1)
+    bc1 = (1.0 - b1 ** step).view(shape)
+    bc2_sqrt = (1.0 - b2 ** step).sqrt().view(shape)
+    # One fused call per operation over all tensors: per-call cost dominates tiny networks.
+    torch._foreach_mul_(exp_avg, b1)
+    torch._foreach_add_(exp_avg, grads, alpha=1.0 - b1)
+    torch._foreach_mul_(exp_avg_sq, b2)
+    torch._foreach_addcmul_(exp_avg_sq, grads, grads, value=1.0 - b2)
+    denom = torch._foreach_sqrt(exp_avg_sq)
+    torch._foreach_div_(denom, [bc2_sqrt] * len(denom))
+    torch._foreach_add_(denom, eps)
+    torch._foreach_mul_(denom, [bc1 / lr] * len(denom))
+    torch._foreach_addcdiv_(params, exp_avg, denom, value=-1.0)
+
+
+def orthogonal(rows: int, cols: int, gain: float, gen: torch.Generator) -> torch.Tensor:
+    """A (rows, cols) orthogonal matrix scaled by ``gain`` (``nn.init.orthogonal_``)."""
+    w = torch.empty(rows, cols)
+    torch.nn.init.orthogonal_(w, gain=gain, generator=gen)
+    return w
+
+
+# --------------------------------------------------------------------------- population
+class BatchedPopulation(abc.ABC):
+    """``len(seeds)`` students of one spec, trained and evaluated together.
+
+    ``learn(thetas, steps)`` trains member i on ``thetas[i]`` (``None``: leave member i alone);
+    ``member(i)`` is member i behind the :class:`~utsd.students.base.Student` protocol.
+    Subclasses set ``adam_eps`` and implement :meth:`_init_member`, :meth:`_train`,
+    :meth:`policy` and :meth:`value_fn`.
+    """
+
+    #: Adam's ε (SB3: 1e-5 for actor-critic policies, torch's 1e-8 otherwise).
+    adam_eps: float = 1e-8
+
+    def __init__(self, family: EnvFamily, spec: StudentSpec, seeds: Sequence[int]):
+        if len(seeds) < 1:
+            raise UTSDError("a student population needs at least one seed")
+        self.family = family
+        self.spec = spec
+        self.seeds = [int(s) for s in seeds]
+        self.size = len(self.seeds)
+        self.n_envs = spec.n_envs
+        self.obs_dim = int(np.prod(family.observation_space.shape))
+        self.n_actions = int(family.action_space.n)
+        members = []
+        self._rngs: list[np.random.Generator] = []
+        self.vecs = []
+        for seed in self.seeds:
+            gen = torch.Generator().manual_seed(seed)
+            members.append(self._init_member(gen))
+            # Same draws as SB3Student: DR tasks for pre-training, then the env seed.
+            rng = np.random.default_rng(seed)
+            thetas = [family.sample(rng) for _ in range(self.n_envs)]
+            self.vecs.append(family.make_vec(thetas, seed=int(rng.integers(2**31 - 1))))
+            self._rngs.append(np.random.default_rng([seed, 1]))
+        self.params = [torch.stack(ws).requires_grad_(True) for ws in zip(*members)]
+        self.exp_avg = [torch.zeros_like(p) for p in self.params]
+        self.exp_avg_sq = [torch.zeros_like(p) for p in self.params]
+        self.adam_steps = torch.zeros(self.size)
+        self.steps = np.zeros(self.size, dtype=np.int64)
+        self._last_obs = np.stack([v.reset() for v in self.vecs]).astype(np.float32)
+        self._last_starts = np.ones((self.size, self.n_envs), dtype=np.float32)
+
+    def _pretrain(self) -> None:
+        """Pre-training on the DR tasks drawn at construction (call at the end of __init__)."""
+        if self.spec.pretrain > 0:
+            self._train(np.arange(self.size), self.spec.pretrain)
+
+    # ----------------------------------------------------------------- algorithm hooks
+    @abc.abstractmethod
+    def _init_member(self, gen: torch.Generator) -> list[torch.Tensor]:
+        """One member's freshly initialized weights (a list of tensors)."""
+
+    @abc.abstractmethod
+    def _train(self, active: np.ndarray, steps: int) -> None:
+        """Train the ``active`` members for ``steps`` env steps each on their current θ."""
+
+    @abc.abstractmethod
+    def policy(self, i: int) -> PolicyFn:
+        """Member i's greedy policy as a batched function obs -> actions."""
+
+    @abc.abstractmethod
+    def value_fn(self, i: int):
+        """Member i's state value as a batched function obs -> values."""
+
+    def _extra_state(self, i: int) -> tuple[dict[str, torch.Tensor], dict]:
+        """Algorithm state beyond weights and Adam moments to save for member i."""
+        return {}, {}
+
+    def _load_extra_state(self, i: int, tensors: dict[str, torch.Tensor], meta: dict) -> None:
+        """Restore what :meth:`_extra_state` saved."""
+
+    # ----------------------------------------------------------------- training
+    def learn(self, thetas: Sequence[Theta | None], steps: int) -> np.ndarray:
+        """Train member i on ``thetas[i]`` for ``steps`` env steps; return steps taken each."""
+        if not isinstance(steps, (int, np.integer)) or steps < 0:
+            raise UTSDError(f"learn: steps={steps!r} must be a non-negative integer")
+        if len(thetas) != self.size:
+            raise UTSDError(f"learn: expected {self.size} θ (None to skip a member), "
+                            f"got {len(thetas)}")
+        active = np.array([i for i, t in enumerate(thetas) if t is not None], dtype=np.int64)
+        valid = {i: self.family.validate(thetas[i], bounds="any") for i in active}
+        for i, theta in valid.items():
+            self._last_obs[i] = self.vecs[i].set_thetas([theta] * self.n_envs)
+            self._last_starts[i] = 1.0
+        before = self.steps.copy()
+        if steps and active.size:
+            self._train(active, int(steps))
+        return self.steps - before
+
+    def _member_params(self, active: np.ndarray) -> list[torch.Tensor]:
+        if active.size == self.size:
+            return self.params
+        idx = torch.as_tensor(active)
+        return [p[idx] for p in self.params]
+
+    def _step_envs(self, active: np.ndarray, actions: np.ndarray):
+        """Step the active members' envs: next obs (k, E, d), rewards, dones, infos per member."""
+        k, e = active.size, self.n_envs
+        next_obs = np.empty((k, e, self.obs_dim), dtype=np.float32)
+        rewards = np.empty((k, e), dtype=np.float32)
+        dones = np.empty((k, e), dtype=np.float32)
+        infos = []
+        for j, i in enumerate(active):
+            vec = self.vecs[i]
+            vec.step_async(actions[j])
+            o, r, d, info = vec.step_wait()
+            next_obs[j], rewards[j], dones[j] = o, r, d
+            infos.append(info)
+        return next_obs, rewards, dones, infos
+
+    def _apply_gradients(self, idx: torch.Tensor, full: bool, max_grad_norm: float) -> None:
+        """Per-member gradient clipping and one Adam step on the members ``idx``."""
+        with torch.no_grad():
+            grads = [p.grad if full else p.grad[idx] for p in self.params]
+            coef = clip_coefficients(grads, max_grad_norm)
+            grads = torch._foreach_mul(
+                grads, [coef.view((-1,) + (1,) * (g.dim() - 1)) for g in grads])
+            self.adam_steps[idx] += 1
+            if full:
+                batched_adam_step(self.params, grads, self.exp_avg, self.exp_avg_sq,
+                                  self.adam_steps, self.spec.lr, eps=self.adam_eps)
+                return
+            params = [p[idx] for p in self.params]
+            m = [x[idx] for x in self.exp_avg]
+            v = [x[idx] for x in self.exp_avg_sq]
+            batched_adam_step(params, grads, m, v, self.adam_steps[idx], self.spec.lr,
+                              eps=self.adam_eps)
+            for dst, src in zip((*self.params, *self.exp_avg, *self.exp_avg_sq), (*params, *m, *v)):
+                dst[idx] = src
+
+    # ----------------------------------------------------------------- acting
+    def evaluate(self, thetas: Sequence[Theta], episodes: int, seed: int,
+                 members: Sequence[int] | None = None) -> np.ndarray:
+        """Normalized scores, shape (len(members), len(thetas)): one batched rollout each."""
+        members = range(self.size) if members is None else members
+        return np.stack([self.member(i).evaluate(thetas, episodes, seed) for i in members])
+
+    def member(self, i: int) -> "BatchedStudent":
+        if not 0 <= i < self.size:
+            raise UTSDError(f"population member {i} is outside 0..{self.size - 1}")
+        return BatchedStudent(self, i)
+
+    # ----------------------------------------------------------------- persistence
+    def save_member(self, i: int, directory: str) -> None:
+        """Member i's weights and optimizer state (safetensors) and its counters (JSON)."""
+        os.makedirs(directory, exist_ok=True)
+        tensors = {}
+        for j, p in enumerate(self.params):
+            tensors[f"param.{j}"] = p[i].detach().contiguous()
+            tensors[f"exp_avg.{j}"] = self.exp_avg[j][i].contiguous()
+            tensors[f"exp_avg_sq.{j}"] = self.exp_avg_sq[j][i].contiguous()
+        extra_t, extra_meta = self._extra_state(i)
+        tensors.update({k: v.detach().contiguous() for k, v in extra_t.items()})
+        save_file(tensors, os.path.join(directory, "student.safetensors"))
+        with open(os.path.join(directory, "student.json"), "w") as fh:
+            json.dump({"spec": self.spec.to_dict(), "steps": int(self.steps[i]),
+                       "adam_steps": int(self.adam_steps[i]), **extra_meta}, fh)
+
+    def load_member(self, i: int, directory: str) -> None:
+        """Restore member i from :meth:`save_member`; a mismatch raises :class:`UTSDError`."""
+        try:
+            tensors = load_file(os.path.join(directory, "student.safetensors"))
+            with open(os.path.join(directory, "student.json")) as fh:
+                meta = json.load(fh)
+            with torch.no_grad():
+                for j, p in enumerate(self.params):
+                    p[i] = tensors[f"param.{j}"]
+                    self.exp_avg[j][i] = tensors[f"exp_avg.{j}"]
+                    self.exp_avg_sq[j][i] = tensors[f"exp_avg_sq.{j}"]
+                self._load_extra_state(i, tensors, meta)
+            self.steps[i] = int(meta["steps"])
+            self.adam_steps[i] = float(meta["adam_steps"])
+        except (OSError, KeyError, ValueError, RuntimeError) as exc:
+            raise UTSDError(f"cannot load student from {directory}: {exc}") from None
+
+
+class BatchedStudent(Student):
+    """One member of a :class:`BatchedPopulation` behind the Student protocol.
+
+    ``learn`` trains this member only (the others keep their state); to train many members at
+    once, call the population's ``learn``.
+    """
+
+    def __init__(self, population: BatchedPopulation, index: int):
+        self.population = population
+        self.index = index
+        self.family = population.family
+        self.spec = population.spec.with_seed(population.seeds[index])
+
+    def learn(self, theta: Theta, steps: int) -> int:
+        thetas: list[Theta | None] = [None] * self.population.size
+        thetas[self.index] = theta
+        return int(self.population.learn(thetas, steps)[self.index])
+
+    def policy(self) -> PolicyFn:
+        return self.population.policy(self.index)
+
+    def value_fn(self):
+        return self.population.value_fn(self.index)
+
+    @property
+    def steps_trained(self) -> int:
+        return int(self.population.steps[self.index])
+
+    def save(self, path: str) -> None:
+        self.population.save_member(self.index, path)
+
+    def state_fingerprint(self) -> float:
+        """Sum of this member's parameters (a cheap check that training changed the weights)."""
+        return float(sum(p[self.index].detach().double().sum() for p in self.population.params))
+
+
+def mlp_forward(x: torch.Tensor, weights: Sequence[torch.Tensor], activation) -> torch.Tensor:
+    """One member's MLP on a (B, in) batch: weights are alternating (in, out) and (1, out)."""
+    h = x
+    for j in range(0, len(weights), 2):
+        h = torch.addmm(weights[j + 1], h, weights[j])
+        if j < len(weights) - 2:
+            h = activation(h)
+    return h
+
+
+def fan_in_uniform(fan_in: int, shape: tuple[int, ...], gen: torch.Generator) -> torch.Tensor:
+    """U(−1/√fan_in, 1/√fan_in): ``nn.Linear``'s default initialization of weights and biases
+    (Kaiming-uniform with a = √5)."""
+    bound = 1.0 / math.sqrt(fan_in)
+    return torch.empty(shape).uniform_(-bound, bound, generator=gen)

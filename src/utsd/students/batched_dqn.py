@@ -1,0 +1,345 @@
+"""Population-batched DQN: many DQN students of one architecture trained in lockstep.
+
+Every member is its own DQN student (Mnih et al. 2015, as implemented by stable-baselines3);
+the population mechanics (stacked weights, per-member Adam, environments, persistence) are in
+``batched_core.py``. Each env step of the population is one batched Q forward for acting and,
+once learning has started, one batched gradient step for every member: the same number of torch
+calls as one SB3 student, for the whole population.
+
+The algorithm follows SB3's ``DQN`` with an ``MlpPolicy`` step for step:
+
+- a ReLU MLP Q-network with the spec's hidden sizes and ``nn.Linear``'s default initialization,
+  and a target network that starts as its copy and is overwritten every
+  ``max(target_update_interval // n_envs, 1)`` env steps (τ = 1; soft updates for τ < 1);
+- ε-greedy acting with one coin per member and step (SB3 draws one coin per vectorized step),
+  uniformly random actions before ``learning_starts``; ε from the spec's ``explore_steps``
+  schedule over the student's whole life, or SB3's per-``learn`` schedule
+  (``exploration_fraction``) without it;
+- a replay buffer per member that marks time-limit truncations as non-terminal and stores the
+  terminal observation as s′; ``gradient_steps`` updates after every ``train_freq`` env steps
+  once more than ``learning_starts`` steps were taken;
+- the Huber loss of Q(s, a) against r + γ (1 − done) max_a′ Q_target(s′, a′)
+  (:func:`dqn_targets`, :func:`huber_loss`), per-member gradient-norm clipping and Adam (ε = 1e-8).
+
+Only Discrete action spaces are supported.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Sequence
+
+import numpy as np
+import torch
+from gymnasium import spaces
+
+from utsd.domains.base import EnvFamily, PolicyFn
+from utsd.errors import UTSDError
+from utsd.students.batched_core import BatchedPopulation, fan_in_uniform, mlp_forward
+from utsd.students.spec import StudentSpec
+
+
+@dataclasses.dataclass(frozen=True)
+class DQNHyper:
+    """DQN settings; the defaults are stable-baselines3's."""
+
+    buffer_size: int = 1_000_000
+    learning_starts: int = 100
+    batch_size: int = 32
+    tau: float = 1.0
+    gamma: float = 0.99
+    train_freq: int = 4
+    gradient_steps: int = 1
+    target_update_interval: int = 10_000
+    exploration_fraction: float = 0.1
+    exploration_initial_eps: float = 1.0
+    exploration_final_eps: float = 0.05
+    max_grad_norm: float = 10.0
+
+    @classmethod
+    def from_spec(cls, spec: StudentSpec) -> "DQNHyper":
+        names = {f.name for f in dataclasses.fields(cls)}
+        unsupported = sorted(set(spec.hyper) - names)
+        if unsupported:
+            raise UTSDError(f"the batched dqn backend does not support {', '.join(unsupported)}"
+                            f"; it supports: {', '.join(sorted(names))}")
+        hyper = cls(**dict(spec.hyper))
+        for key in ("buffer_size", "batch_size", "train_freq", "gradient_steps",
+                    "target_update_interval"):
+            if getattr(hyper, key) < 1:
+                raise UTSDError(f"student key {key}={getattr(hyper, key)!r} must be ≥ 1 for the "
+                                "batched dqn backend")
+        return hyper
+
+
+# --------------------------------------------------------------------------- pure functions
+def dqn_targets(rewards: torch.Tensor, dones: torch.Tensor, next_q_target: torch.Tensor,
+                gamma: float) -> torch.Tensor:
+    """The one-step TD target y = r + γ (1 − done) max_a′ Q_target(s′, a′) (Mnih et al. 2015,
+    Alg. 1); ``next_q_target`` has the actions on its last axis."""
+    return rewards + gamma * (1.0 - dones) * next_q_target.max(dim=-1).values
+
+
+def huber_loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Smooth-L1 (Huber, δ = 1) loss averaged over the last axis: 0.5 x² if |x| < 1 else
+    |x| − 0.5, x = pred − target (``F.smooth_l1_loss``, as SB3's DQN)."""
+    x = (pred - target).abs()
+    return torch.where(x < 1.0, 0.5 * x * x, x - 0.5).mean(dim=-1)
+
+
+def linear_epsilon(progress: float, start: float, end: float, fraction: float) -> float:
+    """ε after ``progress`` ∈ [0, 1] of the schedule: linear from ``start`` to ``end`` over the
+    first ``fraction`` of it, then ``end`` (SB3's ``get_linear_fn``)."""
+    if fraction <= 0 or progress >= fraction:
+        return end
+    return start + progress / fraction * (end - start)
+
+
+def init_q_params(obs_dim: int, hidden: Sequence[int], n_actions: int,
+                  gen: torch.Generator) -> list[torch.Tensor]:
+    """One Q-network's weights (in, out) and biases (1, out), ``nn.Linear`` initialization."""
+    sizes = [obs_dim, *hidden, n_actions]
+    out: list[torch.Tensor] = []
+    for fan_in, fan_out in zip(sizes[:-1], sizes[1:]):
+        # nn.Linear draws the (out, in) weight first, then the bias.
+        out.append(fan_in_uniform(fan_in, (fan_out, fan_in), gen).T.contiguous())
+        out.append(fan_in_uniform(fan_in, (1, fan_out), gen))
+    return out
+
+
+def q_forward(x: torch.Tensor, weights: Sequence[torch.Tensor]) -> torch.Tensor:
+    """Q-values (K, B, A) of K members' ReLU MLPs for inputs ``x`` (K, B, in); weights are
+    (K, in, out) and biases (K, 1, out)."""
+    h = x
+    n = len(weights) // 2
+    for j in range(n):
+        h = torch.baddbmm(weights[2 * j + 1], h, weights[2 * j])
+        if j < n - 1:
+            h = torch.relu(h)
+    return h
+
+
+# --------------------------------------------------------------------------- replay
+class PopulationReplay:
+    """One replay buffer per member, stored as stacked tensors that grow by doubling up to
+    ``capacity`` transitions per member (a ring buffer once full)."""
+
+    def __init__(self, size: int, obs_dim: int, capacity: int):
+        self.capacity = int(capacity)
+        self.obs_dim = obs_dim
+        self.pos = np.zeros(size, dtype=np.int64)
+        self.count = np.zeros(size, dtype=np.int64)
+        self._alloc(size, min(self.capacity, 1024))
+
+    def _alloc(self, size: int, rows: int) -> None:
+        self.obs = torch.zeros(size, rows, self.obs_dim)
+        self.next_obs = torch.zeros(size, rows, self.obs_dim)
+        self.actions = torch.zeros(size, rows, dtype=torch.long)
+        self.rewards = torch.zeros(size, rows)
+        self.dones = torch.zeros(size, rows)
+
+    def _grow(self, needed: int) -> None:
+        rows = self.obs.shape[1]
+        if needed <= rows or rows >= self.capacity:
+            return
+        new_rows = min(self.capacity, max(needed, 2 * rows))
+        old = (self.obs, self.next_obs, self.actions, self.rewards, self.dones)
+        self._alloc(old[0].shape[0], new_rows)
+        for dst, src in zip((self.obs, self.next_obs, self.actions, self.rewards, self.dones),
+                            old):
+            dst[:, :rows] = src
+
+    def add(self, members: np.ndarray, obs, next_obs, actions, rewards, dones) -> None:
+        """Add E transitions for each of ``members`` (arrays shaped (k, E, ...))."""
+        e = obs.shape[1]
+        self._grow(int(self.count[members].max()) + e)
+        rows = self.obs.shape[1]
+        slots = (self.pos[members, None] + np.arange(e)) % rows  # (k, E)
+        mi = torch.as_tensor(members)[:, None]
+        si = torch.as_tensor(slots)
+        self.obs[mi, si] = obs
+        self.next_obs[mi, si] = next_obs
+        self.actions[mi, si] = actions
+        self.rewards[mi, si] = rewards
+        self.dones[mi, si] = dones
+        self.pos[members] = (self.pos[members] + e) % max(rows, 1)
+        self.count[members] = np.minimum(self.count[members] + e, self.capacity)
+        if rows < self.capacity:  # not yet a ring: positions equal counts
+            self.pos[members] = self.count[members]
+
+    def sample(self, members: np.ndarray, batch: int, rngs: Sequence[np.random.Generator]):
+        """``batch`` transitions per member, uniformly from its own buffer with its own rng."""
+        idx = torch.as_tensor(np.stack([r.integers(0, int(self.count[i]), batch)
+                                        for r, i in zip(rngs, members)]))
+        mi = torch.as_tensor(members)[:, None]
+        return (self.obs[mi, idx], self.actions[mi, idx], self.rewards[mi, idx],
+                self.next_obs[mi, idx], self.dones[mi, idx])
+
+
+# --------------------------------------------------------------------------- population
+def check_dqn_spec(family: EnvFamily, spec: StudentSpec) -> None:
+    """Raise :class:`UTSDError` unless :class:`DQNPopulation` can train ``spec`` on ``family``."""
+    if not isinstance(family.action_space, spaces.Discrete):
+        raise UTSDError("the batched student backend needs a Discrete action space")
+    DQNHyper.from_spec(spec)
+
+
+class DQNPopulation(BatchedPopulation):
+    """``len(seeds)`` DQN students of one spec, trained and evaluated together."""
+
+    adam_eps = 1e-8  # SB3's DQNPolicy uses torch's default Adam
+
+    def __init__(self, family: EnvFamily, spec: StudentSpec, seeds: Sequence[int]):
+        if spec.algo.lower() != "dqn":
+            raise UTSDError(f"DQNPopulation trains dqn students, not {spec.algo!r}")
+        check_dqn_spec(family, spec)
+        self.hyper = DQNHyper.from_spec(spec)
+        super().__init__(family, spec, seeds)
+        self.target = [p.detach().clone() for p in self.params]
+        capacity = max(1, self.hyper.buffer_size // self.n_envs) * self.n_envs
+        self.replay = PopulationReplay(self.size, self.obs_dim, capacity)
+        self.env_calls = np.zeros(self.size, dtype=np.int64)  # SB3's _n_calls
+        self.epsilon = np.full(self.size, self.hyper.exploration_initial_eps)
+        self._pretrain()
+
+    def _init_member(self, gen: torch.Generator) -> list[torch.Tensor]:
+        return init_q_params(self.obs_dim, self.spec.net, self.n_actions, gen)
+
+    # ----------------------------------------------------------------- training
+    def _epsilon(self, i: int, start_steps: int, steps: int) -> float:
+        h = self.hyper
+        if self.spec.explore_steps is not None:
+            progress = min(1.0, self.steps[i] / self.spec.explore_steps)
+            return linear_epsilon(progress, h.exploration_initial_eps,
+                                  h.exploration_final_eps, 1.0)
+        # SB3: progress of the current learn call, (num_timesteps - start) / total.
+        progress = (self.steps[i] - start_steps) / max(steps, 1)
+        return linear_epsilon(progress, h.exploration_initial_eps, h.exploration_final_eps,
+                              h.exploration_fraction)
+
+    def _train(self, active: np.ndarray, steps: int) -> None:
+        h = self.hyper
+        k, e = active.size, self.n_envs
+        rngs = [self._rngs[i] for i in active]
+        start_steps = self.steps[active].copy()
+        idx_t = torch.as_tensor(active)
+        full = k == self.size
+        target_every = max(h.target_update_interval // e, 1)
+        obs = self._last_obs[active]
+        for _ in range(-(-steps // e)):
+            # ---- act: ε-greedy, random before learning starts (one coin per member)
+            with torch.no_grad():
+                greedy = q_forward(torch.as_tensor(obs), self._member_params(active)).argmax(-1)
+            actions = greedy.numpy().copy()
+            for j, i in enumerate(active):
+                explore = self.steps[i] < h.learning_starts or \
+                    rngs[j].random() < self.epsilon[i]
+                if explore:
+                    actions[j] = rngs[j].integers(0, self.n_actions, e)
+            next_obs, rewards, dones, infos = self._step_envs(active, actions)
+            # ---- store: s' of a finished episode is its terminal observation; time-limit
+            # truncations are not terminal for the TD target
+            stored_next = next_obs.copy()
+            td_done = dones.copy()
+            for j in range(k):
+                for env in np.flatnonzero(dones[j]):
+                    info = infos[j][env]
+                    if info.get("terminal_observation") is not None:
+                        stored_next[j, env] = info["terminal_observation"]
+                    if info.get("TimeLimit.truncated", False):
+                        td_done[j, env] = 0.0
+            self.replay.add(active, torch.as_tensor(obs), torch.as_tensor(stored_next),
+                            torch.as_tensor(actions), torch.as_tensor(rewards),
+                            torch.as_tensor(td_done))
+            obs = next_obs
+            self.steps[active] += e
+            self.env_calls[active] += 1
+            # ---- SB3's _on_step: target update, then the exploration rate
+            for j, i in enumerate(active):
+                self.epsilon[i] = self._epsilon(i, start_steps[j], steps)
+            due = active[self.env_calls[active] % target_every == 0]
+            if due.size:
+                self._update_target(torch.as_tensor(due), due.size == self.size)
+            # ---- train
+            learners = active[(self.steps[active] > h.learning_starts)
+                              & (self.env_calls[active] % h.train_freq == 0)]
+            if learners.size:
+                for _ in range(h.gradient_steps):
+                    self._gradient_step(learners)
+        self._last_obs[active] = obs
+
+    def _update_target(self, idx: torch.Tensor, full: bool) -> None:
+        tau = self.hyper.tau
+        with torch.no_grad():
+            for tgt, p in zip(self.target, self.params):
+                src = p.detach() if full else p.detach()[idx]
+                if tau >= 1.0:
+                    new = src.clone()
+                else:
+                    new = (tgt if full else tgt[idx]) * (1.0 - tau) + src * tau
+                if full:
+                    tgt.copy_(new)
+                else:
+                    tgt[idx] = new
+
+    def _gradient_step(self, learners: np.ndarray, batch=None) -> None:
+        """One DQN update of the ``learners`` on ``batch`` (obs, actions, rewards, next obs,
+        dones; (k, B, ...) each), by default a fresh sample of their replay buffers."""
+        h = self.hyper
+        if batch is None:
+            rngs = [self._rngs[i] for i in learners]
+            batch = self.replay.sample(learners, h.batch_size, rngs)
+        obs, actions, rewards, next_obs, dones = batch
+        full = learners.size == self.size
+        idx = torch.as_tensor(learners)
+        with torch.no_grad():
+            target_w = self.target if full else [t[idx] for t in self.target]
+            y = dqn_targets(rewards, dones, q_forward(next_obs, target_w), h.gamma)
+        q = q_forward(obs, self._member_params(learners))
+        q_taken = q.gather(-1, actions.unsqueeze(-1)).squeeze(-1)
+        loss = huber_loss(q_taken, y)
+        for p in self.params:
+            p.grad = None
+        loss.sum().backward()
+        self._apply_gradients(idx, full, h.max_grad_norm)
+
+    # ----------------------------------------------------------------- acting
+    def _q(self, i: int):
+        weights = [p[i].detach() for p in self.params]
+
+        def forward(obs: np.ndarray) -> torch.Tensor:
+            x = torch.as_tensor(np.asarray(obs, dtype=np.float32)).reshape(-1, self.obs_dim)
+            return mlp_forward(x, weights, torch.relu)
+
+        return forward
+
+    def policy(self, i: int) -> PolicyFn:
+        """Member i's greedy policy (argmax Q) as a batched function."""
+        q = self._q(i)
+
+        def act(obs: np.ndarray) -> np.ndarray:
+            with torch.no_grad():
+                return q(obs).argmax(-1).numpy()
+
+        return act
+
+    def value_fn(self, i: int):
+        """Member i's max_a Q(s, a) as a batched function."""
+        q = self._q(i)
+
+        def value(obs: np.ndarray) -> np.ndarray:
+            with torch.no_grad():
+                return q(obs).max(-1).values.numpy()
+
+        return value
+
+    # ----------------------------------------------------------------- persistence
+    def _extra_state(self, i: int):
+        tensors = {f"target.{j}": t[i] for j, t in enumerate(self.target)}
+        return tensors, {"env_calls": int(self.env_calls[i]), "epsilon": float(self.epsilon[i])}
+
+    def _load_extra_state(self, i: int, tensors, meta) -> None:
+        for j, t in enumerate(self.target):
+            t[i] = tensors[f"target.{j}"]
+        self.env_calls[i] = int(meta["env_calls"])
+        self.epsilon[i] = float(meta["epsilon"])

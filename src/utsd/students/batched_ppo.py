@@ -1,0 +1,294 @@
+"""Population-batched PPO: many PPO students of one architecture trained in lockstep.
+
+Every member is its own PPO student (Schulman et al. 2017, as implemented by stable-baselines3);
+the population mechanics (stacked weights, per-member Adam, environments, persistence) are in
+``batched_core.py``. Forward and backward passes are one ``torch.baddbmm`` per layer for the
+whole population.
+
+The algorithm follows SB3's ``PPO`` with an ``MlpPolicy`` step for step, so a member learns like
+an SB3 student of the same spec (tested in distribution in tests/test_students_batched.py):
+
+- separate policy and value towers with the spec's hidden sizes and tanh, orthogonal
+  initialization with gains √2 (hidden), 0.01 (policy head), 1 (value head), zero biases;
+- rollouts of ``n_steps`` per env over ``n_envs`` envs; a truncated episode's last reward is
+  bootstrapped with γ V(terminal observation); a ``learn(θ, steps)`` call collects
+  ⌈steps / (n_steps · n_envs)⌉ rollouts, as ``model.learn(steps, reset_num_timesteps=False)``;
+- GAE(λ) advantages (:func:`gae_advantages`), ``n_epochs`` passes over shuffled minibatches,
+  per-minibatch advantage normalization, the clipped surrogate (:func:`clipped_surrogate_loss`),
+  MSE value loss and entropy bonus, per-member gradient-norm clipping and Adam (ε = 1e-5).
+
+Only Discrete action spaces are supported.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Sequence
+
+import numpy as np
+import torch
+from gymnasium import spaces
+
+from utsd.domains.base import EnvFamily, PolicyFn
+from utsd.errors import UTSDError
+from utsd.students.batched_core import BatchedPopulation, mlp_forward, orthogonal
+from utsd.students.spec import StudentSpec
+
+
+@dataclasses.dataclass(frozen=True)
+class PPOHyper:
+    """PPO settings; the defaults are stable-baselines3's."""
+
+    n_steps: int = 2048
+    batch_size: int = 64
+    n_epochs: int = 10
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.0
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    normalize_advantage: bool = True
+
+    @classmethod
+    def from_spec(cls, spec: StudentSpec) -> "PPOHyper":
+        names = {f.name for f in dataclasses.fields(cls)}
+        unsupported = sorted(set(spec.hyper) - names)
+        if unsupported:
+            raise UTSDError(f"the batched student backend does not support {', '.join(unsupported)}"
+                            f"; it supports: {', '.join(sorted(names))}")
+        return cls(**dict(spec.hyper))
+
+
+# --------------------------------------------------------------------------- pure functions
+def gae_advantages(rewards: torch.Tensor, values: torch.Tensor, episode_starts: torch.Tensor,
+                   last_values: torch.Tensor, last_dones: torch.Tensor, gamma: float,
+                   gae_lambda: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """GAE(λ) (Schulman et al. 2016, eq. 16) and λ-returns R = A + V, over time axis 0.
+
+    δ_t = r_t + γ V(s_{t+1}) (1 − done_{t+1}) − V(s_t); A_t = δ_t + γλ (1 − done_{t+1}) A_{t+1}.
+    ``episode_starts[t]`` marks that s_t began an episode (the previous step ended one).
+    """
+    steps = rewards.shape[0]
+    adv = torch.zeros_like(rewards)
+    last_gae = torch.zeros_like(last_values)
+    for t in reversed(range(steps)):
+        if t == steps - 1:
+            non_terminal, next_values = 1.0 - last_dones, last_values
+        else:
+            non_terminal, next_values = 1.0 - episode_starts[t + 1], values[t + 1]
+        delta = rewards[t] + gamma * next_values * non_terminal - values[t]
+        last_gae = delta + gamma * gae_lambda * non_terminal * last_gae
+        adv[t] = last_gae
+    return adv, adv + values
+
+
+def clipped_surrogate_loss(advantages: torch.Tensor, ratio: torch.Tensor,
+                           clip_range: float) -> torch.Tensor:
+    """PPO's clipped objective (Schulman et al. 2017, eq. 7), negated and averaged over the
+    last axis: −E[min(r A, clip(r, 1 − ε, 1 + ε) A)]."""
+    unclipped = advantages * ratio
+    clipped = advantages * torch.clamp(ratio, 1.0 - clip_range, 1.0 + clip_range)
+    return -torch.min(unclipped, clipped).mean(dim=-1)
+
+
+def normalize_advantages(advantages: torch.Tensor) -> torch.Tensor:
+    """(A − mean A) / (std A + 1e-8) over the last axis (one minibatch per member), as SB3."""
+    return (advantages - advantages.mean(dim=-1, keepdim=True)) / (
+        advantages.std(dim=-1, keepdim=True) + 1e-8)
+
+
+# --------------------------------------------------------------------------- networks
+def init_member_params(obs_dim: int, hidden: Sequence[int], n_actions: int,
+                       gen: torch.Generator) -> list[torch.Tensor]:
+    """One member's weights with SB3's ``ActorCriticPolicy`` initialization.
+
+    Layer j is a weight (2, in, out) and a bias (2, 1, out): index 0 is the policy tower, 1 the
+    value tower, so both towers run in one batched matmul. The value head has one output; it is
+    stored in column 0 of an ``n_actions``-wide head whose other columns stay zero (they never
+    get a gradient).
+    """
+    sizes = [obs_dim, *hidden]
+    out: list[torch.Tensor] = []
+    for fan_in, fan_out in zip(sizes[:-1], sizes[1:]):
+        w = torch.stack([orthogonal(fan_out, fan_in, math.sqrt(2.0), gen).T for _ in range(2)])
+        out += [w.contiguous(), torch.zeros(2, 1, fan_out)]
+    head = torch.zeros(2, sizes[-1], n_actions)
+    head[0] = orthogonal(n_actions, sizes[-1], 0.01, gen).T
+    head[1, :, :1] = orthogonal(1, sizes[-1], 1.0, gen).T
+    return out + [head, torch.zeros(2, 1, n_actions)]
+
+
+def towers_forward(x: torch.Tensor, weights: Sequence[torch.Tensor]
+                   ) -> tuple[torch.Tensor, torch.Tensor]:
+    """Policy logits (K, B, A) and values (K, B) of K members for inputs ``x`` (K, B, in).
+
+    Weights are (K, 2, in, out) and biases (K, 2, 1, out); the two towers of all members are
+    one batch of 2K tanh MLPs.
+    """
+    k, b, _ = x.shape
+    h = x.unsqueeze(1).expand(k, 2, b, x.shape[-1]).reshape(2 * k, b, x.shape[-1])
+    n = len(weights) // 2
+    for j in range(n):
+        w, bias = weights[2 * j], weights[2 * j + 1]
+        h = torch.baddbmm(bias.reshape(2 * k, 1, -1), h, w.reshape(2 * k, *w.shape[2:]))
+        if j < n - 1:
+            h = torch.tanh(h)
+    h = h.reshape(k, 2, b, -1)
+    return h[:, 0], h[:, 1, :, 0]
+
+
+# --------------------------------------------------------------------------- population
+def check_ppo_spec(family: EnvFamily, spec: StudentSpec) -> None:
+    """Raise :class:`UTSDError` unless :class:`PPOPopulation` can train ``spec`` on ``family``."""
+    if not isinstance(family.action_space, spaces.Discrete):
+        raise UTSDError("the batched student backend needs a Discrete action space")
+    if spec.explore_steps is not None:
+        raise UTSDError("student key explore_steps: ppo has no ε-greedy exploration")
+    PPOHyper.from_spec(spec)
+
+
+class PPOPopulation(BatchedPopulation):
+    """``len(seeds)`` PPO students of one spec, trained and evaluated together."""
+
+    adam_eps = 1e-5  # SB3's ActorCriticPolicy
+
+    def __init__(self, family: EnvFamily, spec: StudentSpec, seeds: Sequence[int]):
+        if spec.algo.lower() != "ppo":
+            raise UTSDError(f"PPOPopulation trains ppo students, not {spec.algo!r}")
+        check_ppo_spec(family, spec)
+        self.hyper = PPOHyper.from_spec(spec)
+        super().__init__(family, spec, seeds)
+        self._pretrain()
+
+    def _init_member(self, gen: torch.Generator) -> list[torch.Tensor]:
+        return init_member_params(self.obs_dim, self.spec.net, self.n_actions, gen)
+
+    # ----------------------------------------------------------------- training
+    def _train(self, active: np.ndarray, steps: int) -> None:
+        per_rollout = self.hyper.n_steps * self.n_envs
+        for _ in range(-(-steps // per_rollout)):
+            buf = self._collect(active)
+            self._update(active, buf)
+
+    def _collect(self, active: np.ndarray) -> dict[str, torch.Tensor]:
+        """One rollout of ``n_steps`` per env for every active member (SB3's
+        ``collect_rollouts``)."""
+        h = self.hyper
+        k, e, steps = active.size, self.n_envs, h.n_steps
+        obs_buf = torch.zeros(steps, k, e, self.obs_dim)
+        act_buf = torch.zeros(steps, k, e, dtype=torch.long)
+        rew_buf = torch.zeros(steps, k, e)
+        start_buf = torch.zeros(steps, k, e)
+        val_buf = torch.zeros(steps, k, e)
+        logp_buf = torch.zeros(steps, k, e)
+        rngs = [self._rngs[i] for i in active]
+        obs = torch.as_tensor(self._last_obs[active])
+        starts = torch.as_tensor(self._last_starts[active])
+        # Inverse-CDF action sampling from each member's own stream keeps members independent.
+        uniforms = torch.as_tensor(np.stack([r.random((steps, e)) for r in rngs]),
+                                   dtype=torch.float32).transpose(0, 1).unsqueeze(-1)
+        with torch.no_grad():
+            params = self._member_params(active)
+            for t in range(steps):
+                logits, values = towers_forward(obs, params)
+                log_probs = torch.log_softmax(logits, dim=-1)
+                cdf = torch.cumsum(log_probs.exp(), dim=-1)
+                actions = torch.clamp((cdf < uniforms[t]).sum(-1), max=self.n_actions - 1)
+                act_np = actions.numpy()
+                next_obs, rewards, dones, step_infos = self._step_envs(active, act_np)
+                bootstrap: list[tuple[int, int, np.ndarray]] = []
+                for j, infos in enumerate(step_infos):
+                    for env in np.flatnonzero(dones[j]):
+                        info = infos[env]
+                        if info.get("TimeLimit.truncated", False) and \
+                                info.get("terminal_observation") is not None:
+                            bootstrap.append((j, env, info["terminal_observation"]))
+                rew = torch.as_tensor(rewards)
+                if bootstrap:
+                    term_obs = torch.zeros(k, e, self.obs_dim)
+                    for j, env, o in bootstrap:
+                        term_obs[j, env] = torch.as_tensor(o)
+                    term_v = towers_forward(term_obs, params)[1]
+                    for j, env, _ in bootstrap:
+                        rew[j, env] += h.gamma * term_v[j, env]
+                obs_buf[t], act_buf[t], rew_buf[t], start_buf[t] = obs, actions, rew, starts
+                val_buf[t] = values
+                logp_buf[t] = log_probs.gather(-1, actions.unsqueeze(-1)).squeeze(-1)
+                obs = torch.as_tensor(next_obs)
+                starts = torch.as_tensor(dones)
+            last_values = towers_forward(obs, params)[1]
+        self._last_obs[active] = obs.numpy()
+        self._last_starts[active] = starts.numpy()
+        self.steps[active] += steps * e
+        adv, returns = gae_advantages(rew_buf, val_buf, start_buf, last_values, starts,
+                                      h.gamma, h.gae_lambda)
+
+        def flat(x: torch.Tensor) -> torch.Tensor:  # (T, K, E, ...) -> (K, T·E, ...) as SB3
+            return x.transpose(0, 1).transpose(1, 2).reshape(k, steps * e, *x.shape[3:])
+
+        return {"obs": flat(obs_buf), "actions": flat(act_buf), "log_probs": flat(logp_buf),
+                "advantages": flat(adv), "returns": flat(returns)}
+
+    def _update(self, active: np.ndarray, buf: dict[str, torch.Tensor]) -> None:
+        """``n_epochs`` passes of minibatch PPO updates (SB3's ``PPO.train``)."""
+        h = self.hyper
+        k = active.size
+        n = buf["obs"].shape[1]
+        rows = torch.arange(k).unsqueeze(1)
+        idx_t = torch.as_tensor(active)
+        full = k == self.size
+        for _ in range(h.n_epochs):
+            perms = torch.as_tensor(np.stack([self._rngs[i].permutation(n) for i in active]))
+            for start in range(0, n, h.batch_size):
+                mb = perms[:, start:start + h.batch_size]
+                obs = buf["obs"][rows, mb]
+                params = self._member_params(active)
+                logits, values = towers_forward(obs, params)
+                log_probs = torch.log_softmax(logits, dim=-1)
+                logp = log_probs.gather(-1, buf["actions"][rows, mb].unsqueeze(-1)).squeeze(-1)
+                entropy = -(log_probs.exp() * log_probs).sum(-1)
+                adv = buf["advantages"][rows, mb]
+                if h.normalize_advantage and mb.shape[1] > 1:
+                    adv = normalize_advantages(adv)
+                ratio = torch.exp(logp - buf["log_probs"][rows, mb])
+                policy_loss = clipped_surrogate_loss(adv, ratio, h.clip_range)
+                value_loss = (buf["returns"][rows, mb] - values).pow(2).mean(dim=-1)
+                entropy_loss = -entropy.mean(dim=-1)
+                loss = policy_loss + h.ent_coef * entropy_loss + h.vf_coef * value_loss
+                for p in self.params:
+                    p.grad = None
+                loss.sum().backward()
+                self._apply_gradients(idx_t, full, h.max_grad_norm)
+
+    # ----------------------------------------------------------------- acting
+    def _tower(self, i: int, tower: int) -> PolicyFn:
+        """Member i's policy (0) or value (1) tower as a batched function obs -> outputs."""
+        weights = [p[i, tower].detach() for p in self.params]
+
+        def forward(obs: np.ndarray) -> torch.Tensor:
+            x = torch.as_tensor(np.asarray(obs, dtype=np.float32)).reshape(-1, self.obs_dim)
+            return mlp_forward(x, weights, torch.tanh)
+
+        return forward
+
+    def policy(self, i: int) -> PolicyFn:
+        """Member i's greedy policy (argmax of the logits) as a batched function."""
+        logits = self._tower(i, 0)
+
+        def act(obs: np.ndarray) -> np.ndarray:
+            with torch.no_grad():
+                return logits(obs).argmax(-1).numpy()
+
+        return act
+
+    def value_fn(self, i: int):
+        """Member i's V(s) as a batched function."""
+        head = self._tower(i, 1)
+
+        def value(obs: np.ndarray) -> np.ndarray:
+            with torch.no_grad():
+                return head(obs)[:, 0].numpy()
+
+        return value

@@ -1,0 +1,225 @@
+"""The population-batched DQN backend: shapes, member independence, determinism, persistence,
+the pure functions against their formulas, one update against SB3's DQN exactly, and learning
+equivalence with SB3 DQN (slow)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+import torch.nn.functional as F
+from scipy import stats
+
+from utsd.domains import make_family
+from utsd.errors import UTSDError
+from utsd.experiments.run import run_sequence
+from utsd.runtime import setup_process
+from utsd.students import make_student, parse_spec
+from utsd.students.batched import DQNPopulation, make_population
+from utsd.students.batched_dqn import (PopulationReplay, dqn_targets, huber_loss,
+                                       linear_epsilon)
+from utsd.teacher_mdp import TeacherMDPConfig
+from utsd.teachers import make_teacher
+
+setup_process()
+
+SMALL = "dqn:net=16x16,learning_starts=20,target_update_interval=50,explore_steps=200,lr=1e-3"
+
+
+@pytest.fixture(scope="module")
+def family():
+    return make_family("bitflip", n_bits=6)
+
+
+def small_spec(family, text=SMALL):
+    return parse_spec(text, family.student_defaults)
+
+
+def member_state(pop, i):
+    return [p[i].detach().clone() for p in pop.params] + [t[i].clone() for t in pop.target]
+
+
+def m(v):
+    return np.array([float(v)])
+
+
+def test_shapes_steps_and_dispatch(family):
+    pop = make_population(family, small_spec(family), [1, 2, 3])
+    assert isinstance(pop, DQNPopulation)
+    taken = pop.learn([m(2), m(3), m(4)], 150)
+    assert taken.tolist() == [150, 150, 150]  # one env: exactly the steps asked for
+    assert pop.replay.count.tolist() == [150, 150, 150]
+    assert pop.adam_steps.tolist() == [130.0] * 3  # one update per step after learning_starts
+    scores = pop.evaluate(family.test_set(), 5, seed=0)
+    assert scores.shape == (3, 6) and np.all((scores >= 0) & (scores <= 1))
+    obs = np.random.default_rng(0).integers(0, 2, (7, 18)).astype(np.float32)
+    actions = pop.policy(1)(obs)
+    assert actions.shape == (7,) and set(actions.tolist()) <= set(range(6))
+    assert pop.value_fn(2)(obs).shape == (7,)
+
+
+def test_training_one_member_leaves_the_others_alone(family):
+    pop = make_population(family, small_spec(family), [1, 2])
+    before = member_state(pop, 1)
+    pop.learn([m(2), None], 120)
+    assert pop.steps.tolist() == [120, 0] and pop.replay.count.tolist() == [120, 0]
+    for a, b in zip(before, member_state(pop, 1)):
+        assert torch.equal(a, b)
+    assert not torch.equal(before[0], member_state(pop, 0)[0])
+
+
+def test_same_seeds_same_students_and_a_member_learns_as_if_alone(family):
+    a = make_population(family, small_spec(family), [4, 5, 6])
+    b = make_population(family, small_spec(family), [4, 5, 6])
+    alone = make_population(family, small_spec(family), [5])
+    for pop in (a, b):
+        pop.learn([m(3)] * 3, 200)
+    alone.learn([m(3)], 200)
+    for x, y in zip(member_state(a, 1), member_state(b, 1)):
+        assert torch.equal(x, y)
+    for x, y in zip(member_state(a, 1), member_state(alone, 0)):
+        assert torch.allclose(x, y, atol=1e-5)
+
+
+def test_target_network_follows_the_interval(family):
+    pop = make_population(family, small_spec(family), [0])
+    initial = [p.detach().clone() for p in pop.params]
+    pop.learn([m(2)], 49)
+    assert all(torch.equal(t, p0) for t, p0 in zip(pop.target, initial))
+    online = [p.detach().clone() for p in pop.params]
+    # The 50th env step copies the online network, then takes its own gradient step (SB3's
+    # order: the target update is in _on_step, training after the step).
+    pop.learn([m(2)], 1)
+    assert all(torch.equal(t, p) for t, p in zip(pop.target, online))
+    assert not torch.equal(pop.target[0], pop.params[0].detach())
+
+
+def test_exploration_follows_the_whole_life_schedule(family):
+    pop = make_population(family, small_spec(family), [0])
+    pop.learn([m(1)], 100)
+    assert pop.epsilon[0] == pytest.approx(1.0 - 0.5 * 0.95)
+    pop.learn([m(2)], 100)  # a new task does not restart the schedule
+    assert pop.epsilon[0] == pytest.approx(0.05)
+
+
+def test_save_load_round_trip(family, tmp_path):
+    pop = make_population(family, small_spec(family), [1, 2])
+    pop.learn([m(2), m(3)], 120)
+    pop.save_member(1, str(tmp_path / "s"))
+    other = make_population(family, small_spec(family), [1, 2])
+    other.load_member(0, str(tmp_path / "s"))
+    for x, y in zip(member_state(pop, 1), member_state(other, 0)):
+        assert torch.equal(x, y)
+    assert other.steps[0] == 120 and other.epsilon[0] == pop.epsilon[1]
+    with pytest.raises(UTSDError, match="cannot load"):
+        other.load_member(0, str(tmp_path / "missing"))
+
+
+def test_rejects_what_it_cannot_do(family):
+    with pytest.raises(UTSDError, match="does not support optimize_memory_usage"):
+        make_population(family, small_spec(family, SMALL + ",optimize_memory_usage=True"), [0])
+    with pytest.raises(UTSDError, match="train_freq=0"):
+        make_population(family, small_spec(family, SMALL + ",train_freq=0"), [0])
+    with pytest.raises(UTSDError, match="trains dqn students"):
+        DQNPopulation(family, parse_spec("ppo", family.student_defaults), [0])
+
+
+def test_pure_functions_match_their_formulas():
+    torch.manual_seed(0)
+    pred, target = torch.randn(3, 50) * 2, torch.randn(3, 50) * 2
+    ours = huber_loss(pred, target)
+    ref = torch.stack([F.smooth_l1_loss(p, t) for p, t in zip(pred, target)])
+    assert torch.allclose(ours, ref)
+    r, d, q = torch.tensor([1.0, 0.0]), torch.tensor([0.0, 1.0]), torch.tensor([[1., 3.], [5., 2.]])
+    assert torch.allclose(dqn_targets(r, d, q, 0.9), torch.tensor([1.0 + 0.9 * 3.0, 0.0]))
+    from stable_baselines3.common.utils import LinearSchedule
+
+    sched = LinearSchedule(1.0, 0.05, 0.1)
+    for prog in (0.0, 0.03, 0.1, 0.5, 1.0):
+        assert linear_epsilon(prog, 1.0, 0.05, 0.1) == pytest.approx(sched(1.0 - prog))
+
+
+def test_replay_grows_then_wraps():
+    rep = PopulationReplay(2, 3, capacity=5)
+    for t in range(4):
+        obs = torch.full((2, 2, 3), float(t))
+        rep.add(np.array([0, 1]), obs, obs, torch.zeros(2, 2, dtype=torch.long),
+                torch.full((2, 2), float(t)), torch.zeros(2, 2))
+    assert rep.count.tolist() == [5, 5] and rep.obs.shape[1] == 5
+    # 8 transitions into 5 slots: the oldest three (t = 0, 0, 1) were overwritten
+    assert sorted(rep.rewards[0].tolist()) == [1.0, 2.0, 2.0, 3.0, 3.0]
+    batch = rep.sample(np.array([0, 1]), 7, [np.random.default_rng(i) for i in range(2)])
+    assert batch[0].shape == (2, 7, 3) and batch[1].shape == (2, 7)
+
+
+def test_one_dqn_update_matches_sb3_exactly(family):
+    """SB3's DQN.train and ours, from the same weights on the same replay batch, end at the
+    same weights: the TD target, Huber loss, gradient clipping and Adam agree."""
+    from stable_baselines3 import DQN
+    from stable_baselines3.common.type_aliases import ReplayBufferSamples
+
+    spec = small_spec(family, "dqn:net=16x16,lr=3e-3,max_grad_norm=0.5")
+    model = DQN("MlpPolicy", family.make_vec([m(3)], seed=0), learning_rate=3e-3,
+                max_grad_norm=0.5, seed=0, policy_kwargs={"net_arch": [16, 16]})
+    pop = DQNPopulation(family, spec, [0])
+    q_layers = [mod for mod in model.q_net.q_net if isinstance(mod, torch.nn.Linear)]
+    target_layers = [mod for mod in model.q_net_target.q_net
+                     if isinstance(mod, torch.nn.Linear)]
+    with torch.no_grad():
+        for j, lin in enumerate(q_layers):
+            pop.params[2 * j][0] = lin.weight.T
+            pop.params[2 * j + 1][0, 0] = lin.bias
+        for j, lin in enumerate(target_layers):
+            lin.weight.add_(0.1)  # a target different from the online net
+            pop.target[2 * j][0] = lin.weight.T
+            pop.target[2 * j + 1][0, 0] = lin.bias
+    gen = torch.Generator().manual_seed(1)
+    n = 32
+    obs = torch.randint(0, 2, (n, 18), generator=gen).float()
+    next_obs = torch.randint(0, 2, (n, 18), generator=gen).float()
+    actions = torch.randint(0, 6, (n,), generator=gen)
+    rewards = torch.randn(n, generator=gen) * 3
+    dones = (torch.rand(n, generator=gen) < 0.3).float()
+    samples = ReplayBufferSamples(obs, actions.view(-1, 1), next_obs, dones.view(-1, 1),
+                                  rewards.view(-1, 1), None)
+    model.replay_buffer.sample = lambda *args, **kwargs: samples
+    from stable_baselines3.common.logger import configure
+
+    model.set_logger(configure(None, []))
+    for _ in range(3):
+        model.train(gradient_steps=1, batch_size=n)
+        pop._gradient_step(np.array([0]), (obs[None], actions[None], rewards[None],
+                                           next_obs[None], dones[None]))
+    for j, lin in enumerate(q_layers):
+        assert torch.allclose(pop.params[2 * j][0].detach(), lin.weight.detach().T, atol=1e-5)
+        assert torch.allclose(pop.params[2 * j + 1][0, 0].detach(), lin.bias.detach(), atol=1e-5)
+
+
+def test_batched_dqn_student_runs_a_teacher_sequence(family):
+    spec = small_spec(family).with_seed(3)
+    student = make_student(family, spec, backend="batched")
+    cfg = TeacherMDPConfig(budget=100, horizon=2, eval_episodes=5)
+    summary = run_sequence(family, make_teacher("human", family), student, cfg, seed=0)
+    assert summary["sequence"] == [1, 2] and summary["student_steps"] == 200
+
+
+@pytest.mark.slow
+def test_learning_matches_sb3_dqn_in_distribution():
+    """Final test scores of 10 seeds after m = 1..4 (5k steps each, calibrated DQN defaults):
+    the batched backend and SB3 DQN are indistinguishable (Mann-Whitney U) and close in mean."""
+    fam = make_family("bitflip")
+    spec = parse_spec("dqn", fam.student_defaults)
+    seeds = list(range(10))
+    sb3_scores = []
+    for s in seeds:
+        st = make_student(fam, spec.with_seed(s))
+        for v in range(1, 5):
+            st.learn(m(v), 5000)
+        sb3_scores.append(st.evaluate(fam.test_set(), 50, 123).mean())
+    pop = make_population(fam, spec, seeds)
+    for v in range(1, 5):
+        pop.learn([m(v)] * len(seeds), 5000)
+    ours = pop.evaluate(fam.test_set(), 50, 123).mean(axis=1)
+    p = stats.mannwhitneyu(sb3_scores, ours).pvalue
+    assert p > 0.01, (sb3_scores, ours.tolist())
+    assert abs(np.mean(sb3_scores) - np.mean(ours)) < 0.1
