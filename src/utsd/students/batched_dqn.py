@@ -222,8 +222,6 @@ class DQNPopulation(BatchedPopulation):
         k, e = active.size, self.n_envs
         rngs = [self._rngs[i] for i in active]
         start_steps = self.steps[active].copy()
-        idx_t = torch.as_tensor(active)
-        full = k == self.size
         target_every = max(h.target_update_interval // e, 1)
         obs = self._last_obs[active]
         for _ in range(-(-steps // e)):
