@@ -148,7 +148,7 @@ def test_replay_grows_then_wraps():
     assert rep.count.tolist() == [5, 5] and rep.obs.shape[1] == 5
     # 8 transitions into 5 slots: the oldest three (t = 0, 0, 1) were overwritten
     assert sorted(rep.rewards[0].tolist()) == [1.0, 2.0, 2.0, 3.0, 3.0]
-    batch = rep.sample(np.array([0, 1]), 7, [np.random.default_rng(i) for i in range(2)])
+    batch = rep.sample(np.array([0, 1]), torch.rand(2, 7))
     assert batch[0].shape == (2, 7, 3) and batch[1].shape == (2, 7)
 
 

@@ -172,6 +172,18 @@ class EnvFamily(abc.ABC):
         """
         return ThetaDummyVecEnv(self, [self.validate(t, bounds="any") for t in thetas], seed)
 
+    def make_population_vec(self, groups: Sequence[tuple[Sequence[Theta], int]]):
+        """Envs for a batched student population: member i gets one env per θ of
+        ``groups[i][0]`` and the random stream seeded by ``groups[i][1]``
+        (:class:`~utsd.domains.population_vec.PopulationVecEnv`).
+
+        The default steps one :meth:`make_vec` per member; natively batched families override
+        it with one batched state for all members.
+        """
+        from utsd.domains.population_vec import PopulationVecEnv
+
+        return PopulationVecEnv(self, groups)
+
     def rollout(
         self, policy: PolicyFn, thetas: Sequence[Theta], episodes: int, seed: int
     ) -> RolloutResult:

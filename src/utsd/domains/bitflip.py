@@ -33,6 +33,7 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv
 
 from utsd.domains.base import EnvFamily, PolicyFn, RolloutResult, Theta
+from utsd.domains.population_vec import PopulationStep, PopulationVecEnv
 from utsd.errors import UTSDError
 
 
@@ -80,21 +81,22 @@ class BitFlipCore:
     def obs_dim(self) -> int:
         return self.n_bits * (3 if self.xor_features else 2)
 
-    def reset_idx(self, idx: np.ndarray) -> None:
-        """Start new episodes in the envs ``idx``."""
+    def reset_idx(self, idx: np.ndarray, rng: np.random.Generator | None = None) -> None:
+        """Start new episodes in the envs ``idx``, drawing from ``rng`` (default: the core's)."""
         k = idx.shape[0]
         if k == 0:
             return
+        rng = self.rng if rng is None else rng
         n = self.n_bits
-        target = self.rng.integers(0, 2, size=(k, n), dtype=np.int8)
-        noise = self.rng.integers(0, 2, size=(k, n), dtype=np.int8)
+        target = rng.integers(0, 2, size=(k, n), dtype=np.int8)
+        noise = rng.integers(0, 2, size=(k, n), dtype=np.int8)
         free = self._cols[None, :] < self.m[idx, None]
         if self.rest_bits == "zeros":
             target = np.where(free, target, 0).astype(np.int8)
         start = np.where(free, noise, target).astype(np.int8)
         same = np.flatnonzero((start == target).all(axis=1))
         if same.size:
-            j = (self.rng.random(same.size) * self.m[idx[same]]).astype(np.int64)
+            j = (rng.random(same.size) * self.m[idx[same]]).astype(np.int64)
             start[same, j] ^= 1
         self.current[idx] = start
         self.target[idx] = target
@@ -102,10 +104,13 @@ class BitFlipCore:
         self.distance[idx] = (start != target).sum(axis=1)
         self.touched[idx] = False
 
-    def obs(self) -> np.ndarray:
-        parts = [self.current, self.target]
+    def obs(self, rows: np.ndarray | None = None) -> np.ndarray:
+        """Observations of every env (or of the envs ``rows``): current, target [, xor]."""
+        cur = self.current if rows is None else self.current[rows]
+        tgt = self.target if rows is None else self.target[rows]
+        parts = [cur, tgt]
         if self.xor_features:
-            parts.append(self.current ^ self.target)
+            parts.append(cur ^ tgt)
         return np.concatenate(parts, axis=1).astype(np.float32)
 
     def step(self, actions: np.ndarray, idx: np.ndarray | None = None
@@ -235,6 +240,59 @@ class BitFlipVecEnv(VecEnv):
         return [False] * len(list(self._get_indices(indices)))
 
 
+class BitFlipPopulationVec(PopulationVecEnv):
+    """Every member's Bit-Flipping envs in one :class:`BitFlipCore` of K × E rows; member i's
+    episodes draw from its own stream, in the order its own ``BitFlipVecEnv`` would."""
+
+    def __init__(self, family: "BitFlipFamily", groups: Sequence[tuple[Sequence[Theta], int]]):
+        self.family = family
+        self.size = len(groups)
+        self.n_envs = len(groups[0][0])
+        if any(len(thetas) != self.n_envs for thetas, _ in groups):
+            raise UTSDError("every population member needs the same number of envs")
+        self.obs_dim = int(np.prod(family.observation_space.shape))
+        m = np.array([int(family.validate(t, bounds="any")[0])
+                      for thetas, _ in groups for t in thetas], dtype=np.int64)
+        self.rngs = [np.random.default_rng(seed) for _, seed in groups]
+        self.core = BitFlipCore(family.n_bits, m, family.max_steps, self.rngs[0],
+                                family.xor_features, family.rest_bits)
+        self._rows = np.arange(self.size * self.n_envs).reshape(self.size, self.n_envs)
+
+    def _reset_member(self, i: int) -> None:
+        self.core.reset_idx(self._rows[i], self.rngs[i])
+
+    def reset(self) -> np.ndarray:
+        for i in range(self.size):
+            self._reset_member(i)
+        return self.core.obs().reshape(self.size, self.n_envs, self.obs_dim)
+
+    def set_thetas(self, member: int, thetas: Sequence[Theta]) -> np.ndarray:
+        m = np.array([int(self.family.validate(t, bounds="any")[0]) for t in thetas])
+        if m.shape[0] != self.n_envs:
+            raise UTSDError(f"expected {self.n_envs} θ, got {m.shape[0]}")
+        self.core.m[self._rows[member]] = m
+        self._reset_member(member)
+        return self.core.obs(self._rows[member])
+
+    def step(self, members: np.ndarray, actions: np.ndarray) -> PopulationStep:
+        k, e = len(members), self.n_envs
+        rows = self._rows[members].reshape(-1)
+        reward, term, trunc = self.core.step(np.asarray(actions).reshape(-1), rows)
+        done = term | trunc
+        obs = self.core.obs(rows)
+        terminal = obs.copy()
+        ended = np.flatnonzero(done)
+        if ended.size:
+            for j in np.unique(ended // e):  # member order, as each member's own vec env
+                own = ended[ended // e == j]
+                self.core.reset_idx(rows[own], self.rngs[members[j]])
+            obs[ended] = self.core.obs(rows[ended])
+        shape = (k, e)
+        return PopulationStep(obs.reshape(k, e, -1), reward.reshape(shape),
+                              done.reshape(shape).astype(np.float32), trunc.reshape(shape),
+                              terminal.reshape(k, e, -1))
+
+
 #: Calibrated student settings per algorithm (see docs/results.md, "Bit-Flipping calibration").
 STUDENT_DEFAULTS: dict[str, dict[str, Any]] = {
     "ppo": {"net": [64, 64], "lr": 1e-3, "n_envs": 8, "n_steps": 64, "batch_size": 128,
@@ -330,6 +388,10 @@ class BitFlipFamily(EnvFamily):
 
     def make_vec(self, thetas: Sequence[Theta], seed: int | None = None) -> BitFlipVecEnv:
         return BitFlipVecEnv(self, thetas, seed)
+
+    def make_population_vec(self, groups: Sequence[tuple[Sequence[Theta], int]]
+                            ) -> BitFlipPopulationVec:
+        return BitFlipPopulationVec(self, groups)
 
     def rollout(self, policy: PolicyFn, thetas: Sequence[Theta], episodes: int,
                 seed: int) -> RolloutResult:

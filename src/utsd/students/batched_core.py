@@ -27,6 +27,7 @@ import torch
 from safetensors.torch import load_file, save_file
 
 from utsd.domains.base import EnvFamily, PolicyFn, Theta
+from utsd.domains.population_vec import PopulationStep
 from utsd.errors import UTSDError
 from utsd.students.base import Student
 from utsd.students.spec import StudentSpec
@@ -97,21 +98,23 @@ class BatchedPopulation(abc.ABC):
         self.n_actions = int(family.action_space.n)
         members = []
         self._rngs: list[np.random.Generator] = []
-        self.vecs = []
+        groups = []
         for seed in self.seeds:
             gen = torch.Generator().manual_seed(seed)
             members.append(self._init_member(gen))
             # Same draws as SB3Student: DR tasks for pre-training, then the env seed.
             rng = np.random.default_rng(seed)
             thetas = [family.sample(rng) for _ in range(self.n_envs)]
-            self.vecs.append(family.make_vec(thetas, seed=int(rng.integers(2**31 - 1))))
+            groups.append((thetas, int(rng.integers(2**31 - 1))))
             self._rngs.append(np.random.default_rng([seed, 1]))
+        #: Every member's envs, stepped in one call (domains/population_vec.py).
+        self.envs = family.make_population_vec(groups)
         self.params = [torch.stack(ws).requires_grad_(True) for ws in zip(*members)]
         self.exp_avg = [torch.zeros_like(p) for p in self.params]
         self.exp_avg_sq = [torch.zeros_like(p) for p in self.params]
         self.adam_steps = torch.zeros(self.size)
         self.steps = np.zeros(self.size, dtype=np.int64)
-        self._last_obs = np.stack([v.reset() for v in self.vecs]).astype(np.float32)
+        self._last_obs = self.envs.reset()
         self._last_starts = np.ones((self.size, self.n_envs), dtype=np.float32)
 
     def _pretrain(self) -> None:
@@ -154,7 +157,7 @@ class BatchedPopulation(abc.ABC):
         active = np.array([i for i, t in enumerate(thetas) if t is not None], dtype=np.int64)
         valid = {i: self.family.validate(thetas[i], bounds="any") for i in active}
         for i, theta in valid.items():
-            self._last_obs[i] = self.vecs[i].set_thetas([theta] * self.n_envs)
+            self._last_obs[i] = self.envs.set_thetas(i, [theta] * self.n_envs)
             self._last_starts[i] = 1.0
         before = self.steps.copy()
         if steps and active.size:
@@ -167,20 +170,9 @@ class BatchedPopulation(abc.ABC):
         idx = torch.as_tensor(active)
         return [p[idx] for p in self.params]
 
-    def _step_envs(self, active: np.ndarray, actions: np.ndarray):
-        """Step the active members' envs: next obs (k, E, d), rewards, dones, infos per member."""
-        k, e = active.size, self.n_envs
-        next_obs = np.empty((k, e, self.obs_dim), dtype=np.float32)
-        rewards = np.empty((k, e), dtype=np.float32)
-        dones = np.empty((k, e), dtype=np.float32)
-        infos = []
-        for j, i in enumerate(active):
-            vec = self.vecs[i]
-            vec.step_async(actions[j])
-            o, r, d, info = vec.step_wait()
-            next_obs[j], rewards[j], dones[j] = o, r, d
-            infos.append(info)
-        return next_obs, rewards, dones, infos
+    def _step_envs(self, active: np.ndarray, actions: np.ndarray) -> PopulationStep:
+        """Step the active members' envs with ``actions`` (k, E)."""
+        return self.envs.step(active, actions)
 
     def _apply_gradients(self, idx: torch.Tensor, full: bool, max_grad_norm: float) -> None:
         """Per-member gradient clipping and one Adam step on the members ``idx``."""

@@ -167,10 +167,11 @@ class PopulationReplay:
         if rows < self.capacity:  # not yet a ring: positions equal counts
             self.pos[members] = self.count[members]
 
-    def sample(self, members: np.ndarray, batch: int, rngs: Sequence[np.random.Generator]):
-        """``batch`` transitions per member, uniformly from its own buffer with its own rng."""
-        idx = torch.as_tensor(np.stack([r.integers(0, int(self.count[i]), batch)
-                                        for r, i in zip(rngs, members)]))
+    def sample(self, members: np.ndarray, uniforms: torch.Tensor):
+        """Transitions of each member, uniformly from its own buffer: index ⌊u · count⌋ for
+        the member's uniforms ``u`` ∈ [0, 1) (rows of ``uniforms``, shape (k, B))."""
+        counts = torch.as_tensor(self.count[members], dtype=torch.float64)[:, None]
+        idx = (uniforms.double() * counts).long()
         mi = torch.as_tensor(members)[:, None]
         return (self.obs[mi, idx], self.actions[mi, idx], self.rewards[mi, idx],
                 self.next_obs[mi, idx], self.dones[mi, idx])
@@ -206,65 +207,76 @@ class DQNPopulation(BatchedPopulation):
         return init_q_params(self.obs_dim, self.spec.net, self.n_actions, gen)
 
     # ----------------------------------------------------------------- training
-    def _epsilon(self, i: int, start_steps: int, steps: int) -> float:
+    def _epsilon(self, members: np.ndarray, start_steps: np.ndarray, steps: int) -> np.ndarray:
+        """ε of ``members`` after their latest step (SB3 updates it in ``_on_step``)."""
         h = self.hyper
         if self.spec.explore_steps is not None:
-            progress = min(1.0, self.steps[i] / self.spec.explore_steps)
-            return linear_epsilon(progress, h.exploration_initial_eps,
-                                  h.exploration_final_eps, 1.0)
-        # SB3: progress of the current learn call, (num_timesteps - start) / total.
-        progress = (self.steps[i] - start_steps) / max(steps, 1)
-        return linear_epsilon(progress, h.exploration_initial_eps, h.exploration_final_eps,
-                              h.exploration_fraction)
+            progress = np.minimum(1.0, self.steps[members] / self.spec.explore_steps)
+            fraction = 1.0
+        else:  # SB3: progress of the current learn call, (num_timesteps − start) / total
+            progress = (self.steps[members] - start_steps) / max(steps, 1)
+            fraction = h.exploration_fraction
+        return np.array([linear_epsilon(float(p), h.exploration_initial_eps,
+                                        h.exploration_final_eps, fraction) for p in progress])
+
+    #: Env steps whose random numbers are drawn at once, per member.
+    CHUNK = 1024
 
     def _train(self, active: np.ndarray, steps: int) -> None:
         h = self.hyper
-        k, e = active.size, self.n_envs
+        e = self.n_envs
         rngs = [self._rngs[i] for i in active]
         start_steps = self.steps[active].copy()
         target_every = max(h.target_update_interval // e, 1)
         obs = self._last_obs[active]
-        for _ in range(-(-steps // e)):
-            # ---- act: ε-greedy, random before learning starts (one coin per member)
-            with torch.no_grad():
-                greedy = q_forward(torch.as_tensor(obs), self._member_params(active)).argmax(-1)
-            actions = greedy.numpy().copy()
-            for j, i in enumerate(active):
-                explore = self.steps[i] < h.learning_starts or \
-                    rngs[j].random() < self.epsilon[i]
-                if explore:
-                    actions[j] = rngs[j].integers(0, self.n_actions, e)
-            next_obs, rewards, dones, infos = self._step_envs(active, actions)
-            # ---- store: s' of a finished episode is its terminal observation; time-limit
-            # truncations are not terminal for the TD target
-            stored_next = next_obs.copy()
-            td_done = dones.copy()
-            for j in range(k):
-                for env in np.flatnonzero(dones[j]):
-                    info = infos[j][env]
-                    if info.get("terminal_observation") is not None:
-                        stored_next[j, env] = info["terminal_observation"]
-                    if info.get("TimeLimit.truncated", False):
-                        td_done[j, env] = 0.0
-            self.replay.add(active, torch.as_tensor(obs), torch.as_tensor(stored_next),
-                            torch.as_tensor(actions), torch.as_tensor(rewards),
-                            torch.as_tensor(td_done))
-            obs = next_obs
-            self.steps[active] += e
-            self.env_calls[active] += 1
-            # ---- SB3's _on_step: target update, then the exploration rate
-            for j, i in enumerate(active):
-                self.epsilon[i] = self._epsilon(i, start_steps[j], steps)
-            due = active[self.env_calls[active] % target_every == 0]
-            if due.size:
-                self._update_target(torch.as_tensor(due), due.size == self.size)
-            # ---- train
-            learners = active[(self.steps[active] > h.learning_starts)
-                              & (self.env_calls[active] % h.train_freq == 0)]
-            if learners.size:
-                for _ in range(h.gradient_steps):
-                    self._gradient_step(learners)
+        total = -(-steps // e)
+        for chunk_start in range(0, total, self.CHUNK):
+            n = min(self.CHUNK, total - chunk_start)
+            # Each member's random numbers come from its own stream, drawn a chunk at a time:
+            # the exploration coin, random actions, and replay sampling uniforms.
+            coins = np.stack([r.random(n) for r in rngs], axis=1)                  # (n, k)
+            random_actions = np.stack([r.integers(0, self.n_actions, (n, e)) for r in rngs],
+                                      axis=1)                                      # (n, k, E)
+            sample_u = torch.as_tensor(np.stack(
+                [r.random((n, h.gradient_steps, h.batch_size)) for r in rngs], axis=2))
+            for t in range(n):
+                obs = self._env_step(active, obs, coins[t], random_actions[t], sample_u[t],
+                                     start_steps, steps, target_every)
         self._last_obs[active] = obs
+
+    def _env_step(self, active, obs, coins, random_actions, sample_u, start_steps, steps,
+                  target_every) -> np.ndarray:
+        """One env step of every active member, then its target update and training."""
+        h = self.hyper
+        e = self.n_envs
+        # ---- act: ε-greedy, uniformly random before learning starts (one coin per member)
+        with torch.no_grad():
+            greedy = q_forward(torch.as_tensor(obs), self._member_params(active)).argmax(-1)
+        explore = (self.steps[active] < h.learning_starts) | (coins < self.epsilon[active])
+        actions = np.where(explore[:, None], random_actions, greedy.numpy())
+        res = self._step_envs(active, actions)
+        # ---- store: s' of a finished episode is its terminal observation; time-limit
+        # truncations are not terminal for the TD target
+        td_done = res.dones * ~res.truncated
+        self.replay.add(active, torch.as_tensor(obs), torch.as_tensor(res.terminal_obs),
+                        torch.as_tensor(actions), torch.as_tensor(res.rewards),
+                        torch.as_tensor(td_done))
+        self.steps[active] += e
+        self.env_calls[active] += 1
+        # ---- SB3's _on_step: target update, then the exploration rate
+        self.epsilon[active] = self._epsilon(active, start_steps, steps)
+        due = active[self.env_calls[active] % target_every == 0]
+        if due.size:
+            self._update_target(torch.as_tensor(due), due.size == self.size)
+        # ---- train
+        learn = (self.steps[active] > h.learning_starts) & \
+            (self.env_calls[active] % h.train_freq == 0)
+        if learn.any():
+            learners = active[learn]
+            for g in range(h.gradient_steps):
+                batch = self.replay.sample(learners, sample_u[g][torch.as_tensor(learn)])
+                self._gradient_step(learners, batch)
+        return res.obs
 
     def _update_target(self, idx: torch.Tensor, full: bool) -> None:
         tau = self.hyper.tau
@@ -285,8 +297,9 @@ class DQNPopulation(BatchedPopulation):
         dones; (k, B, ...) each), by default a fresh sample of their replay buffers."""
         h = self.hyper
         if batch is None:
-            rngs = [self._rngs[i] for i in learners]
-            batch = self.replay.sample(learners, h.batch_size, rngs)
+            u = torch.as_tensor(np.stack([self._rngs[i].random(h.batch_size)
+                                          for i in learners]))
+            batch = self.replay.sample(learners, u)
         obs, actions, rewards, next_obs, dones = batch
         full = learners.size == self.size
         idx = torch.as_tensor(learners)

@@ -197,27 +197,17 @@ class PPOPopulation(BatchedPopulation):
                 cdf = torch.cumsum(log_probs.exp(), dim=-1)
                 actions = torch.clamp((cdf < uniforms[t]).sum(-1), max=self.n_actions - 1)
                 act_np = actions.numpy()
-                next_obs, rewards, dones, step_infos = self._step_envs(active, act_np)
-                bootstrap: list[tuple[int, int, np.ndarray]] = []
-                for j, infos in enumerate(step_infos):
-                    for env in np.flatnonzero(dones[j]):
-                        info = infos[env]
-                        if info.get("TimeLimit.truncated", False) and \
-                                info.get("terminal_observation") is not None:
-                            bootstrap.append((j, env, info["terminal_observation"]))
-                rew = torch.as_tensor(rewards)
-                if bootstrap:
-                    term_obs = torch.zeros(k, e, self.obs_dim)
-                    for j, env, o in bootstrap:
-                        term_obs[j, env] = torch.as_tensor(o)
-                    term_v = towers_forward(term_obs, params)[1]
-                    for j, env, _ in bootstrap:
-                        rew[j, env] += h.gamma * term_v[j, env]
+                res = self._step_envs(active, act_np)
+                rew = torch.as_tensor(res.rewards)
+                if res.truncated.any():  # bootstrap γ V(terminal obs) of time-limit ends
+                    term_v = towers_forward(torch.as_tensor(res.terminal_obs), params)[1]
+                    trunc = torch.as_tensor(res.truncated)
+                    rew[trunc] += h.gamma * term_v[trunc]
                 obs_buf[t], act_buf[t], rew_buf[t], start_buf[t] = obs, actions, rew, starts
                 val_buf[t] = values
                 logp_buf[t] = log_probs.gather(-1, actions.unsqueeze(-1)).squeeze(-1)
-                obs = torch.as_tensor(next_obs)
-                starts = torch.as_tensor(dones)
+                obs = torch.as_tensor(res.obs)
+                starts = torch.as_tensor(res.dones)
             last_values = towers_forward(obs, params)[1]
         self._last_obs[active] = obs.numpy()
         self._last_starts[active] = starts.numpy()
