@@ -209,19 +209,39 @@ def evaluation_speedup(family, spec, episodes: int, repeats: int) -> dict[str, A
             "batched_rollout_s": ba, "speedup_wall": pe[0] / ba[0], "speedup_cpu": pe[1] / ba[1]}
 
 
+def _warm_worker(job: dict[str, Any]) -> int:
+    """A tiny episode (imports, first torch calls), then a pause so each worker takes one."""
+    utsd_sb3_episode({**job, "budget": 64, "horizon": 1, "eval_episodes": 1})
+    time.sleep(1.0)
+    return 0
+
+
 def worker_scaling(job: dict[str, Any], jobs: int) -> dict[str, Any]:
-    """Teacher episodes/hour (utsd-sb3) with 1 and 2 worker processes."""
+    """Teacher episodes/hour (utsd-sb3) with 1 and 2 worker processes.
+
+    ``cold``: the pool is started inside the timed region, as a one-off ``map`` pays it;
+    ``warm``: the workers were started and ran one tiny episode each before timing, as in a
+    long run (``with ProcessExecutor(...)`` keeps one pool for every batch).
+    """
     out: dict[str, Any] = {}
     for workers in (1, 2):
         batch = [{**job, "seed": 100 + i} for i in range(jobs)]
         t = time.perf_counter()
         results = [r for _, r in ProcessExecutor(workers).map(utsd_sb3_episode, batch)]
-        wall = time.perf_counter() - t
-        out[f"workers_{workers}"] = {"episodes": jobs, "wall_s": wall,
-                                     "episodes_per_hour": 3600.0 * jobs / wall,
-                                     "peak_rss_mib_max": max(r["peak_rss_mib"] for r in results)}
-    out["ratio_2_vs_1"] = (out["workers_2"]["episodes_per_hour"]
-                           / out["workers_1"]["episodes_per_hour"])
+        cold = time.perf_counter() - t
+        with ProcessExecutor(workers) as ex:
+            list(ex.map(_warm_worker, [job] * workers))
+            t = time.perf_counter()
+            warm_results = [r for _, r in ex.map(utsd_sb3_episode, batch)]
+            warm = time.perf_counter() - t
+        out[f"workers_{workers}"] = {
+            "episodes": jobs, "wall_s": cold, "warm_wall_s": warm,
+            "episodes_per_hour": 3600.0 * jobs / cold,
+            "warm_episodes_per_hour": 3600.0 * jobs / warm,
+            "peak_rss_mib_max": max(r["peak_rss_mib"] for r in results + warm_results)}
+    for kind in ("", "warm_"):
+        out[f"{kind}ratio_2_vs_1"] = (out["workers_2"][f"{kind}episodes_per_hour"]
+                                      / out["workers_1"][f"{kind}episodes_per_hour"])
     return out
 
 
@@ -415,9 +435,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"\nWorker processes (utsd-sb3, {args.worker_jobs} episodes each)")
         for w in (1, 2):
             r = ws[f"workers_{w}"]
-            print(f"  {w} worker(s): {r['wall_s']:.1f} s, {r['episodes_per_hour']:.1f} episodes/h,"
-                  f" peak memory per worker {r['peak_rss_mib_max']:.0f} MiB")
-        print(f"  2 vs 1: {ws['ratio_2_vs_1']:.2f}x", flush=True)
+            print(f"  {w} worker(s): cold pool {r['wall_s']:.1f} s "
+                  f"({r['episodes_per_hour']:.1f} episodes/h), warm pool {r['warm_wall_s']:.1f} s "
+                  f"({r['warm_episodes_per_hour']:.1f} episodes/h), peak memory per worker "
+                  f"{r['peak_rss_mib_max']:.0f} MiB")
+        print(f"  2 vs 1: {ws['ratio_2_vs_1']:.2f}x cold, {ws['warm_ratio_2_vs_1']:.2f}x warm",
+              flush=True)
 
     if "ceiling" not in skip and spec.algo.lower() != "ppo":
         print("\nCeiling: measured for PPO students only; skipped")

@@ -19,8 +19,10 @@ def demo_config(train_episodes: int, seeds: int) -> CompareConfig:
         domain="bitflip", teachers=["human", "dr", "meta"], students=list(DEMO_STUDENTS),
         seeds=seeds, mdp={"budget": 5000, "horizon": 12, "epsilon": 0.05, "eval_episodes": 100},
         validation="all",
-        # The meta-teacher trains on PPO students taught 16 at a time in lockstep by the
-        # population-batched backend (docs/results.md, "Performance").
+        # The meta-teacher trains on the training population's PPO students
+        # (configs/populations/bitflip_ppo.yaml; DQN students train ~3x slower), taught 16 at
+        # a time in lockstep by the population-batched backend (docs/results.md, "Performance").
+        population="bitflip_ppo",
         train={"episodes": train_episodes, "checkpoint_every": 16, "student_backend": "batched",
                "batch_students": 16})
 
