@@ -81,6 +81,15 @@ def test_resume_after_kill_does_not_redo_finished_runs(tmp_path):
     assert len(final) == 6 and all(final[p] == m for p, m in after.items())
     assert set(json.loads((out / "results.json").read_text())["teachers"]) == {"human", "dr",
                                                                                 "fixed"}
+    # a held-out student can be appended; a changed or reordered list is refused
+    added[5] = STUDENTS + ";ppo:net=8x8,n_envs=2,n_steps=32,batch_size=32,n_epochs=1"
+    res = CliRunner().invoke(main, ["compare", *added, "--out", str(out), "--resume"])
+    assert res.exit_code == 0, res.output
+    more = summaries(out)
+    assert len(more) == 9 and all(more[p] == m for p, m in final.items())
+    added[5] = "a2c:n_envs=2;" + STUDENTS.split(";")[0]
+    res = CliRunner().invoke(main, ["compare", *added, "--out", str(out), "--resume"])
+    assert res.exit_code == 2 and "different config" in res.output
 
 
 def test_adaptation_curve_holds_last_score_after_termination():

@@ -214,11 +214,18 @@ def train_for_comparison(config: CompareConfig, teacher: str, seed: int, out: st
 
 
 def resumable(earlier: dict[str, Any], now: dict[str, Any]) -> bool:
-    """A comparison may be resumed with the same settings, or with teachers added to it."""
-    added = ("teachers", "teacher_options", "teacher_checkpoints", "teacher_mdp")
+    """A comparison may be resumed with the same settings, or with teachers added to it, or
+    with held-out students appended to its list (student i keeps its seed, so the runs already
+    made stay valid)."""
+    added = ("teachers", "teacher_options", "teacher_checkpoints", "teacher_mdp", "students")
     same = all(earlier.get(k) == now.get(k) for k in set(earlier) | set(now) if k not in added)
     keeps = set(earlier.get("teachers", [])) <= set(now.get("teachers", []))
-    for key in added[1:]:
+    old_students, new_students = earlier.get("students"), now.get("students")
+    if isinstance(old_students, list) and isinstance(new_students, list):
+        keeps = keeps and new_students[:len(old_students)] == old_students
+    else:
+        keeps = keeps and old_students == new_students
+    for key in ("teacher_options", "teacher_checkpoints", "teacher_mdp"):
         old, new = earlier.get(key) or {}, now.get(key) or {}
         keeps = keeps and all(new.get(t) == v for t, v in old.items())
     return same and keeps
