@@ -57,9 +57,9 @@ def test_tiny_train_changes_weights_and_logs_every_episode(trained):
     assert [r["episode"] for r in rows] == [0, 1]
     for r in rows:
         assert 1 <= r["sequence_length"] <= TINY_MDP["horizon"]
-        # every step costs its gap (≤ 1) plus the default step cost
+        # every step costs its gap (≤ 1) plus the default step cost (float32 scores)
         cost = 1.0 + TeacherMDPConfig().step_cost
-        assert -cost * r["sequence_length"] <= r["return"] <= 0
+        assert -cost * r["sequence_length"] - 1e-5 <= r["return"] <= 0
         assert np.isfinite(r["critic_loss"]) and np.isfinite(r["kl"])
     assert result["teacher_steps"] == sum(r["sequence_length"] for r in rows)
     family = make_family("bitflip")
@@ -110,9 +110,44 @@ def test_train_refuses_a_used_directory_and_untrainable_teachers(trained, tmp_pa
         train_teacher(config, tmp_path / "empty", resume=True, progress=False)
 
 
+def test_auto_backend_is_batched_where_the_family_steps_a_population_natively(population):
+    from utsd.domains.base import EnvFamily
+    from utsd.experiments.train import resolve_train_backend
+    from utsd.students.population import load_population
+
+    family = make_family("bitflip")
+    pop = load_population(family, "train", population)
+    meta, dr = make_teacher("meta", family), make_teacher("dr", family)
+    assert resolve_train_backend(family, pop, "auto", meta) == "batched"
+    assert resolve_train_backend(family, pop, "sb3", meta) == "sb3"
+    assert resolve_train_backend(family, pop, "auto", dr) == "sb3"  # no lockstep actors
+    a2c_only = load_population(family, "heldout", population)
+    assert resolve_train_backend(family, a2c_only, "auto", meta) == "sb3"
+
+    class Plain(type(family)):  # a family without a native population env
+        make_population_vec = EnvFamily.make_population_vec
+
+    assert resolve_train_backend(Plain(), pop, "auto", meta) == "sb3"
+    with pytest.raises(UTSDError, match="unknown student backend"):
+        TrainConfig(student_backend="jax")
+
+
+def test_batched_training_teaches_dqn_students_in_lockstep(tmp_path):
+    pop = tmp_path / "dqn.yaml"
+    pop.write_text("train:\n  - {algo: dqn, net: [16, 16], learning_starts: 32}\n"
+                   "heldout:\n  - {algo: a2c}\n")
+    config = TrainConfig(episodes=3, checkpoint_every=3, seed=2, population=str(pop),
+                         teacher_options=TINY, mdp=TINY_MDP, batch_students=3)
+    result = train_teacher(config, tmp_path / "dqn", progress=False)
+    rows = _rows(tmp_path / "dqn")
+    assert result["episodes_done"] == 3 and len(rows) == 3
+    assert all(r["student"].startswith("dqn") for r in rows)
+
+
 def test_single_task_teacher_trains_through_the_same_loop(tmp_path, population):
     config = TrainConfig(teacher="single-task", episodes=1, workers=1, population=population,
-                         teacher_options={"hidden": [16], "updates_per_episode": 3}, mdp=TINY_MDP)
+                         teacher_options={"hidden": [16], "updates_per_episode": 3}, mdp=TINY_MDP,
+                         student_backend="sb3")  # the serial SB3 path (the default is batched)
     result = train_teacher(config, tmp_path / "st", progress=False)
     assert result["episodes_done"] == 1
     teacher = make_teacher("single-task", make_family("bitflip"))
@@ -149,7 +184,7 @@ def test_cli_run_with_checkpoint_and_transfer(trained, tmp_path, population):
 @pytest.mark.slow
 def test_two_workers_collect_a_batch_and_the_teacher_learns_from_it(tmp_path, population):
     config = TrainConfig(episodes=2, workers=2, checkpoint_every=2, seed=1, population=population,
-                         teacher_options=TINY, mdp=TINY_MDP)
+                         teacher_options=TINY, mdp=TINY_MDP, student_backend="sb3")
     result = train_teacher(config, tmp_path / "par", progress=False)
     rows = _rows(tmp_path / "par")
     assert sorted(r["episode"] for r in rows) == [0, 1]

@@ -15,7 +15,7 @@ from utsd.experiments.train import TrainConfig, load_train_config, train_teacher
               help="Population name or YAML (default configs/populations/<domain>.yaml).")
 @click.option("--out", required=True, type=click.Path(file_okay=False),
               help="Training directory: config.yaml, metrics.jsonl, checkpoints/.")
-@click.option("--episodes", type=int, default=None, help="Total teacher episodes (default 200).")
+@click.option("--episodes", type=int, default=None, help="Total teacher episodes (default 320).")
 @click.option("--workers", type=int, default=None,
               help="Worker processes collecting episodes (default: one per core).")
 @click.option("--checkpoint-every", type=int, default=None, help="Episodes between checkpoints.")
@@ -26,9 +26,11 @@ from utsd.experiments.train import TrainConfig, load_train_config, train_teacher
 @click.option("--eval-episodes", type=int, help="Evaluation episodes per validation/test env.")
 @click.option("--step-cost", type=float, help="Constant reward cost per environment (default 0.2).")
 @click.option("--seed", type=int, default=None, help="Seed of the whole training run.")
-@click.option("--student-backend", type=click.Choice(["sb3", "batched"]), default=None,
-              help="sb3: one SB3 student per episode; batched: --batch-students PPO students "
-                   "taught in lockstep and trained together (much faster; PPO members only).")
+@click.option("--student-backend", type=click.Choice(["auto", "sb3", "batched"]), default=None,
+              help="sb3: one SB3 student per episode; batched: --batch-students students of one "
+                   "spec taught in lockstep and trained together (much faster; PPO and DQN "
+                   "members only); auto (default): batched where the domain is natively "
+                   "vectorized (bitflip), else sb3.")
 @click.option("--batch-students", type=int, default=None,
               help="Students per lockstep batch with --student-backend batched (default 16).")
 @click.option("--progress/--no-progress", default=True, help="Show a progress bar.")
@@ -51,7 +53,7 @@ def train_teacher_cmd(domain, teacher, population, out, episodes, workers, check
     else:
         config = TrainConfig(domain=domain or "bitflip", teacher=teacher or "meta",
                              population=population, seed=seed or 0,
-                             student_backend=student_backend or "sb3",
+                             student_backend=student_backend or "auto",
                              batch_students=batch_students or 16)
         for key, val in mdp_flags.items():
             if val is not None:

@@ -39,6 +39,7 @@ import torch
 from tqdm.auto import tqdm
 
 from utsd.domains import make_family
+from utsd.domains.base import EnvFamily
 from utsd.errors import UTSDError
 from utsd.experiments.run import run_sequence
 from utsd.runtime import (derive_seed, prepare_run_dir, read_json, setup_process,
@@ -56,6 +57,27 @@ TRAINER_STATE = "trainer.json"
 KEEP_CHECKPOINTS = 2
 
 
+TRAIN_BACKENDS = ("auto", "batched", "sb3")
+
+
+def resolve_train_backend(family: EnvFamily, population: Population, backend: str,
+                          teacher: Teacher | None = None) -> str:
+    """``auto`` → ``batched`` if ``family`` overrides ``make_population_vec`` (it steps a whole
+    population natively), the teacher can act in lockstep copies, and the population has members
+    the batched backend trains; else ``sb3``. Explicit choices pass through."""
+    if backend != "auto":
+        return backend
+    if type(family).make_population_vec is EnvFamily.make_population_vec:
+        return "sb3"
+    if teacher is not None and not all(hasattr(teacher, m) for m in PARALLEL_API):
+        return "sb3"
+    try:
+        batchable(family, population)
+    except UTSDError:
+        return "sb3"
+    return "batched"
+
+
 @dataclasses.dataclass
 class TrainConfig:
     """Configuration of ``utsd train-teacher`` (saved as ``DIR/config.yaml``)."""
@@ -67,20 +89,21 @@ class TrainConfig:
     population: str | None = None
     validation_set: list[Any] | None = None
     mdp: dict[str, Any] = dataclasses.field(default_factory=dict)
-    episodes: int = 200
+    episodes: int = 320
     workers: int | None = None
     checkpoint_every: int = 10
     seed: int = 0
     #: "sb3": one SB3 student per episode (serial or in worker processes); "batched": the
-    #: teacher teaches ``batch_students`` PPO students of one spec in lockstep, trained together
-    #: by the population-batched backend (PPO members of the population only).
-    student_backend: str = "sb3"
+    #: teacher teaches ``batch_students`` students of one spec in lockstep, trained together
+    #: by the population-batched backend (PPO and DQN members of the population only);
+    #: "auto": batched where the family steps a population natively (Bit-Flipping), else sb3.
+    student_backend: str = "auto"
     batch_students: int = 16
 
     def __post_init__(self) -> None:
-        if self.student_backend not in ("sb3", "batched"):
+        if self.student_backend not in TRAIN_BACKENDS:
             raise UTSDError(f"unknown student backend {self.student_backend!r}; choose one of: "
-                            "batched, sb3")
+                            f"{', '.join(TRAIN_BACKENDS)}")
         if not isinstance(self.batch_students, int) or self.batch_students < 1:
             raise UTSDError(f"batch_students={self.batch_students!r} must be a positive integer")
         for key in ("episodes", "checkpoint_every"):
@@ -131,10 +154,13 @@ class TeacherTrainer:
             raise UTSDError(f"teacher {config.teacher!r} does not learn; train-teacher needs a "
                             "trainable teacher (meta, single-task, ...)")
         self.workers = config.workers or default_workers()
-        if config.student_backend == "batched":
+        #: The backend in use (``auto`` resolved for this family and population).
+        self.backend = resolve_train_backend(self.family, self.population,
+                                             config.student_backend, self.teacher)
+        if self.backend == "batched":
             self.workers = 1  # one process trains the whole population
             self.population = batchable(self.family, self.population)
-        needs_actors = self.workers > 1 or config.student_backend == "batched"
+        needs_actors = self.workers > 1 or self.backend == "batched"
         if needs_actors and not all(hasattr(self.teacher, m) for m in PARALLEL_API):
             raise UTSDError(f"teacher {config.teacher!r} cannot collect episodes in worker "
                             "processes; use --workers 1")
@@ -268,7 +294,7 @@ class TeacherTrainer:
         with bar, make_executor(self.workers) as executor:
             while self.episodes_done < total:
                 batch_start = time.perf_counter()
-                if self.config.student_backend == "batched":
+                if self.backend == "batched":
                     eps = list(range(self.episodes_done,
                                      min(total, self.episodes_done + self.config.batch_students)))
                     summaries = self._run_lockstep(eps)
