@@ -192,3 +192,17 @@ def test_two_workers_collect_a_batch_and_the_teacher_learns_from_it(tmp_path, po
     teacher = make_teacher("meta", make_family("bitflip"))
     teacher.load(str(resolve_checkpoint(tmp_path / "par")))
     assert teacher.updates == 2 * TINY["updates_per_episode"]
+
+
+@pytest.mark.slow
+def test_two_workers_collect_one_lockstep_batch_each(tmp_path, population):
+    config = TrainConfig(episodes=4, workers=2, checkpoint_every=4, seed=3, population=population,
+                         teacher_options=TINY, mdp=TINY_MDP, batch_students=2)
+    result = train_teacher(config, tmp_path / "lock2", progress=False)
+    rows = _rows(tmp_path / "lock2")
+    assert [r["episode"] for r in rows] == [0, 1, 2, 3] and result["episodes_done"] == 4
+    # one spec per batch of two
+    assert rows[0]["student"] == rows[1]["student"] and rows[2]["student"] == rows[3]["student"]
+    teacher = make_teacher("meta", make_family("bitflip"))
+    teacher.load(str(resolve_checkpoint(tmp_path / "lock2")))
+    assert teacher.updates == 4 * TINY["updates_per_episode"]

@@ -137,6 +137,17 @@ def _collect_episode(job: dict[str, Any]) -> tuple[dict[str, Any], Any]:
     return summary, teacher.episode_record()
 
 
+def _collect_lockstep_job(job: dict[str, Any]) -> list[tuple[dict[str, Any], Any]]:
+    """Worker: one lockstep batch (``collect_lockstep``) with a shipped policy."""
+    from utsd.experiments.lockstep import collect_lockstep
+
+    setup_process()
+    family = make_family(job["domain"], **job["domain_options"])
+    return collect_lockstep(family, job["teacher"], job["teacher_options"], job["policy_state"],
+                            parse_spec(job["spec"]), job["student_seeds"], job["episode_seeds"],
+                            TeacherMDPConfig.from_dict(job["mdp"]), job["validation_set"])
+
+
 class TeacherTrainer:
     """The generic train-teacher loop over one training directory."""
 
@@ -158,7 +169,7 @@ class TeacherTrainer:
         self.backend = resolve_train_backend(self.family, self.population,
                                              config.student_backend, self.teacher)
         if self.backend == "batched":
-            self.workers = 1  # one process trains the whole population
+            # Each worker trains one lockstep batch of ``batch_students`` students at a time.
             self.population = batchable(self.family, self.population)
         needs_actors = self.workers > 1 or self.backend == "batched"
         if needs_actors and not all(hasattr(self.teacher, m) for m in PARALLEL_API):
@@ -245,21 +256,47 @@ class TeacherTrainer:
         return [{**summary, "member": m, "teacher_metrics": metrics}
                 for (summary, _), m in zip(results, members)]
 
-    def _run_lockstep(self, episodes: list[int]) -> list[dict[str, Any]]:
-        """A batch of episodes with one spec's students, trained together in this process."""
+    def _lockstep_batches(self, start: int) -> list[list[int]]:
+        """The next round: one batch of ``batch_students`` episodes per worker."""
+        total, size = self.config.episodes, self.config.batch_students
+        firsts = range(start, min(total, start + size * self.workers), size)
+        return [list(range(f, min(total, f + size))) for f in firsts]
+
+    def _run_lockstep(self, executor, batches: list[list[int]]) -> list[dict[str, Any]]:
+        """A round of lockstep batches (one sampled spec's students each, trained together):
+        in this process with one worker, else one batch per worker process; the teacher then
+        learns from every episode of the round."""
         from utsd.experiments.lockstep import collect_lockstep
 
         self.teacher.build(len(self.validation_set))
-        member, spec = self.population.sample(self.config.seed, episodes[0])
-        results = collect_lockstep(
-            self.family, self.config.teacher, self.config.teacher_options,
-            self.teacher.policy_state(), spec,
-            [derive_seed(self.config.seed, "student", e) for e in episodes],
-            [derive_seed(self.config.seed, "episode", e) for e in episodes],
-            self.mdp, self.validation_set)
-        metrics = self.teacher.learn_from([rec for _, rec in results])
-        return [{**summary, "member": member, "teacher_metrics": metrics}
-                for summary, _ in results]
+        state = self.teacher.policy_state()
+        jobs, members = [], []
+        for episodes in batches:
+            member, spec = self.population.sample(self.config.seed, episodes[0])
+            members.append(member)
+            jobs.append({"domain": self.config.domain,
+                         "domain_options": self.config.domain_options,
+                         "teacher": self.config.teacher,
+                         "teacher_options": self.config.teacher_options,
+                         "policy_state": state, "spec": spec.to_dict(), "mdp": self.config.mdp,
+                         "validation_set": self.validation_set,
+                         "student_seeds": [derive_seed(self.config.seed, "student", e)
+                                           for e in episodes],
+                         "episode_seeds": [derive_seed(self.config.seed, "episode", e)
+                                           for e in episodes]})
+        if len(jobs) == 1:
+            job = jobs[0]
+            results = [collect_lockstep(
+                self.family, self.config.teacher, self.config.teacher_options, state,
+                parse_spec(job["spec"]), job["student_seeds"], job["episode_seeds"], self.mdp,
+                self.validation_set)]
+        else:
+            results = [None] * len(jobs)
+            for i, res in executor.map(_collect_lockstep_job, jobs):
+                results[i] = res
+        flat = [(summary, rec, m) for res, m in zip(results, members) for summary, rec in res]
+        metrics = self.teacher.learn_from([rec for _, rec, _ in flat])
+        return [{**summary, "member": m, "teacher_metrics": metrics} for summary, _, m in flat]
 
     def _log(self, episode: int, summary: dict[str, Any], wall: float) -> dict[str, Any]:
         self.teacher_steps += summary["sequence_length"]
@@ -295,9 +332,9 @@ class TeacherTrainer:
             while self.episodes_done < total:
                 batch_start = time.perf_counter()
                 if self.backend == "batched":
-                    eps = list(range(self.episodes_done,
-                                     min(total, self.episodes_done + self.config.batch_students)))
-                    summaries = self._run_lockstep(eps)
+                    batches = self._lockstep_batches(self.episodes_done)
+                    eps = [e for batch in batches for e in batch]
+                    summaries = self._run_lockstep(executor, batches)
                 elif self.workers == 1:
                     eps = [self.episodes_done]
                     summaries = [self._run_serial(self.episodes_done)]
