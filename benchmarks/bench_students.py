@@ -50,8 +50,7 @@ from utsd.runtime import derive_seed, setup_process
 from utsd.runtime.executor import ProcessExecutor
 from utsd.students import SB3Student, parse_spec, resolve_algorithm
 from utsd.students.sb3 import AbsoluteLinearEpsilon
-from utsd.students.batched import (PPOPopulation, batched_adam_step, make_population,
-                                   towers_forward)
+from utsd.students.batched import PPOPopulation, make_population, towers_forward
 from utsd.teacher_mdp import TeacherMDPConfig
 from utsd.teachers import make_teacher
 from utsd.vec_teacher_mdp import VecTeacherMDP
@@ -255,7 +254,8 @@ def _time(fn, repeats: int) -> float:
 
 
 def ceiling(family, spec, population: int, repeats: int) -> dict[str, Any]:
-    """Student steps/s if a PPO student cost only its forward/backward passes and Adam steps.
+    """Student steps/s if a PPO student cost only its forward/backward passes, gradient
+    clipping and Adam steps.
 
     Per rollout of n_steps · n_envs steps: n_steps forward passes on n_envs observations, and
     n_epochs · ⌈n_steps · n_envs / batch_size⌉ minibatch updates (forward, backward, Adam).
@@ -293,17 +293,14 @@ def ceiling(family, spec, population: int, repeats: int) -> dict[str, Any]:
     pop = PPOPopulation(family, spec, list(range(population)))
     xb_mb = torch.rand(population, bs, obs_dim)
     xb_env = torch.rand(population, spec.n_envs, obs_dim)
-    steps_t = torch.zeros(population)
+    every = torch.arange(population)
 
     def batched_update() -> None:
         for p in pop.params:
             p.grad = None
         logits, values = towers_forward(xb_mb, pop.params)
         (logits.logsumexp(-1).mean(-1) + values.mean(-1)).sum().backward()
-        with torch.no_grad():
-            steps_t.add_(1)
-            batched_adam_step(pop.params, [p.grad for p in pop.params], pop.exp_avg,
-                              pop.exp_avg_sq, steps_t, spec.lr)
+        pop._apply_gradients(every, True, 0.5)  # per-member clipping and Adam, as one SB3 step
 
     def batched_forward() -> None:
         with torch.no_grad():
@@ -315,6 +312,61 @@ def ceiling(family, spec, population: int, repeats: int) -> dict[str, Any]:
         batched_forward, repeats)
     return {"single_steps_per_s": per_rollout / t_single,
             "batched_steps_per_s": population * per_rollout / t_batched,
+            "population": population}
+
+
+def dqn_ceiling(family, spec, population: int, repeats: int) -> dict[str, Any]:
+    """Student steps/s if a DQN student cost only, per env step, one Q forward on its envs'
+    observations and one update (online and target forward on a minibatch, Huber loss,
+    backward, clipping, Adam): ``single`` as SB3 builds it, ``batched`` for ``population``
+    students in utsd's stacked Q-networks."""
+    from utsd.students.batched_dqn import huber_loss, q_forward
+
+    hyper = {"batch_size": 32, **dict(spec.hyper)}
+    obs_dim = int(np.prod(family.observation_space.shape))
+    n_act = int(family.action_space.n)
+    bs = hyper["batch_size"]
+
+    def mlp() -> torch.nn.Sequential:
+        sizes = [obs_dim, *spec.net]
+        layers: list[torch.nn.Module] = []
+        for a, b in zip(sizes[:-1], sizes[1:]):
+            layers += [torch.nn.Linear(a, b), torch.nn.ReLU()]
+        return torch.nn.Sequential(*layers, torch.nn.Linear(sizes[-1], n_act))
+
+    q, q_target = mlp(), mlp()
+    opt = torch.optim.Adam(q.parameters(), lr=spec.lr)
+    x_mb, x_env = torch.rand(bs, obs_dim), torch.rand(spec.n_envs, obs_dim)
+    a_mb = torch.randint(0, n_act, (bs, 1))
+
+    def single_step() -> None:
+        with torch.no_grad():
+            q(x_env).argmax(-1)
+            y = q_target(x_mb).max(-1).values
+        loss = torch.nn.functional.smooth_l1_loss(q(x_mb).gather(1, a_mb).squeeze(1), y)
+        opt.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(q.parameters(), 10.0)
+        opt.step()
+
+    pop = make_population(family, spec, list(range(population)))
+    xb_mb = torch.rand(population, bs, obs_dim)
+    xb_env = torch.rand(population, spec.n_envs, obs_dim)
+    ab_mb = torch.randint(0, n_act, (population, bs, 1))
+    every = torch.arange(population)
+
+    def batched_step() -> None:
+        with torch.no_grad():
+            q_forward(xb_env, pop.params).argmax(-1)
+            y = q_forward(xb_mb, pop.target).max(-1).values
+        pred = q_forward(xb_mb, pop.params).gather(-1, ab_mb).squeeze(-1)
+        for p in pop.params:
+            p.grad = None
+        huber_loss(pred, y).sum().backward()
+        pop._apply_gradients(every, True, 10.0)  # per-member clipping and Adam
+
+    return {"single_steps_per_s": spec.n_envs / _time(single_step, repeats),
+            "batched_steps_per_s": population * spec.n_envs / _time(batched_step, repeats),
             "population": population}
 
 
@@ -442,12 +494,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  2 vs 1: {ws['ratio_2_vs_1']:.2f}x cold, {ws['warm_ratio_2_vs_1']:.2f}x warm",
               flush=True)
 
-    if "ceiling" not in skip and spec.algo.lower() != "ppo":
-        print("\nCeiling: measured for PPO students only; skipped")
+    algo = spec.algo.lower()
+    if "ceiling" not in skip and algo not in ("ppo", "dqn"):
+        print("\nCeiling: measured for PPO and DQN students only; skipped")
     elif "ceiling" not in skip:
-        ce = ceiling(family, spec, args.population, args.ceiling_repeats)
+        fn = ceiling if algo == "ppo" else dqn_ceiling
+        ce = fn(family, spec, args.population, args.ceiling_repeats * (20 if algo == "dqn" else 1))
         results["ceiling"] = ce
-        print("\nCeiling: bare forward/backward + Adam of PPO at these sizes")
+        print(f"\nCeiling: bare forward/backward + Adam of {algo.upper()} at these sizes")
         print(f"  one student {ce['single_steps_per_s']:.0f} steps/s; "
               f"{ce['population']} batched students {ce['batched_steps_per_s']:.0f} steps/s")
         if "episodes" in results:

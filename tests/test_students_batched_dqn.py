@@ -49,6 +49,7 @@ def test_shapes_steps_and_dispatch(family):
     taken = pop.learn([m(2), m(3), m(4)], 150)
     assert taken.tolist() == [150, 150, 150]  # one env: exactly the steps asked for
     assert pop.replay.count.tolist() == [150, 150, 150]
+    assert pop.epsilon.tolist() == pytest.approx([1.0 - 150 / 200 * 0.95] * 3)
     assert pop.adam_steps.tolist() == [130.0] * 3  # one update per step after learning_starts
     scores = pop.evaluate(family.test_set(), 5, seed=0)
     assert scores.shape == (3, 6) and np.all((scores >= 0) & (scores <= 1))
@@ -143,13 +144,16 @@ def test_replay_grows_then_wraps():
     rep = PopulationReplay(2, 3, capacity=5)
     for t in range(4):
         obs = torch.full((2, 2, 3), float(t))
-        rep.add(np.array([0, 1]), obs, obs, torch.zeros(2, 2, dtype=torch.long),
+        rep.add(np.array([0, 1]), obs, obs, torch.full((2, 2), t, dtype=torch.long),
                 torch.full((2, 2), float(t)), torch.zeros(2, 2))
-    assert rep.count.tolist() == [5, 5] and rep.obs.shape[1] == 5
+    assert rep.count.tolist() == [5, 5] and rep.rows == 5
     # 8 transitions into 5 slots: the oldest three (t = 0, 0, 1) were overwritten
-    assert sorted(rep.rewards[0].tolist()) == [1.0, 2.0, 2.0, 3.0, 3.0]
-    batch = rep.sample(np.array([0, 1]), torch.rand(2, 7))
-    assert batch[0].shape == (2, 7, 3) and batch[1].shape == (2, 7)
+    everything = rep.sample(np.array([0, 1]), (torch.arange(5.0) / 5).expand(2, 5))
+    assert sorted(everything[2][0].tolist()) == [1.0, 2.0, 2.0, 3.0, 3.0]
+    obs, actions, rewards, next_obs, dones = rep.sample(np.array([0, 1]), torch.rand(2, 7))
+    assert obs.shape == next_obs.shape == (2, 7, 3) and actions.dtype == torch.long
+    assert torch.equal(obs[..., 0], rewards) and torch.equal(actions, rewards.long())
+    assert rewards.shape == dones.shape == (2, 7)
 
 
 def test_one_dqn_update_matches_sb3_exactly(family):

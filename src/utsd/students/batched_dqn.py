@@ -121,60 +121,58 @@ def q_forward(x: torch.Tensor, weights: Sequence[torch.Tensor]) -> torch.Tensor:
 
 # --------------------------------------------------------------------------- replay
 class PopulationReplay:
-    """One replay buffer per member, stored as stacked tensors that grow by doubling up to
-    ``capacity`` transitions per member (a ring buffer once full)."""
+    """One replay buffer per member, stored as one stacked tensor that grows by doubling up to
+    ``capacity`` transitions per member (a ring buffer once full).
+
+    A transition is one row [s, s′, a, r, done] (actions as exact small floats), so adding and
+    sampling are one indexing operation each for the whole population.
+    """
 
     def __init__(self, size: int, obs_dim: int, capacity: int):
         self.capacity = int(capacity)
         self.obs_dim = obs_dim
+        self.width = 2 * obs_dim + 3
         self.pos = np.zeros(size, dtype=np.int64)
         self.count = np.zeros(size, dtype=np.int64)
-        self._alloc(size, min(self.capacity, 1024))
+        self.data = torch.zeros(size, min(self.capacity, 1024), self.width)
 
-    def _alloc(self, size: int, rows: int) -> None:
-        self.obs = torch.zeros(size, rows, self.obs_dim)
-        self.next_obs = torch.zeros(size, rows, self.obs_dim)
-        self.actions = torch.zeros(size, rows, dtype=torch.long)
-        self.rewards = torch.zeros(size, rows)
-        self.dones = torch.zeros(size, rows)
+    @property
+    def rows(self) -> int:
+        return self.data.shape[1]
 
     def _grow(self, needed: int) -> None:
-        rows = self.obs.shape[1]
+        rows = self.rows
         if needed <= rows or rows >= self.capacity:
             return
-        new_rows = min(self.capacity, max(needed, 2 * rows))
-        old = (self.obs, self.next_obs, self.actions, self.rewards, self.dones)
-        self._alloc(old[0].shape[0], new_rows)
-        for dst, src in zip((self.obs, self.next_obs, self.actions, self.rewards, self.dones),
-                            old):
-            dst[:, :rows] = src
+        grown = torch.zeros(self.data.shape[0], min(self.capacity, max(needed, 2 * rows)),
+                            self.width)
+        grown[:, :rows] = self.data
+        self.data = grown
 
     def add(self, members: np.ndarray, obs, next_obs, actions, rewards, dones) -> None:
-        """Add E transitions for each of ``members`` (arrays shaped (k, E, ...))."""
+        """Add E transitions for each of ``members`` (tensors shaped (k, E, ...))."""
         e = obs.shape[1]
         self._grow(int(self.count[members].max()) + e)
-        rows = self.obs.shape[1]
-        slots = (self.pos[members, None] + np.arange(e)) % rows  # (k, E)
-        mi = torch.as_tensor(members)[:, None]
-        si = torch.as_tensor(slots)
-        self.obs[mi, si] = obs
-        self.next_obs[mi, si] = next_obs
-        self.actions[mi, si] = actions
-        self.rewards[mi, si] = rewards
-        self.dones[mi, si] = dones
-        self.pos[members] = (self.pos[members] + e) % max(rows, 1)
+        rows = self.rows
+        slots = torch.as_tensor((self.pos[members, None] + np.arange(e)) % rows)  # (k, E)
+        self.data[torch.as_tensor(members)[:, None], slots] = torch.cat(
+            [obs, next_obs, actions.unsqueeze(-1).float(), rewards.unsqueeze(-1),
+             dones.unsqueeze(-1)], dim=-1)
         self.count[members] = np.minimum(self.count[members] + e, self.capacity)
-        if rows < self.capacity:  # not yet a ring: positions equal counts
+        if rows < self.capacity:  # not yet a ring: the next free slot is the count
             self.pos[members] = self.count[members]
+        else:
+            self.pos[members] = (self.pos[members] + e) % rows
 
     def sample(self, members: np.ndarray, uniforms: torch.Tensor):
-        """Transitions of each member, uniformly from its own buffer: index ⌊u · count⌋ for
-        the member's uniforms ``u`` ∈ [0, 1) (rows of ``uniforms``, shape (k, B))."""
+        """(s, a, r, s′, done) of each member, uniformly from its own buffer: index
+        ⌊u · count⌋ for the member's uniforms ``u`` ∈ [0, 1) (rows of ``uniforms``, (k, B))."""
         counts = torch.as_tensor(self.count[members], dtype=torch.float64)[:, None]
         idx = (uniforms.double() * counts).long()
-        mi = torch.as_tensor(members)[:, None]
-        return (self.obs[mi, idx], self.actions[mi, idx], self.rewards[mi, idx],
-                self.next_obs[mi, idx], self.dones[mi, idx])
+        batch = self.data[torch.as_tensor(members)[:, None], idx]
+        d = self.obs_dim
+        return (batch[..., :d], batch[..., 2 * d].long(), batch[..., 2 * d + 1],
+                batch[..., d:2 * d], batch[..., 2 * d + 2])
 
 
 # --------------------------------------------------------------------------- population
@@ -208,7 +206,8 @@ class DQNPopulation(BatchedPopulation):
 
     # ----------------------------------------------------------------- training
     def _epsilon(self, members: np.ndarray, start_steps: np.ndarray, steps: int) -> np.ndarray:
-        """ε of ``members`` after their latest step (SB3 updates it in ``_on_step``)."""
+        """ε of ``members`` after their latest step (SB3 updates it in ``_on_step``): the
+        vectorized :func:`linear_epsilon`."""
         h = self.hyper
         if self.spec.explore_steps is not None:
             progress = np.minimum(1.0, self.steps[members] / self.spec.explore_steps)
@@ -216,8 +215,11 @@ class DQNPopulation(BatchedPopulation):
         else:  # SB3: progress of the current learn call, (num_timesteps − start) / total
             progress = (self.steps[members] - start_steps) / max(steps, 1)
             fraction = h.exploration_fraction
-        return np.array([linear_epsilon(float(p), h.exploration_initial_eps,
-                                        h.exploration_final_eps, fraction) for p in progress])
+        if fraction <= 0:
+            return np.full(len(members), h.exploration_final_eps)
+        ramp = h.exploration_initial_eps + progress / fraction * (
+            h.exploration_final_eps - h.exploration_initial_eps)
+        return np.where(progress >= fraction, h.exploration_final_eps, ramp)
 
     #: Env steps whose random numbers are drawn at once, per member.
     CHUNK = 1024
