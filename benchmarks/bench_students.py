@@ -210,7 +210,7 @@ def evaluation_speedup(family, spec, episodes: int, repeats: int) -> dict[str, A
 
 def _warm_worker(job: dict[str, Any]) -> int:
     """A tiny episode (imports, first torch calls), then a pause so each worker takes one."""
-    utsd_sb3_episode({**job, "budget": 64, "horizon": 1, "eval_episodes": 1})
+    utsd_sb3_episode({**job, "seed": 0, "budget": 64, "horizon": 1, "eval_episodes": 1})
     time.sleep(1.0)
     return 0
 
@@ -241,6 +241,41 @@ def worker_scaling(job: dict[str, Any], jobs: int) -> dict[str, Any]:
     for kind in ("", "warm_"):
         out[f"{kind}ratio_2_vs_1"] = (out["workers_2"][f"{kind}episodes_per_hour"]
                                       / out["workers_1"][f"{kind}episodes_per_hour"])
+    return out
+
+
+def lockstep_worker_scaling(job: dict[str, Any], batches: int, population: int
+                            ) -> dict[str, Any]:
+    """Teacher episodes/hour of batched training rounds (``train-teacher`` with the batched
+    backend): ``batches`` lockstep batches of ``population`` students, each a job for
+    ``_collect_lockstep_job`` acting with a fresh meta-teacher, on 1 and on 2 warm workers."""
+    from utsd.experiments.train import _collect_lockstep_job
+    from utsd.teachers import make_teacher
+
+    family = make_family(job["domain"])
+    teacher = make_teacher("meta", family)
+    validation = family.default_validation_set()
+    teacher.build(len(validation))
+    mdp = {"budget": job["budget"], "horizon": job["horizon"],
+           "eval_episodes": job["eval_episodes"], "eval_seed": job["eval_seed"]}
+    jobs = [{"domain": job["domain"], "domain_options": {}, "teacher": "meta",
+             "teacher_options": {}, "policy_state": teacher.policy_state(),
+             "spec": parse_spec(job["student"], family.student_defaults).to_dict(), "mdp": mdp,
+             "validation_set": validation,
+             "student_seeds": [derive_seed(b, "student", i) for i in range(population)],
+             "episode_seeds": [derive_seed(b, "episode", i) for i in range(population)]}
+            for b in range(batches)]
+    out: dict[str, Any] = {"batches": batches, "population": population}
+    for workers in (1, 2):
+        with ProcessExecutor(workers) as ex:
+            list(ex.map(_warm_worker, [job] * workers))
+            t = time.perf_counter()
+            list(ex.map(_collect_lockstep_job, jobs))
+            wall = time.perf_counter() - t
+        out[f"workers_{workers}"] = {"wall_s": wall,
+                                     "episodes_per_hour": 3600.0 * batches * population / wall}
+    out["ratio_2_vs_1"] = (out["workers_2"]["episodes_per_hour"]
+                           / out["workers_1"]["episodes_per_hour"])
     return out
 
 
@@ -493,6 +528,16 @@ def main(argv: list[str] | None = None) -> int:
                   f"{r['peak_rss_mib_max']:.0f} MiB")
         print(f"  2 vs 1: {ws['ratio_2_vs_1']:.2f}x cold, {ws['warm_ratio_2_vs_1']:.2f}x warm",
               flush=True)
+        if spec.algo.lower() in ("ppo", "dqn"):
+            ls = lockstep_worker_scaling({**job}, 2, args.population)
+            results["lockstep_workers"] = ls
+            print(f"Worker processes (batched training rounds: 2 lockstep batches of "
+                  f"{args.population} students, a fresh meta-teacher acting)")
+            for w in (1, 2):
+                r = ls[f"workers_{w}"]
+                print(f"  {w} worker(s): {r['wall_s']:.1f} s, "
+                      f"{r['episodes_per_hour']:.0f} episodes/h")
+            print(f"  2 vs 1: {ls['ratio_2_vs_1']:.2f}x", flush=True)
 
     algo = spec.algo.lower()
     if "ceiling" not in skip and algo not in ("ppo", "dqn"):
