@@ -196,8 +196,9 @@ def test_two_workers_collect_a_batch_and_the_teacher_learns_from_it(tmp_path, po
 
 @pytest.mark.slow
 def test_two_workers_collect_one_lockstep_batch_each(tmp_path, population):
+    # a round of four episodes split into two lockstep batches of two, one per worker
     config = TrainConfig(episodes=4, workers=2, checkpoint_every=4, seed=3, population=population,
-                         teacher_options=TINY, mdp=TINY_MDP, batch_students=2)
+                         teacher_options=TINY, mdp=TINY_MDP, batch_students=4)
     result = train_teacher(config, tmp_path / "lock2", progress=False)
     rows = _rows(tmp_path / "lock2")
     assert [r["episode"] for r in rows] == [0, 1, 2, 3] and result["episodes_done"] == 4

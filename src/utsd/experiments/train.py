@@ -257,10 +257,11 @@ class TeacherTrainer:
                 for (summary, _), m in zip(results, members)]
 
     def _lockstep_batches(self, start: int) -> list[list[int]]:
-        """The next round: one batch of ``batch_students`` episodes per worker."""
-        total, size = self.config.episodes, self.config.batch_students
-        firsts = range(start, min(total, start + size * self.workers), size)
-        return [list(range(f, min(total, f + size))) for f in firsts]
+        """The next round of ``batch_students`` episodes, split into one lockstep batch per
+        worker (each of one sampled spec), so the teacher learns as often as with one worker."""
+        episodes = list(range(start, min(self.config.episodes, start + self.config.batch_students)))
+        size = -(-len(episodes) // min(self.workers, len(episodes)))
+        return [episodes[i:i + size] for i in range(0, len(episodes), size)]
 
     def _run_lockstep(self, executor, batches: list[list[int]]) -> list[dict[str, Any]]:
         """A round of lockstep batches (one sampled spec's students each, trained together):
