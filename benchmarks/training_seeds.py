@@ -26,12 +26,17 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("dirs", nargs="+", help="comparison directories, one per training seed")
     ap.add_argument("--teacher", default="meta")
+    ap.add_argument("--only", default="", help="keep held-out students whose spec contains this")
+    ap.add_argument("--exclude", default="", help="drop held-out students whose spec contains "
+                    "this (e.g. dqn)")
     args = ap.parse_args(argv)
     per_dir, per_student = [], defaultdict(list)
     print(f"teacher {args.teacher}")
     print(f"{'comparison':40s} {'runs':>4s} {'length':>14s} {'final test':>16s} {'competent':>9s}")
     for d in args.dirs:
-        runs = [r for r in load_runs(d) if r["teacher"] == args.teacher]
+        runs = [r for r in load_runs(d) if r["teacher"] == args.teacher
+                and args.only in r["student"]
+                and not (args.exclude and args.exclude in r["student"])]
         if not runs:
             print(f"{d}: no runs of {args.teacher}", file=sys.stderr)
             return 2
