@@ -23,8 +23,11 @@ def demo_config(train_episodes: int, seeds: int) -> CompareConfig:
         # (configs/populations/bitflip_ppo.yaml; DQN students train ~3x slower), taught 16 at
         # a time in lockstep by the population-batched backend (docs/results.md, "Performance").
         population="bitflip_ppo",
+        # One training process: with only 64 episodes, four rounds of one 16-student batch
+        # learned better here than splitting each round between two workers (docs/results.md,
+        # "utsd demo").
         train={"episodes": train_episodes, "checkpoint_every": 16, "student_backend": "batched",
-               "batch_students": 16})
+               "batch_students": 16, "workers": 1})
 
 
 def verdict(results: dict) -> str:
@@ -54,14 +57,13 @@ def verdict(results: dict) -> str:
 @click.option("--train-episodes", default=64, show_default=True, type=int,
               help="Teacher episodes (one student's whole sequence each) to train the meta-teacher.")
 @click.option("--seeds", default=1, show_default=True, type=int, help="Independent seeds.")
-@click.option("--workers", type=int, help="Worker processes (default: one per core).")
+@click.option("--workers", type=int,
+              help="Worker processes for the runs (default: one per core); training uses one.")
 @click.option("--resume", is_flag=True, help="Continue an interrupted demo in --out.")
 @click.option("--overwrite", is_flag=True, help="Replace an earlier demo in --out.")
 def demo(out, train_episodes, seeds, workers, resume, overwrite):
     """Train a small meta-teacher on Bit-Flipping and compare it with human and DR."""
     config = demo_config(train_episodes, seeds)
-    if workers is not None:
-        config.train["workers"] = workers
     click.echo(f"Training a meta-teacher for {train_episodes} teacher episodes on the training "
                "students, then letting it, the human sequence 1..12 and Domain Randomization "
                f"teach {len(DEMO_STUDENTS)} held-out students (a2c, ppo 128x128).")
