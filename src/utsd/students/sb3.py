@@ -137,8 +137,9 @@ def check_student_backend(family: EnvFamily, spec: StudentSpec, backend: str) ->
 def make_student(family: EnvFamily, spec: StudentSpec, backend: str = "sb3") -> Student:
     """Build a student for ``family`` from ``spec``.
 
-    ``backend="batched"``: utsd's own population-batched PPO (students/batched.py), here as a
-    population of one; build one with :func:`~utsd.students.batched.make_population` to train many.
+    ``backend="batched"``: utsd's own population-batched PPO or DQN (students/batched.py),
+    here as a population of one; build one with :func:`~utsd.students.batched.make_population`
+    to train many.
     """
     check_student_backend(family, spec, backend)
     if backend == "batched":
