@@ -1,6 +1,7 @@
 """N teacher MDPs stepped in lockstep over a population of batched students.
 
-Member i of a :class:`~utsd.students.batched_core.BatchedPopulation` is the student of teacher MDP i.
+Member i of a :class:`~utsd.students.batched_core.BatchedPopulation` is the student of teacher
+MDP i.
 One :meth:`VecTeacherMDP.step` trains every still-running member on its own θ in one batched
 ``learn`` call, then measures each member exactly as :class:`~utsd.teacher_mdp.TeacherMDP`
 does (validation + test in one batched rollout on the fixed ``eval_seed`` episodes), with the
