@@ -1,8 +1,9 @@
 """Lockstep collection: one learning teacher's episodes with a whole batched-student population.
 
 ``collect_lockstep`` gives each member of a
-:class:`~utsd.students.batched_core.BatchedPopulation` its own teacher actor (a copy of the teacher's acting policy, from ``policy_state``, with its own
-context and exploration seed) and steps all their teacher MDPs together through
+:class:`~utsd.students.batched_core.BatchedPopulation` its own teacher actor (a copy of the
+teacher's acting policy, from ``policy_state``, with its own context and exploration seed) and
+steps all their teacher MDPs together through
 :class:`~utsd.vec_teacher_mdp.VecTeacherMDP`: one batched ``learn`` trains every running member
 on the θ its actor chose. Each member's episode comes back exactly as a worker process returns
 it (a ``summary.json``-style dict and the actor's ``episode_record``), so the train-teacher loop
