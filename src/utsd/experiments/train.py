@@ -236,6 +236,14 @@ class TeacherTrainer:
                                make_student_fn=lambda s: make_student(family, spec.with_seed(s)))
         return {**summary, "member": member}
 
+    def _worker_job(self, state: Any, spec) -> dict[str, Any]:
+        """What a worker needs to act with the shipped policy ``state`` on students of
+        ``spec`` (plain data, picklable)."""
+        return {"domain": self.config.domain, "domain_options": self.config.domain_options,
+                "teacher": self.config.teacher, "teacher_options": self.config.teacher_options,
+                "policy_state": state, "spec": spec.to_dict(), "mdp": self.config.mdp,
+                "validation_set": self.validation_set}
+
     def _run_parallel(self, executor, episodes: list[int]) -> list[dict[str, Any]]:
         self.teacher.build(len(self.validation_set))
         state = self.teacher.policy_state()
@@ -243,12 +251,7 @@ class TeacherTrainer:
         for ep in episodes:
             member, spec, seed = self._episode_job(ep)
             members.append(member)
-            jobs.append({"domain": self.config.domain,
-                         "domain_options": self.config.domain_options,
-                         "teacher": self.config.teacher,
-                         "teacher_options": self.config.teacher_options,
-                         "policy_state": state, "spec": spec.to_dict(), "mdp": self.config.mdp,
-                         "validation_set": self.validation_set, "episode_seed": seed})
+            jobs.append({**self._worker_job(state, spec), "episode_seed": seed})
         results: list[Any] = [None] * len(jobs)
         for i, res in executor.map(_collect_episode, jobs):
             results[i] = res
@@ -275,12 +278,7 @@ class TeacherTrainer:
         for episodes in batches:
             member, spec = self.population.sample(self.config.seed, episodes[0])
             members.append(member)
-            jobs.append({"domain": self.config.domain,
-                         "domain_options": self.config.domain_options,
-                         "teacher": self.config.teacher,
-                         "teacher_options": self.config.teacher_options,
-                         "policy_state": state, "spec": spec.to_dict(), "mdp": self.config.mdp,
-                         "validation_set": self.validation_set,
+            jobs.append({**self._worker_job(state, spec),
                          "student_seeds": [derive_seed(self.config.seed, "student", e)
                                            for e in episodes],
                          "episode_seeds": [derive_seed(self.config.seed, "episode", e)

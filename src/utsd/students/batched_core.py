@@ -17,6 +17,7 @@ per member, and a member that is not trained in a call keeps its state bit for b
 from __future__ import annotations
 
 import abc
+import dataclasses
 import json
 import math
 import os
@@ -64,6 +65,17 @@ def batched_adam_step(params: Sequence[torch.Tensor], grads: Sequence[torch.Tens
     torch._foreach_add_(denom, eps)
     torch._foreach_mul_(denom, [bc1 / lr] * len(denom))
     torch._foreach_addcdiv_(params, exp_avg, denom, value=-1.0)
+
+
+def hyper_from_spec(cls, spec: StudentSpec, backend: str):
+    """The hyper-parameter dataclass ``cls`` from a spec's algorithm keys; a key the backend
+    does not implement raises :class:`UTSDError` naming it and the supported ones."""
+    names = {f.name for f in dataclasses.fields(cls)}
+    unsupported = sorted(set(spec.hyper) - names)
+    if unsupported:
+        raise UTSDError(f"the batched {backend} backend does not support "
+                        f"{', '.join(unsupported)}; it supports: {', '.join(sorted(names))}")
+    return cls(**dict(spec.hyper))
 
 
 def orthogonal(rows: int, cols: int, gain: float, gen: torch.Generator) -> torch.Tensor:

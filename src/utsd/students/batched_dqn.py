@@ -35,7 +35,8 @@ from gymnasium import spaces
 
 from utsd.domains.base import EnvFamily, PolicyFn
 from utsd.errors import UTSDError
-from utsd.students.batched_core import BatchedPopulation, fan_in_uniform, mlp_forward
+from utsd.students.batched_core import (BatchedPopulation, fan_in_uniform, hyper_from_spec,
+                                        mlp_forward)
 from utsd.students.spec import StudentSpec
 
 
@@ -58,12 +59,7 @@ class DQNHyper:
 
     @classmethod
     def from_spec(cls, spec: StudentSpec) -> "DQNHyper":
-        names = {f.name for f in dataclasses.fields(cls)}
-        unsupported = sorted(set(spec.hyper) - names)
-        if unsupported:
-            raise UTSDError(f"the batched dqn backend does not support {', '.join(unsupported)}"
-                            f"; it supports: {', '.join(sorted(names))}")
-        hyper = cls(**dict(spec.hyper))
+        hyper = hyper_from_spec(cls, spec, "dqn")
         for key in ("buffer_size", "batch_size", "train_freq", "gradient_steps",
                     "target_update_interval"):
             if getattr(hyper, key) < 1:

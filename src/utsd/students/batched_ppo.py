@@ -32,7 +32,8 @@ from gymnasium import spaces
 
 from utsd.domains.base import EnvFamily, PolicyFn
 from utsd.errors import UTSDError
-from utsd.students.batched_core import BatchedPopulation, mlp_forward, orthogonal
+from utsd.students.batched_core import (BatchedPopulation, hyper_from_spec, mlp_forward,
+                                        orthogonal)
 from utsd.students.spec import StudentSpec
 
 
@@ -53,12 +54,7 @@ class PPOHyper:
 
     @classmethod
     def from_spec(cls, spec: StudentSpec) -> "PPOHyper":
-        names = {f.name for f in dataclasses.fields(cls)}
-        unsupported = sorted(set(spec.hyper) - names)
-        if unsupported:
-            raise UTSDError(f"the batched student backend does not support {', '.join(unsupported)}"
-                            f"; it supports: {', '.join(sorted(names))}")
-        return cls(**dict(spec.hyper))
+        return hyper_from_spec(cls, spec, "ppo")
 
 
 # --------------------------------------------------------------------------- pure functions
