@@ -32,7 +32,8 @@ from utsd.experiments.train import TrainConfig, load_train_config, train_teacher
                    "members only); auto (default): batched where the domain is natively "
                    "vectorized (bitflip), else sb3.")
 @click.option("--batch-students", type=int, default=None,
-              help="Students per lockstep batch with --student-backend batched (default 16).")
+              help="Episodes per training round with the batched backend, split into one "
+                   "lockstep batch per worker (default 16).")
 @click.option("--progress/--no-progress", default=True, help="Show a progress bar.")
 def train_teacher_cmd(domain, teacher, population, out, episodes, workers, checkpoint_every,
                       resume, budget, horizon, epsilon, eval_episodes, step_cost, seed,
