@@ -93,10 +93,11 @@ class TrainConfig:
     workers: int | None = None
     checkpoint_every: int = 10
     seed: int = 0
-    #: "sb3": one SB3 student per episode (serial or in worker processes); "batched": the
-    #: teacher teaches ``batch_students`` students of one spec in lockstep, trained together
-    #: by the population-batched backend (PPO and DQN members of the population only);
-    #: "auto": batched where the family steps a population natively (Bit-Flipping), else sb3.
+    #: "sb3": one SB3 student per episode (serial or in worker processes); "batched": each
+    #: round of ``batch_students`` episodes is split into one lockstep batch per worker, whose
+    #: students (one sampled spec) the population-batched backend trains together (PPO and DQN
+    #: members of the population only); "auto": batched where the family steps a population
+    #: natively (Bit-Flipping), else sb3.
     student_backend: str = "auto"
     batch_students: int = 16
 
