@@ -25,3 +25,25 @@ def random_policy(n_bits: int = 12, seed: int = 0):
     def act(obs: np.ndarray) -> np.ndarray:
         return rng.integers(0, n_bits, size=obs.shape[0])
     return act
+
+
+def sb3_and_batched_final_scores(algo: str, seeds: int = 10, tasks: int = 4,
+                                 steps: int = 5000) -> tuple[list[float], list[float]]:
+    """Mean final test scores of ``seeds`` students of the family's calibrated ``algo``
+    trained on m = 1..``tasks`` (``steps`` each): SB3 students one by one, and one batched
+    population of the same seeds."""
+    from utsd.students import make_student, parse_spec
+    from utsd.students.batched import make_population
+
+    fam = make_family("bitflip")
+    spec = parse_spec(algo, fam.student_defaults)
+    sb3_scores = []
+    for s in range(seeds):
+        student = make_student(fam, spec.with_seed(s))
+        for v in range(1, tasks + 1):
+            student.learn(np.array([float(v)]), steps)
+        sb3_scores.append(float(student.evaluate(fam.test_set(), 50, 123).mean()))
+    pop = make_population(fam, spec, list(range(seeds)))
+    for v in range(1, tasks + 1):
+        pop.learn([np.array([float(v)])] * seeds, steps)
+    return sb3_scores, pop.evaluate(fam.test_set(), 50, 123).mean(axis=1).tolist()

@@ -10,6 +10,8 @@ import torch
 import torch.nn.functional as F
 from scipy import stats
 
+from conftest import sb3_and_batched_final_scores
+
 from utsd.domains import make_family
 from utsd.errors import UTSDError
 from utsd.experiments.run import run_sequence
@@ -211,19 +213,7 @@ def test_batched_dqn_student_runs_a_teacher_sequence(family):
 def test_learning_matches_sb3_dqn_in_distribution():
     """Final test scores of 10 seeds after m = 1..4 (5k steps each, calibrated DQN defaults):
     the batched backend and SB3 DQN are indistinguishable (Mann-Whitney U) and close in mean."""
-    fam = make_family("bitflip")
-    spec = parse_spec("dqn", fam.student_defaults)
-    seeds = list(range(10))
-    sb3_scores = []
-    for s in seeds:
-        st = make_student(fam, spec.with_seed(s))
-        for v in range(1, 5):
-            st.learn(m(v), 5000)
-        sb3_scores.append(st.evaluate(fam.test_set(), 50, 123).mean())
-    pop = make_population(fam, spec, seeds)
-    for v in range(1, 5):
-        pop.learn([m(v)] * len(seeds), 5000)
-    ours = pop.evaluate(fam.test_set(), 50, 123).mean(axis=1)
+    sb3_scores, ours = sb3_and_batched_final_scores("dqn")
     p = stats.mannwhitneyu(sb3_scores, ours).pvalue
-    assert p > 0.01, (sb3_scores, ours.tolist())
+    assert p > 0.01, (sb3_scores, ours)
     assert abs(np.mean(sb3_scores) - np.mean(ours)) < 0.1
