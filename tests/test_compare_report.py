@@ -157,3 +157,17 @@ def test_compare_uses_a_given_checkpoint_instead_of_training(tmp_path):
     res = CliRunner().invoke(main, args[:-4] + ["--teacher-checkpoint", "dr=x", "--out",
                                                 str(tmp_path / "bad")])
     assert res.exit_code == 2 and "not a compared learning teacher" in res.output
+    # {seed} in the path: every comparison seed uses its own trained teacher
+    import shutil
+
+    for k in (0, 1):
+        shutil.copytree(train, tmp_path / f"meta-s{k}")
+    per_seed = [*args[:-3], f"meta={tmp_path}/meta-s{{seed}}", "--out", str(tmp_path / "seeds")]
+    res = CliRunner().invoke(main, per_seed)
+    assert res.exit_code == 0, res.output
+    used = {r["teacher_seed"]: r["checkpoint"] for r in load_runs(str(tmp_path / "seeds"))}
+    assert {k: v.split("/checkpoints/")[0] for k, v in used.items()} == {
+        0: str(tmp_path / "meta-s0"), 1: str(tmp_path / "meta-s1")}
+    res = CliRunner().invoke(main, [*per_seed[:-1], str(tmp_path / "three"), "--seeds", "3"])
+    assert res.exit_code == 2 and "meta-s2" in res.output
+    assert not (tmp_path / "three" / "runs").exists()

@@ -143,3 +143,46 @@ def test_unknown_teacher_option_is_a_clear_error():
         make_teacher("meta", make_family("bitflip"), latent=3)
     with pytest.raises(UTSDError, match="kl_weight"):
         make_teacher("meta", make_family("bitflip"), kl_weight=-1.0)
+
+
+def _designed(trained_dir, tmp_path, name, seed, **options):
+    """The sequence the trained tiny meta-teacher designs for a held-out A2C student."""
+    from utsd.experiments.run import RunConfig, execute_run
+
+    config = RunConfig(teacher="meta", teacher_checkpoint=str(trained_dir), seed=seed,
+                       teacher_options=options, student={"algo": "a2c", "n_envs": 2},
+                       mdp={"budget": 64, "horizon": 4, "eval_episodes": 5})
+    return execute_run(config, str(tmp_path / name), progress=False)["sequence"]
+
+
+def test_eval_latent_is_an_acting_option_that_overrides_the_checkpoint(trained_dir):
+    from utsd.runtime.checkpoint import resolve_checkpoint
+
+    family = make_family("bitflip")
+    ckpt = str(resolve_checkpoint(trained_dir))
+    saved = make_teacher("meta", family)
+    saved.load(ckpt)
+    assert saved.cfg.eval_latent == "sample"  # the default, as in PEARL's meta-test
+    mean = make_teacher("meta", family, eval_latent="mean")
+    mean.load(ckpt)
+    assert mean.cfg.eval_latent == "mean"
+    assert mean.cfg.hidden == saved.cfg.hidden == (32, 32)  # everything else from the checkpoint
+    with pytest.raises(UTSDError, match="eval_latent"):
+        make_teacher("meta", family, eval_latent="mode")
+
+    # Acting (not training): "mean" gives the posterior mean; "sample" draws around it from
+    # the run's generator, so the same generator seed gives the same draws.
+    for t in (saved, mean):
+        t._task, t._rows, t.training = sorted(saved.contexts)[0], [], False
+        t._eval_rng = np.random.default_rng(5)
+    mu, var = mean.posterior()
+    np.testing.assert_array_equal(mean._latent(), mu)
+    first = saved._latent()
+    assert not np.allclose(first, mu)
+    saved._eval_rng = np.random.default_rng(5)
+    np.testing.assert_array_equal(saved._latent(), first)
+
+
+def test_posterior_sampling_at_test_time_is_reproducible_per_run_seed(trained_dir, tmp_path):
+    assert (_designed(trained_dir, tmp_path, "a", 4)
+            == _designed(trained_dir, tmp_path, "b", 4))

@@ -35,8 +35,9 @@ def _table(results: dict) -> None:
 @click.option("--train-episodes", type=int, help="Teacher-training episodes for learning teachers.")
 @click.option("--workers", type=int, help="Parallel worker processes (default: one per core).")
 @click.option("--teacher-checkpoint", "teacher_checkpoints", multiple=True, metavar="NAME=DIR",
-              help="Use an already trained learning teacher for every seed instead of training "
-                   "it (repeatable), e.g. meta=runs/meta-s0.")
+              help="Use an already trained learning teacher instead of training it "
+                   "(repeatable): meta=runs/meta-s0 serves every seed; {seed} in the path gives "
+                   "each seed its own, e.g. meta=runs/meta-s{seed}.")
 @click.option("--teacher-step-cost", "teacher_step_costs", multiple=True, metavar="NAME=C",
               help="Reward step cost of one teacher's runs and training (repeatable), e.g. "
                    "meta=0.2; the protocol stays the same for every teacher.")

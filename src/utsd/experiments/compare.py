@@ -62,7 +62,9 @@ class CompareConfig:
     #: ``student_backend``, ``batch_students``).
     train: dict[str, Any] = dataclasses.field(default_factory=dict)
     #: Already trained teachers to use instead of training them here: teacher -> a checkpoint
-    #: or train-teacher directory (the same teacher then serves every seed).
+    #: or train-teacher directory. The same teacher serves every seed, unless the path holds
+    #: ``{seed}``: seed k then uses the path with k in its place (one training seed per
+    #: comparison seed, e.g. ``runs/meta-s{seed}``).
     teacher_checkpoints: dict[str, str] = dataclasses.field(default_factory=dict)
     #: Per-teacher changes of the teacher's reward only (``step_cost``): the reward is part of
     #: a learning teacher's design and is what its context encoder saw in training, while the
@@ -113,9 +115,8 @@ class CompareConfig:
             if name not in self.teachers or not trainable(name):
                 raise UTSDError(f"teacher_checkpoints: {name!r} is not a compared learning "
                                 "teacher")
-            from utsd.runtime.checkpoint import resolve_checkpoint
-
-            resolve_checkpoint(path)
+            for k in range(self.seeds):
+                checkpoint_for(path, k)
 
     def held_out_specs(self, family) -> list[StudentSpec]:
         """The held-out students every teacher is measured on."""
@@ -127,6 +128,18 @@ class CompareConfig:
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
+
+
+def checkpoint_for(path: str, seed: int) -> str:
+    """The checkpoint that seed ``seed`` of a comparison uses: ``path`` with ``{seed}``
+    replaced by the seed (a path without it serves every seed)."""
+    from utsd.runtime.checkpoint import resolve_checkpoint
+
+    if "{" in path or "}" in path:
+        if path.replace("{seed}", "").count("{") or path.replace("{seed}", "").count("}"):
+            raise UTSDError(f"teacher checkpoint {path!r}: the only placeholder is {{seed}}")
+        path = path.replace("{seed}", str(seed))
+    return str(resolve_checkpoint(path))
 
 
 def trainable(name: str) -> bool:
@@ -258,9 +271,7 @@ def run_comparison(config: CompareConfig, root: str, *, workers: int | None = No
     train_fn = train_fn or train_for_comparison
     for teacher, k in tqdm(to_train, desc="train teachers", disable=not progress or not to_train):
         if teacher in config.teacher_checkpoints:
-            from utsd.runtime.checkpoint import resolve_checkpoint
-
-            checkpoints[(teacher, k)] = str(resolve_checkpoint(config.teacher_checkpoints[teacher]))
+            checkpoints[(teacher, k)] = checkpoint_for(config.teacher_checkpoints[teacher], k)
             continue
         out = os.path.join(root, "train", teacher, f"seed{k}")
         checkpoints[(teacher, k)] = train_fn(config, teacher, k, out, resume, validation_set,

@@ -16,8 +16,10 @@ Acting: before every teacher step the posterior is re-inferred from the student'
 context plus the transitions of the current episode (the horizon is only 12, so the reference's
 once-per-episode inference would waste most of the episode), and the context is kept across
 episodes with the same student. An unseen student starts from the prior. While training, z is
-sampled from the posterior and actions from π (posterior sampling); otherwise z is the posterior
-mean and the action is π's mode.
+sampled from the posterior and actions from π (posterior sampling); otherwise z is still sampled
+from the posterior before every step — the reference's meta-test behaviour, with the run's seed —
+and the action is π's mode (``eval_latent="mean"`` takes the posterior mean instead: a
+deterministic teacher that repeats its choice while a stalled student's scores stay put).
 
 Changes from the reference (documented in docs/architecture.md): batch 256 is split over
 ``meta_batch`` = 4 students (the reference takes 256 per task for 16 tasks); the context fed to
@@ -44,6 +46,7 @@ from utsd.teachers.sac_heads import SACConfig, load_optimizer_arrays, mlp
 from utsd.teachers.single_task import SingleTaskTeacher, to_batch
 
 VAR_MIN = 1e-7
+EVAL_LATENTS = ("sample", "mean")
 
 
 @dataclasses.dataclass
@@ -62,6 +65,10 @@ class PEARLConfig(SACConfig):
     context_batch: int = 64
     context_episodes: int = 2
     buffer_size: int = 5000
+    #: How the latent is chosen when not training (``utsd run``, ``compare``, ``transfer``):
+    #: ``sample`` draws z ~ q_φ(z|c) before every step, as the reference's posterior sampling
+    #: does at meta-test time (seeded by the run); ``mean`` takes the posterior mean.
+    eval_latent: str = "sample"
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -71,6 +78,9 @@ class PEARLConfig(SACConfig):
                 raise UTSDError(f"teacher option {key}={getattr(self, key)!r} must be ≥ 1")
         if self.kl_weight < 0:
             raise UTSDError(f"teacher option kl_weight={self.kl_weight!r} must be ≥ 0")
+        if self.eval_latent not in EVAL_LATENTS:
+            raise UTSDError(f"teacher option eval_latent={self.eval_latent!r} must be one of "
+                            f"{', '.join(EVAL_LATENTS)}")
 
 
 def product_of_gaussians(mu: torch.Tensor, var: torch.Tensor
@@ -83,6 +93,11 @@ def product_of_gaussians(mu: torch.Tensor, var: torch.Tensor
     post_var = 1.0 / (1.0 / var).sum(dim=-2)
     post_mu = post_var * (mu / var).sum(dim=-2)
     return post_mu, post_var
+
+
+def posterior_sample(mu: np.ndarray, var: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """z ~ N(μ, σ²) (PEARL's posterior sampling, Rakelly et al. 2019, §4.2)."""
+    return (mu + np.sqrt(var) * rng.standard_normal(mu.shape)).astype(np.float32)
 
 
 def kl_to_standard_normal(mu: torch.Tensor, var: torch.Tensor) -> torch.Tensor:
@@ -119,6 +134,7 @@ class PEARLTeacher(SingleTaskTeacher):
     name = "meta"
     kind = "meta"
     config_cls = PEARLConfig
+    acting_options = ("eval_latent",)
 
     def __init__(self, family, **options: Any):
         super().__init__(family, **options)
@@ -151,11 +167,19 @@ class PEARLTeacher(SingleTaskTeacher):
             mu, var = self.encoder.posterior(torch.as_tensor(self.current_context()))
         return mu.numpy(), var.numpy()
 
+    def begin(self, ctx) -> None:
+        super().begin(ctx)
+        self._eval_rng = ctx.rng
+
     def _latent(self) -> np.ndarray:
         mu, var = self.posterior()
-        if not self.training:
+        if self.training:
+            rng = self._rng
+        elif self.cfg.eval_latent == "mean":
             return mu
-        return (mu + np.sqrt(var) * self._rng.standard_normal(mu.shape)).astype(np.float32)
+        else:
+            rng = self._eval_rng
+        return posterior_sample(mu, var, rng)
 
     # ----------------------------------------------------------------- learning
     def _remember(self, record: dict[str, Any]) -> None:

@@ -60,10 +60,14 @@ class SingleTaskTeacher(Teacher):
     kind = "single-task"
     trainable = True
     config_cls: type[SACConfig] = SACConfig
+    #: Options that only change how a trained teacher acts: given when the teacher is made,
+    #: they override the values saved in a checkpoint it then loads.
+    acting_options: tuple[str, ...] = ()
 
     def __init__(self, family: EnvFamily, **options: Any):
         self.family = family
         self.cfg = self.config_cls(**options)
+        self._acting = {k: getattr(self.cfg, k) for k in self.acting_options if k in options}
         self.space = family.teacher_action_space
         self.training = False
         self.obs_dim: int | None = None
@@ -202,7 +206,7 @@ class SingleTaskTeacher(Teacher):
             raise UTSDError(f"checkpoint is for {meta.get('family')} with actions "
                             f"{meta.get('action_space')}, not {self.family.name} with {self.space}")
         try:
-            self.cfg = self.config_cls(**meta["config"])
+            self.cfg = self.config_cls(**{**meta["config"], **self._acting})
             obs_dim = int(meta["obs_dim"])
         except (KeyError, TypeError, ValueError) as exc:
             raise UTSDError(f"checkpoint metadata is incomplete or invalid: {exc}") from None
