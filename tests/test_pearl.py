@@ -186,3 +186,27 @@ def test_eval_latent_is_an_acting_option_that_overrides_the_checkpoint(trained_d
 def test_posterior_sampling_at_test_time_is_reproducible_per_run_seed(trained_dir, tmp_path):
     assert (_designed(trained_dir, tmp_path, "a", 4)
             == _designed(trained_dir, tmp_path, "b", 4))
+
+
+def test_teacher_option_flag_reaches_a_loaded_teacher(trained_dir, tmp_path):
+    import yaml
+    from click.testing import CliRunner
+
+    from utsd.cli import main
+
+    base = ["run", "--teacher", "meta", "--teacher-checkpoint", str(trained_dir), "--student",
+            "a2c:n_envs=2", "--budget", "64", "--horizon", "2", "--eval-episodes", "5",
+            "--no-progress"]
+    res = CliRunner().invoke(main, [*base, "--teacher-option", "eval_latent=mean",
+                                    "--out", str(tmp_path / "mean")])
+    assert res.exit_code == 0, res.output
+    saved = yaml.safe_load((tmp_path / "mean" / "config.yaml").read_text())
+    assert saved["teacher_options"] == {"eval_latent": "mean"}
+    for bad, message in (("eval_latent=mode", "eval_latent"), ("eval_latent", "KEY=VALUE"),
+                         ("latent=3", "bad option")):
+        res = CliRunner().invoke(main, [*base, "--teacher-option", bad,
+                                        "--out", str(tmp_path / "bad")])
+        assert res.exit_code == 2 and message in res.output, res.output
+    res = CliRunner().invoke(main, ["compare", "--teachers", "meta", "--teacher-option",
+                                    "eval_latent=mean", "--out", str(tmp_path / "cmp")])
+    assert res.exit_code == 2 and "NAME.KEY=VALUE" in res.output

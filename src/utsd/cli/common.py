@@ -5,9 +5,50 @@ from __future__ import annotations
 from typing import Any
 
 import click
+import yaml
 
 from utsd.errors import UTSDError
 from utsd.experiments.run import RunConfig
+
+TEACHER_OPTION_HELP = ("Teacher option KEY=VALUE (repeatable; VALUE as YAML), e.g. "
+                       "eval_latent=mean or kl_weight=0.2.")
+
+
+def teacher_option_flag(f):
+    """``--teacher-option KEY=VALUE`` (repeatable) on a command with one teacher."""
+    return click.option("--teacher-option", "teacher_option_items", multiple=True,
+                        metavar="KEY=VALUE", help=TEACHER_OPTION_HELP)(f)
+
+
+def parse_option(item: str, flag: str = "--teacher-option",
+                 example: str = "eval_latent=mean") -> tuple[str, Any]:
+    """``KEY=VALUE`` with VALUE read as YAML (numbers, lists, strings)."""
+    key, sep, raw = item.partition("=")
+    if not sep or not key.strip():
+        raise UTSDError(f"{flag} {item!r}: write KEY=VALUE, e.g. {example}")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else ""
+    except yaml.YAMLError:
+        raise UTSDError(f"{flag} {item!r}: VALUE is not valid YAML") from None
+    return key.strip(), value
+
+
+def teacher_options_from(items: tuple[str, ...]) -> dict[str, Any]:
+    """The options of repeated ``--teacher-option KEY=VALUE`` flags."""
+    return dict(parse_option(item) for item in items)
+
+
+def per_teacher_options_from(items: tuple[str, ...]) -> dict[str, dict[str, Any]]:
+    """The options of repeated ``--teacher-option NAME.KEY=VALUE`` flags, by teacher."""
+    out: dict[str, dict[str, Any]] = {}
+    for item in items:
+        key, value = parse_option(item, example="meta.eval_latent=mean")
+        name, dot, option = key.partition(".")
+        if not dot or not name or not option:
+            raise UTSDError(f"--teacher-option {item!r}: write NAME.KEY=VALUE, e.g. "
+                            "meta.eval_latent=mean")
+        out.setdefault(name, {})[option] = value
+    return out
 
 
 def apply_overrides(config: RunConfig, **flags: Any) -> None:

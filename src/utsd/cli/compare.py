@@ -6,6 +6,7 @@ import os
 
 import click
 
+from utsd.cli.common import per_teacher_options_from
 from utsd.errors import UTSDError
 from utsd.experiments.compare import CompareConfig, run_comparison
 
@@ -38,6 +39,10 @@ def _table(results: dict) -> None:
               help="Use an already trained learning teacher instead of training it "
                    "(repeatable): meta=runs/meta-s0 serves every seed; {seed} in the path gives "
                    "each seed its own, e.g. meta=runs/meta-s{seed}.")
+@click.option("--teacher-option", "teacher_option_items", multiple=True,
+              metavar="NAME.KEY=VALUE",
+              help="Option of one teacher (repeatable; VALUE as YAML), e.g. "
+                   "meta.eval_latent=mean.")
 @click.option("--teacher-step-cost", "teacher_step_costs", multiple=True, metavar="NAME=C",
               help="Reward step cost of one teacher's runs and training (repeatable), e.g. "
                    "meta=0.2; the protocol stays the same for every teacher.")
@@ -47,7 +52,7 @@ def _table(results: dict) -> None:
 @click.option("--progress/--no-progress", default=True, help="Show progress bars.")
 def compare(config_path, domain, teachers, students, population, validation, seeds, budget,
             horizon, eval_episodes, train_episodes, workers, teacher_checkpoints,
-            teacher_step_costs, out, resume, overwrite, progress):
+            teacher_option_items, teacher_step_costs, out, resume, overwrite, progress):
     """Run every teacher on the same held-out students and seeds; write results and a report."""
     config = CompareConfig.from_yaml(config_path) if config_path else CompareConfig()
     if domain:
@@ -77,6 +82,8 @@ def compare(config_path, domain, teachers, students, population, validation, see
         if not sep or not name or not path:
             raise UTSDError(f"--teacher-checkpoint {item!r}: write NAME=DIR, e.g. meta=runs/meta")
         config.teacher_checkpoints[name.strip()] = path.strip()
+    for name, options in per_teacher_options_from(teacher_option_items).items():
+        config.teacher_options.setdefault(name, {}).update(options)
     for item in teacher_step_costs:
         name, sep, cost = item.partition("=")
         try:

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import click
 
-from utsd.cli.common import apply_overrides, print_sequence_table
+from utsd.cli.common import (apply_overrides, print_sequence_table, teacher_option_flag,
+                              teacher_options_from)
 from utsd.errors import UTSDError
 from utsd.experiments.run import RunConfig, execute_run
 
@@ -30,12 +31,14 @@ from utsd.experiments.run import RunConfig, execute_run
 @click.option("--teacher-checkpoint", type=click.Path(),
               help="Trainable teachers (meta, single-task): load this checkpoint or the newest "
                    "one of a train-teacher directory.")
+@teacher_option_flag
 @click.option("--out", required=True, type=click.Path(file_okay=False),
               help="Run directory for config.yaml and summary.json.")
 @click.option("--overwrite", is_flag=True, help="Replace an earlier run in --out.")
 @click.option("--progress/--no-progress", default=True, help="Show a progress bar.")
 def run(config_path, domain, teacher, student, student_backend, seed, sequence, budget, horizon, epsilon,
-        eval_episodes, validation, teacher_checkpoint, out, overwrite, progress):
+        eval_episodes, validation, teacher_checkpoint, teacher_option_items, out, overwrite,
+        progress):
     """Run one training sequence for one student and write OUT/summary.json."""
     config = RunConfig.from_yaml(config_path) if config_path else RunConfig()
     apply_overrides(config, domain=domain, teacher=teacher, student=student, seed=seed,
@@ -47,6 +50,7 @@ def run(config_path, domain, teacher, student, student_backend, seed, sequence, 
         config.student_backend = student_backend
     if teacher_checkpoint is not None:
         config.teacher_checkpoint = teacher_checkpoint
+    config.teacher_options.update(teacher_options_from(teacher_option_items))
     if sequence is not None:
         if config.teacher not in ("human", "fixed"):
             raise UTSDError("--sequence applies to the fixed teacher only")

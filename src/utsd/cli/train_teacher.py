@@ -5,6 +5,7 @@ from __future__ import annotations
 import click
 
 from utsd.errors import UTSDError
+from utsd.cli.common import teacher_option_flag, teacher_options_from
 from utsd.experiments.train import TrainConfig, load_train_config, train_teacher
 
 
@@ -34,18 +35,21 @@ from utsd.experiments.train import TrainConfig, load_train_config, train_teacher
 @click.option("--batch-students", type=int, default=None,
               help="Episodes per training round with the batched backend, split into one "
                    "lockstep batch per worker (default 16).")
+@teacher_option_flag
 @click.option("--progress/--no-progress", default=True, help="Show a progress bar.")
 def train_teacher_cmd(domain, teacher, population, out, episodes, workers, checkpoint_every,
                       resume, budget, horizon, epsilon, eval_episodes, step_cost, seed,
                       student_backend,
-                      batch_students, progress):
+                      batch_students, teacher_option_items, progress):
     """Train a teacher (e.g. the PEARL meta-teacher) and write checkpoints into OUT."""
     mdp_flags = {"budget": budget, "horizon": horizon, "epsilon": epsilon,
                  "eval_episodes": eval_episodes, "step_cost": step_cost}
     if resume:
         given = {k: v for k, v in {"domain": domain, "teacher": teacher, "population": population,
                                    "seed": seed, "student_backend": student_backend,
-                                   "batch_students": batch_students, **mdp_flags}.items()
+                                   "batch_students": batch_students,
+                                   "teacher_option": teacher_option_items or None,
+                                   **mdp_flags}.items()
                  if v is not None}
         if given:
             raise UTSDError(f"--resume continues the run as configured; drop "
@@ -55,7 +59,8 @@ def train_teacher_cmd(domain, teacher, population, out, episodes, workers, check
         config = TrainConfig(domain=domain or "bitflip", teacher=teacher or "meta",
                              population=population, seed=seed or 0,
                              student_backend=student_backend or "auto",
-                             batch_students=batch_students or 16)
+                             batch_students=batch_students or 16,
+                             teacher_options=teacher_options_from(teacher_option_items))
         for key, val in mdp_flags.items():
             if val is not None:
                 config.mdp[key] = val

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import click
 
+from utsd.cli.common import teacher_option_flag, teacher_options_from
 from utsd.experiments.transfer import TransferConfig, run_transfer
 
 
@@ -23,18 +24,20 @@ from utsd.experiments.transfer import TransferConfig, run_transfer
 @click.option("--horizon", type=int, help="Maximum sequence length (H).")
 @click.option("--eval-episodes", type=int, help="Evaluation episodes per validation/test env.")
 @click.option("--workers", type=int, default=None, help="Worker processes (default: one per core).")
+@teacher_option_flag
 @click.option("--out", required=True, type=click.Path(file_okay=False),
               help="Output directory for results.json and curves.csv.")
 @click.option("--overwrite", is_flag=True, help="Replace earlier results in --out.")
 @click.option("--progress/--no-progress", default=True, help="Show a progress bar.")
 def transfer(domain, teacher_checkpoint, teacher, students, population, seeds, seed, budget,
-             horizon, eval_episodes, workers, out, overwrite, progress):
+             horizon, eval_episodes, workers, teacher_option_items, out, overwrite, progress):
     """Let a teacher design sequences for unseen students; write adaptation curves to OUT."""
     mdp = {k: v for k, v in (("budget", budget), ("horizon", horizon),
                              ("eval_episodes", eval_episodes)) if v is not None}
     config = TransferConfig(domain=domain, teacher=teacher, teacher_checkpoint=teacher_checkpoint,
                             population=population, students=students, seeds=seeds, seed=seed,
-                            mdp=mdp, workers=workers)
+                            mdp=mdp, workers=workers,
+                            teacher_options=teacher_options_from(teacher_option_items))
     results = run_transfer(config, out, overwrite=overwrite, progress=progress)
     click.echo(f"{'student':<28} {'length':>12} {'final test':>12} {'competent':>9}")
     for label, agg in results["per_student"].items():
