@@ -90,6 +90,17 @@ def test_resume_after_kill_does_not_redo_finished_runs(tmp_path):
     added[5] = "a2c:n_envs=2;" + STUDENTS.split(";")[0]
     res = CliRunner().invoke(main, ["compare", *added, "--out", str(out), "--resume"])
     assert res.exit_code == 2 and "different config" in res.output
+    # more seeds: only the new seed's runs are made; fewer seeds are refused
+    added[5] = STUDENTS + ";ppo:net=8x8,n_envs=2,n_steps=32,batch_size=32,n_epochs=1"
+    added[3] = "2"
+    res = CliRunner().invoke(main, ["compare", *added, "--out", str(out), "--resume"])
+    assert res.exit_code == 0, res.output
+    grown = summaries(out)
+    assert len(grown) == 18 and all(grown[p] == m for p, m in more.items())
+    assert json.loads((out / "results.json").read_text())["teachers"]["dr"]["seeds"] == [0, 1]
+    added[3] = "1"
+    res = CliRunner().invoke(main, ["compare", *added, "--out", str(out), "--resume"])
+    assert res.exit_code == 2 and "different config" in res.output
 
 
 def test_adaptation_curve_holds_last_score_after_termination():

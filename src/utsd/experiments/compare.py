@@ -227,12 +227,14 @@ def train_for_comparison(config: CompareConfig, teacher: str, seed: int, out: st
 
 
 def resumable(earlier: dict[str, Any], now: dict[str, Any]) -> bool:
-    """A comparison may be resumed with the same settings, or with teachers added to it, or
-    with held-out students appended to its list (student i keeps its seed, so the runs already
-    made stay valid)."""
-    added = ("teachers", "teacher_options", "teacher_checkpoints", "teacher_mdp", "students")
+    """A comparison may be resumed with the same settings, or with teachers added to it, with
+    held-out students appended to its list (student i keeps its seed, so the runs already made
+    stay valid), or with more seeds (seed k's runs do not depend on how many there are)."""
+    added = ("teachers", "teacher_options", "teacher_checkpoints", "teacher_mdp", "students",
+             "seeds")
     same = all(earlier.get(k) == now.get(k) for k in set(earlier) | set(now) if k not in added)
     keeps = set(earlier.get("teachers", [])) <= set(now.get("teachers", []))
+    keeps = keeps and int(now.get("seeds", 0)) >= int(earlier.get("seeds", 0))
     old_students, new_students = earlier.get("students"), now.get("students")
     if isinstance(old_students, list) and isinstance(new_students, list):
         keeps = keeps and new_students[:len(old_students)] == old_students
