@@ -101,6 +101,11 @@ def test_resume_after_kill_does_not_redo_finished_runs(tmp_path):
     added[3] = "1"
     res = CliRunner().invoke(main, ["compare", *added, "--out", str(out), "--resume"])
     assert res.exit_code == 2 and "different config" in res.output
+    # a teacher already compared keeps its options, even ones it was run without
+    added[3] = "2"
+    res = CliRunner().invoke(main, ["compare", *added, "--teacher-option", "fixed.sequence=[2, 1]",
+                                    "--out", str(out), "--resume"])
+    assert res.exit_code == 2 and "different config" in res.output
 
 
 def test_adaptation_curve_holds_last_score_after_termination():

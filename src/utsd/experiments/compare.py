@@ -241,8 +241,9 @@ def resumable(earlier: dict[str, Any], now: dict[str, Any]) -> bool:
     else:
         keeps = keeps and old_students == new_students
     for key in ("teacher_options", "teacher_checkpoints", "teacher_mdp"):
+        # a teacher already compared keeps its settings (none given stays none given)
         old, new = earlier.get(key) or {}, now.get(key) or {}
-        keeps = keeps and all(new.get(t) == v for t, v in old.items())
+        keeps = keeps and all(new.get(t) == old.get(t) for t in earlier.get("teachers", []))
     return same and keeps
 
 
