@@ -135,11 +135,10 @@ def checkpoint_for(path: str, seed: int) -> str:
     replaced by the seed (a path without it serves every seed)."""
     from utsd.runtime.checkpoint import resolve_checkpoint
 
-    if "{" in path or "}" in path:
-        if path.replace("{seed}", "").count("{") or path.replace("{seed}", "").count("}"):
-            raise UTSDError(f"teacher checkpoint {path!r}: the only placeholder is {{seed}}")
-        path = path.replace("{seed}", str(seed))
-    return str(resolve_checkpoint(path))
+    rest = path.replace("{seed}", "")
+    if "{" in rest or "}" in rest:
+        raise UTSDError(f"teacher checkpoint {path!r}: the only placeholder is {{seed}}")
+    return str(resolve_checkpoint(path.replace("{seed}", str(seed))))
 
 
 def trainable(name: str) -> bool:
