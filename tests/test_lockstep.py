@@ -1,9 +1,11 @@
 import json
 
 import numpy as np
+import pytest
 from click.testing import CliRunner
 
 from utsd.cli import main
+from utsd.errors import UTSDError
 from utsd.experiments.lockstep import collect_lockstep
 from utsd.students import parse_spec
 from utsd.teacher_mdp import TeacherMDPConfig
@@ -47,3 +49,48 @@ def test_train_teacher_with_the_batched_backend(tmp_path):
                                     str(out), "--no-progress"])
     assert res.exit_code == 0, res.output
     assert len((out / "metrics.jsonl").read_text().splitlines()) == 9
+
+
+def test_companion_pool_trains_companions_together_and_once(bitflip):
+    from utsd.experiments.lockstep import CompanionPool
+    from utsd.students.batched import make_population
+
+    spec = parse_spec("ppo:n_envs=2,n_steps=32,batch_size=32,n_epochs=1",
+                      bitflip.student_defaults)
+    pool = CompanionPool(bitflip, spec)
+    a, b, c = (pool.make(s) for s in (5, 6, 7))
+    pool.build()
+    theta_a, theta_b = bitflip.decode(2), bitflip.decode(4)
+    start = [s.steps_trained for s in (a, b, c)]
+    pool.train_together([(a, theta_a, 64), (b, theta_b, 64)])
+    assert [s.steps_trained for s in (a, b, c)] == [start[0] + 64, start[1] + 64, start[2]]
+    # the companion's own call for the same θ and budget finds the work done ...
+    assert a.learn(theta_a, 64) == 64 and a.steps_trained == start[0] + 64
+    # ... once; a different θ (or the same one again) trains
+    assert b.learn(theta_a, 64) == 64 and b.steps_trained == start[1] + 128
+    assert a.learn(theta_a, 64) == 64 and a.steps_trained == start[0] + 128
+    # training together is training each member alone
+    alone = make_population(bitflip, spec, [5]).member(0)
+    alone.learn(theta_a, 64)
+    alone.learn(theta_a, 64)
+    assert np.isclose(alone.state_fingerprint(), pool.member(0).state_fingerprint(), rtol=1e-5)
+    with pytest.raises(UTSDError, match="begin"):
+        pool.make(8)
+
+
+def test_lockstep_paired_trains_one_antagonist_per_episode(bitflip):
+    teacher = make_teacher("paired", bitflip)
+    teacher.build(12)
+    spec = parse_spec("ppo:n_envs=2,n_steps=32,batch_size=32,n_epochs=1",
+                      bitflip.student_defaults)
+    results = collect_lockstep(bitflip, "paired", {}, teacher.policy_state(), spec, [1, 2, 3],
+                               [10, 11, 12], TINY, bitflip.test_set())
+    for summary, record in results:
+        n = summary["sequence_length"]
+        assert summary["antagonist_sequence_steps"] == n * TINY.budget
+        assert len(summary["regrets"]) == n == len(record)
+        assert summary["regrets"] == [r for _, _, r in record]
+    # the antagonists are different students (own seeds): different regrets
+    assert len({json.dumps(s["regrets"]) for s, _ in results}) > 1
+    metrics = teacher.learn_from([rec for _, rec in results])
+    assert metrics["adversary_updates"] == sum(len(rec) for _, rec in results)

@@ -67,6 +67,15 @@ class Teacher(abc.ABC):
     def observe(self, transition: Transition) -> None:
         """See the outcome of the last action."""
 
+    def companion_training(self, theta: Theta) -> list[tuple[Student, int]]:
+        """Students other than ``ctx.student`` that observing a step on θ will train, each with
+        its step budget (PAIRED's antagonist); none for most teachers.
+
+        A runner that steps many sequences in lockstep may train these together beforehand
+        (one batched ``learn``); the teacher's own ``learn`` call then finds the work done.
+        """
+        return []
+
     def end(self) -> dict[str, float]:
         """The sequence is over; update and return metrics (empty for non-learning teachers)."""
         return {}

@@ -9,7 +9,9 @@ rewarded with the regret
     regret(θ) = max_τ V^θ(τ_antagonist) − E_τ V^θ(τ_protagonist),
 
 estimated from greedy evaluation episodes of both students on θ after training (the same
-episodes for both). The antagonist's training steps are the price of the method and are
+episodes for both). In lockstep training (``utsd train-teacher`` with the batched backend) the
+antagonists of a whole batch are one batched population, trained together
+(:meth:`companion_training`). The antagonist's training steps are the price of the method and are
 reported in ``summary.json``.
 """
 
@@ -21,6 +23,7 @@ import numpy as np
 
 from utsd.domains.base import Theta
 from utsd.errors import UTSDError
+from utsd.students.base import Student
 from utsd.teachers.adversary import AdversaryTeacher
 from utsd.teachers.base import TeachingContext
 
@@ -41,11 +44,16 @@ class PAIREDTeacher(AdversaryTeacher):
                             "same spec); the run loop did not provide one")
         super().begin(ctx)
         self.antagonist = ctx.make_student(int(ctx.rng.integers(2**31 - 1)))
-        self._antagonist_start = self.antagonist.steps_trained
+        self._antagonist_sequence_steps = 0
         self.regrets: list[float] = []
 
+    def companion_training(self, theta: Theta) -> list[tuple[Student, int]]:
+        """The antagonist trains on θ with the protagonist's budget."""
+        return [(self.antagonist, self.ctx.config.budget)]
+
     def adversary_reward(self, theta: Theta) -> float:
-        self.antagonist.learn(theta, self.ctx.config.budget)
+        self._antagonist_sequence_steps += int(self.antagonist.learn(theta,
+                                                                     self.ctx.config.budget))
         seed = int(self.ctx.rng.integers(2**31 - 1))
         regret = paired_regret(self.evaluate_returns(self.antagonist, theta, seed),
                                self.evaluate_returns(self.ctx.student, theta, seed))
@@ -55,6 +63,5 @@ class PAIREDTeacher(AdversaryTeacher):
     def extra_summary(self) -> dict[str, Any]:
         return {**super().extra_summary(),
                 "antagonist_steps": self.antagonist.steps_trained,
-                "antagonist_sequence_steps": self.antagonist.steps_trained
-                - self._antagonist_start,
+                "antagonist_sequence_steps": self._antagonist_sequence_steps,
                 "regrets": list(self.regrets)}
