@@ -17,6 +17,7 @@ from utsd.runtime import setup_process
 from utsd.students import make_student, parse_spec
 from utsd.students.batched import (PPOPopulation, batched_adam_step, clip_coefficients,
                                    gae_advantages, make_population)
+from utsd.students.batched_core import foreach_adam_step
 from utsd.teacher_mdp import TeacherMDPConfig
 from utsd.teachers import make_teacher
 from utsd.vec_teacher_mdp import VecTeacherMDP
@@ -136,7 +137,8 @@ def test_gae_matches_the_recursion():
     assert torch.allclose(ret, adv + values)
 
 
-def test_batched_adam_and_clipping_match_torch_per_member():
+@pytest.mark.parametrize("adam", [batched_adam_step, foreach_adam_step])
+def test_batched_adam_and_clipping_match_torch_per_member(adam):
     gen = torch.Generator().manual_seed(0)
     params = [torch.randn(3, 2, 4, 5, generator=gen), torch.randn(3, 2, 1, 5, generator=gen)]
     refs = [[p[i].clone().requires_grad_(True) for p in params] for i in range(3)]
@@ -149,7 +151,7 @@ def test_batched_adam_and_clipping_match_torch_per_member():
         coef = clip_coefficients(grads, 0.5)
         clipped = [g * coef.view(-1, 1, 1, 1) for g in grads]
         step += 1
-        batched_adam_step(params, clipped, m, v, step, lr=1e-2)
+        adam(params, clipped, m, v, step, lr=1e-2)
         for i in range(3):
             for r, g in zip(refs[i], grads):
                 r.grad = g[i].clone()
@@ -157,6 +159,21 @@ def test_batched_adam_and_clipping_match_torch_per_member():
             opts[i].step()
     for i in range(3):
         assert all(torch.allclose(p[i], r, atol=1e-6) for p, r in zip(params, refs[i]))
+
+
+def test_fused_and_foreach_adam_agree_with_per_member_step_counts():
+    gen = torch.Generator().manual_seed(1)
+    shapes = [(4, 2, 3, 5), (4, 2, 1, 5)]
+    a = [[torch.randn(s, generator=gen) for s in shapes] for _ in range(3)]  # params, m, v
+    a[2] = [x.abs() for x in a[2]]
+    b = [[x.clone() for x in xs] for xs in a]
+    grads = [torch.randn(s, generator=gen) for s in shapes]
+    step = torch.tensor([1.0, 2.0, 5.0, 40.0])
+    batched_adam_step(*[a[0], grads, a[1], a[2]], step, lr=3e-3)
+    foreach_adam_step(*[b[0], grads, b[1], b[2]], step, lr=3e-3)
+    for xs, ys in zip(a, b):
+        assert all(torch.allclose(x, y, atol=1e-6) for x, y in zip(xs, ys))
+    assert not torch.allclose(a[0][0], torch.zeros(shapes[0]))
 
 
 def test_batched_student_runs_a_teacher_sequence(family):
@@ -246,3 +263,51 @@ def test_one_ppo_update_matches_sb3_exactly(family):
             assert torch.allclose(ours_w, lin.weight.detach().T, atol=1e-5), (j, k)
             ours_b = pop.params[2 * j + 1][0, k, 0, :lin.out_features].detach()
             assert torch.allclose(ours_b, lin.bias.detach(), atol=1e-5), (j, k)
+
+
+@pytest.mark.parametrize("ent_coef", [0.0, 0.05])
+def test_hand_derived_gradients_equal_autograd_on_the_ppo_loss(family, ent_coef):
+    """ppo_gradients against autograd on the loss written with the pure functions, for
+    several members, ratios on both sides of the clip range and advantages of both signs."""
+    from utsd.students.batched_ppo import (clipped_surrogate_loss, init_member_params,
+                                           ppo_gradients, towers_forward)
+
+    k, b, d, a = 3, 20, 7, 5
+    gen = torch.Generator().manual_seed(0)
+    weights = [torch.stack(ws) for ws in
+               zip(*[init_member_params(d, [8, 6], a, gen) for _ in range(k)])]
+    weights = [w + 0.3 * torch.randn(w.shape, generator=gen) for w in weights]
+    x = torch.randn(k, b, d, generator=gen)
+    actions = torch.randint(0, a, (k, b), generator=gen)
+    adv = torch.randn(k, b, generator=gen)
+    returns = torch.randn(k, b, generator=gen)
+    with torch.no_grad():
+        logits, _ = towers_forward(x, weights)
+        now = torch.log_softmax(logits, -1).gather(-1, actions.unsqueeze(-1)).squeeze(-1)
+    # old log-probs that put ratios well inside and well outside [0.8, 1.2]
+    old = now + torch.linspace(-0.6, 0.6, b).expand(k, b)
+    leaves = [w.clone().requires_grad_(True) for w in weights]
+    logits, values = towers_forward(x, leaves)
+    log_probs = torch.log_softmax(logits, -1)
+    ratio = torch.exp(log_probs.gather(-1, actions.unsqueeze(-1)).squeeze(-1) - old)
+    entropy = -(log_probs.exp() * log_probs).sum(-1)
+    loss = (clipped_surrogate_loss(adv, ratio, 0.2) - ent_coef * entropy.mean(-1)
+            + 0.5 * (returns - values).pow(2).mean(-1))
+    loss.sum().backward()
+    assert ((ratio < 0.8) | (ratio > 1.2)).any() and ((ratio > 0.8) & (ratio < 1.2)).any()
+    ours = ppo_gradients(x, actions, old, adv, returns, weights, 0.2, ent_coef, 0.5)
+    for j, (mine, leaf) in enumerate(zip(ours, leaves)):
+        assert mine.shape == leaf.shape
+        assert torch.allclose(mine, leaf.grad, atol=1e-6, rtol=1e-5), j
+
+
+def test_flat_weight_buffer_keeps_views_and_subsets_in_step(family):
+    """PPO keeps its weights and Adam moments in one buffer each; training a subset of members
+    updates the views the rest of the code reads and leaves the other members bit for bit."""
+    pop = PPOPopulation(family, small_spec(family), [1, 2, 3])
+    assert all(p.data_ptr() >= pop._flat.data_ptr() for p in pop.params)
+    before = member_params(pop, 1)
+    pop.learn([m(2), None, m(3)], 128)
+    assert all(torch.equal(a, b) for a, b in zip(before, member_params(pop, 1)))
+    assert float(pop._flat_m[0].abs().sum()) > 0 and float(pop._flat_m[1].abs().sum()) == 0
+    assert pop.adam_steps.tolist() == [8.0, 0.0, 8.0]

@@ -83,21 +83,37 @@ class BitFlipCore:
 
     def reset_idx(self, idx: np.ndarray, rng: np.random.Generator | None = None) -> None:
         """Start new episodes in the envs ``idx``, drawing from ``rng`` (default: the core's)."""
-        k = idx.shape[0]
-        if k == 0:
+        self.reset_groups([(idx, self.rng if rng is None else rng)])
+
+    def reset_groups(self, groups: Sequence[tuple[np.ndarray, np.random.Generator]]) -> None:
+        """Start new episodes in several groups of envs, group g's drawn from its own generator.
+
+        Each generator sees exactly the draws :meth:`reset_idx` on its group alone would make
+        (targets, starts, then the bit to flip where a start equals its target); the rest runs
+        once for all groups.
+        """
+        groups = [(np.asarray(idx, dtype=np.int64), rng) for idx, rng in groups if len(idx)]
+        if not groups:
             return
-        rng = self.rng if rng is None else rng
         n = self.n_bits
-        target = rng.integers(0, 2, size=(k, n), dtype=np.int8)
-        noise = rng.integers(0, 2, size=(k, n), dtype=np.int8)
+        idx = np.concatenate([g for g, _ in groups])
+        draws = [(rng.integers(0, 2, size=(g.size, n), dtype=np.int8),
+                  rng.integers(0, 2, size=(g.size, n), dtype=np.int8)) for g, rng in groups]
+        target = np.concatenate([t for t, _ in draws])
+        noise = np.concatenate([z for _, z in draws])
         free = self._cols[None, :] < self.m[idx, None]
         if self.rest_bits == "zeros":
             target = np.where(free, target, 0).astype(np.int8)
         start = np.where(free, noise, target).astype(np.int8)
-        same = np.flatnonzero((start == target).all(axis=1))
-        if same.size:
-            j = (rng.random(same.size) * self.m[idx[same]]).astype(np.int64)
-            start[same, j] ^= 1
+        same = (start == target).all(axis=1)
+        if same.any():
+            offset = 0
+            for g, rng in groups:
+                rows = offset + np.flatnonzero(same[offset:offset + g.size])
+                offset += g.size
+                if rows.size:
+                    j = (rng.random(rows.size) * self.m[idx[rows]]).astype(np.int64)
+                    start[rows, j] ^= 1
         self.current[idx] = start
         self.target[idx] = target
         self.t[idx] = 0
@@ -283,9 +299,9 @@ class BitFlipPopulationVec(PopulationVecEnv):
         terminal = obs.copy()
         ended = np.flatnonzero(done)
         if ended.size:
-            for j in np.unique(ended // e):  # member order, as each member's own vec env
-                own = ended[ended // e == j]
-                self.core.reset_idx(rows[own], self.rngs[members[j]])
+            owner = ended // e  # a member's envs reset from its own stream, as its own vec env
+            self.core.reset_groups([(rows[ended[owner == j]], self.rngs[members[j]])
+                                    for j in np.unique(owner)])
             obs[ended] = self.core.obs(rows[ended])
         shape = (k, e)
         return PopulationStep(obs.reshape(k, e, -1), reward.reshape(shape),

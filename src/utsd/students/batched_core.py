@@ -50,7 +50,33 @@ def batched_adam_step(params: Sequence[torch.Tensor], grads: Sequence[torch.Tens
 
     Tensors have the member axis first; ``step`` holds each member's own update count (already
     incremented), so bias corrections 1 − β^t are per member, as with one optimizer each.
+    Runs as torch's fused Adam kernel (one pass over the memory, as
+    ``torch.optim.Adam(fused=True)``) with one entry per member row, or, where this torch has
+    no such kernel, as :func:`foreach_adam_step`.
     """
+    fused = getattr(torch, "_fused_adam_", None)
+    if fused is not None:
+        def rows(tensors: Sequence[torch.Tensor]) -> list[torch.Tensor]:
+            return [r for t in tensors for r in t.unbind(0)]
+
+        steps = list(step.unbind(0)) * len(params)
+        try:
+            fused(rows(params), rows(grads), rows(exp_avg), rows(exp_avg_sq), [], steps,
+                  lr=lr, beta1=betas[0], beta2=betas[1], weight_decay=0.0, eps=eps,
+                  amsgrad=False, maximize=False)
+            return
+        except (RuntimeError, TypeError, NotImplementedError):
+            pass  # an older or different kernel: the reference implementation below
+    foreach_adam_step(params, grads, exp_avg, exp_avg_sq, step, lr, betas, eps)
+
+
+def foreach_adam_step(params: Sequence[torch.Tensor], grads: Sequence[torch.Tensor],
+                      exp_avg: Sequence[torch.Tensor], exp_avg_sq: Sequence[torch.Tensor],
+                      step: torch.Tensor, lr: float, betas: tuple[float, float] = (0.9, 0.999),
+                      eps: float = 1e-5) -> None:
+    """:func:`batched_adam_step` written out with torch's ``_foreach`` operations:
+    m ← β₁m + (1 − β₁)g, v ← β₂v + (1 − β₂)g², θ ← θ − lr · (m / (1 − β₁^t)) /
+    (√v / √(1 − β₂^t) + ε)."""
     b1, b2 = betas
     shape = (-1,) + (1,) * (params[0].dim() - 1)
     bc1 = (1.0 - b1 ** step).view(shape)
@@ -186,10 +212,16 @@ class BatchedPopulation(abc.ABC):
         """Step the active members' envs with ``actions`` (k, E)."""
         return self.envs.step(active, actions)
 
-    def _apply_gradients(self, idx: torch.Tensor, full: bool, max_grad_norm: float) -> None:
-        """Per-member gradient clipping and one Adam step on the members ``idx``."""
+    def _apply_gradients(self, idx: torch.Tensor, full: bool, max_grad_norm: float,
+                         grads: Sequence[torch.Tensor] | None = None) -> None:
+        """Per-member gradient clipping and one Adam step on the members ``idx``.
+
+        ``grads`` holds those members' gradients (one row each); by default they are read from
+        the parameters' ``.grad`` (left there by autograd).
+        """
         with torch.no_grad():
-            grads = [p.grad if full else p.grad[idx] for p in self.params]
+            if grads is None:
+                grads = [p.grad if full else p.grad[idx] for p in self.params]
             coef = clip_coefficients(grads, max_grad_norm)
             grads = torch._foreach_mul(
                 grads, [coef.view((-1,) + (1,) * (g.dim() - 1)) for g in grads])
@@ -205,6 +237,48 @@ class BatchedPopulation(abc.ABC):
                               eps=self.adam_eps)
             for dst, src in zip((*self.params, *self.exp_avg, *self.exp_avg_sq), (*params, *m, *v)):
                 dst[idx] = src
+
+    def _apply_flat_gradients(self, idx: torch.Tensor, full: bool, max_grad_norm: float,
+                              grads: torch.Tensor) -> None:
+        """:meth:`_apply_gradients` for a population whose weights live in one buffer
+        (:meth:`_flatten_params`): ``grads`` is (k, …) in that buffer's layout, one row per
+        member of ``idx``; clipping and Adam are then a handful of calls on whole buffers."""
+        with torch.no_grad():
+            g = grads.reshape(grads.shape[0], -1)
+            g = g * torch.clamp(max_grad_norm / (torch.linalg.vector_norm(g, dim=1) + 1e-6),
+                                max=1.0).unsqueeze(1)
+            self.adam_steps[idx] += 1
+            flat = [x.view(self.size, -1) for x in (self._flat, self._flat_m, self._flat_v)]
+            if full:
+                batched_adam_step(flat[:1], [g], flat[1:2], flat[2:], self.adam_steps,
+                                  self.spec.lr, eps=self.adam_eps)
+                return
+            rows = [x[idx] for x in flat]
+            batched_adam_step(rows[:1], [g], rows[1:2], rows[2:], self.adam_steps[idx],
+                              self.spec.lr, eps=self.adam_eps)
+            for dst, src in zip(flat, rows):
+                dst[idx] = src
+
+    def _flatten_params(self, groups: int = 1) -> None:
+        """Move every weight, and both Adam moments, into one buffer each, (size, groups, P),
+        leaving ``params``, ``exp_avg`` and ``exp_avg_sq`` as views of those buffers (same
+        shapes as before, so acting, saving and loading are unchanged). Each parameter is
+        (size, groups, …); group g of every parameter is contiguous within a member's row, so
+        ``p.reshape(size · groups, …)`` stays a view. For backends that compute gradients
+        themselves (no autograd on these views)."""
+
+        def flatten(tensors: Sequence[torch.Tensor]) -> tuple[torch.Tensor, list[torch.Tensor]]:
+            buf = torch.cat([t.detach().reshape(self.size, groups, -1) for t in tensors], dim=-1)
+            views, start = [], 0
+            for t in tensors:
+                n = t[0, 0].numel()
+                views.append(buf[:, :, start:start + n].view(t.shape))
+                start += n
+            return buf, views
+
+        self._flat, self.params = flatten(self.params)
+        self._flat_m, self.exp_avg = flatten(self.exp_avg)
+        self._flat_v, self.exp_avg_sq = flatten(self.exp_avg_sq)
 
     # ----------------------------------------------------------------- acting
     def evaluate(self, thetas: Sequence[Theta], episodes: int, seed: int,

@@ -2,8 +2,8 @@
 
 Every member is its own PPO student (Schulman et al. 2017, as implemented by stable-baselines3);
 the population mechanics (stacked weights, per-member Adam, environments, persistence) are in
-``batched_core.py``. Forward and backward passes are one ``torch.baddbmm`` per layer for the
-whole population.
+``batched_core.py``. Forward and backward passes are one batched matmul per layer for the
+whole population, and the backward pass is derived by hand (:func:`ppo_gradients`).
 
 The algorithm follows SB3's ``PPO`` with an ``MlpPolicy`` step for step, so a member learns like
 an SB3 student of the same spec (tested in distribution in tests/test_students_batched.py):
@@ -89,6 +89,12 @@ def clipped_surrogate_loss(advantages: torch.Tensor, ratio: torch.Tensor,
     return -torch.min(unclipped, clipped).mean(dim=-1)
 
 
+def log_softmax(logits: torch.Tensor) -> torch.Tensor:
+    """log softmax over the last axis as z − logsumexp(z): ``torch.log_softmax``'s values,
+    several times faster on CPU when there are only a few actions."""
+    return logits - torch.logsumexp(logits, dim=-1, keepdim=True)
+
+
 def normalize_advantages(advantages: torch.Tensor) -> torch.Tensor:
     """(A − mean A) / (std A + 1e-8) over the last axis (one minibatch per member), as SB3."""
     return (advantages - advantages.mean(dim=-1, keepdim=True)) / (
@@ -135,6 +141,67 @@ def towers_forward(x: torch.Tensor, weights: Sequence[torch.Tensor]
     return h[:, 0], h[:, 1, :, 0]
 
 
+def ppo_gradients(x: torch.Tensor, actions: torch.Tensor, old_log_probs: torch.Tensor,
+                  advantages: torch.Tensor, returns: torch.Tensor,
+                  weights: Sequence[torch.Tensor], clip_range: float, ent_coef: float,
+                  vf_coef: float) -> list[torch.Tensor]:
+    """Each member's gradient of SB3's PPO loss on its minibatch, derived by hand.
+
+    Member k's loss on its B samples (inputs ``x`` (K, B, in), ``advantages`` already
+    normalized) is the one SB3's ``PPO.train`` minimizes:
+
+        L = −(1/B) Σ_i min(r_i A_i, clip(r_i, 1 − ε, 1 + ε) A_i) − c_H (1/B) Σ_i H(π(·|s_i))
+            + c_V (1/B) Σ_i (R_i − V(s_i))²,   r_i = exp(log π(a_i|s_i) − log π_old(a_i|s_i)).
+
+    With z_i the logits, p_i = softmax(z_i) and ℓ_i = log p_i:
+
+        g_i = ∂L/∂ log π(a_i|s_i) = −(1/B) A_i r_i · 1[the unclipped term is the minimum, or
+              r_i lies within the clip range]   (torch's subgradients of min and clamp),
+        ∂L/∂z_i = g_i (e_{a_i} − p_i) + (c_H/B) p_i ⊙ (ℓ_i + H_i),
+        ∂L/∂V(s_i) = (2 c_V/B) (V(s_i) − R_i),
+
+    then the chain rule back through both tanh towers (tanh′ = 1 − tanh²), one batched matmul
+    per layer and per direction. The same numbers as autograd on the loss (tested), without
+    building a graph: a graph's bookkeeping costs about as much as the arithmetic here.
+    Returns tensors shaped like ``weights``.
+    """
+    k, b, d = x.shape
+    n = len(weights) // 2
+    flat = [w.reshape(2 * k, *w.shape[2:]) for w in weights]
+    h = x.unsqueeze(1).expand(k, 2, b, d).reshape(2 * k, b, d)
+    acts = [h]
+    for j in range(n):
+        h = torch.baddbmm(flat[2 * j + 1], h, flat[2 * j])
+        if j < n - 1:
+            h = torch.tanh(h)
+        acts.append(h)
+    out = h.view(k, 2, b, -1)
+    logits, values = out[:, 0], out[:, 1, :, 0]
+    log_p = log_softmax(logits)
+    p = log_p.exp()
+    ratio = torch.exp(log_p.gather(-1, actions.unsqueeze(-1)).squeeze(-1) - old_log_probs)
+    clipped_ratio = ratio.clamp(1.0 - clip_range, 1.0 + clip_range)
+    keep = (advantages * ratio <= advantages * clipped_ratio) | (ratio == clipped_ratio)
+    g = advantages * ratio * keep / -b
+    dlogits = p * -g.unsqueeze(-1)
+    if ent_coef:
+        entropy = -(p * log_p).sum(-1, keepdim=True)
+        dlogits += (ent_coef / b) * p * (log_p + entropy)
+    dlogits.scatter_add_(-1, actions.unsqueeze(-1), g.unsqueeze(-1))
+    dz = torch.zeros_like(out)
+    dz[:, 0] = dlogits
+    dz[:, 1, :, 0] = (2.0 * vf_coef / b) * (values - returns)
+    dz = dz.view(2 * k, b, -1)
+    grads: list[torch.Tensor] = [torch.empty(0)] * len(weights)
+    for j in reversed(range(n)):
+        grads[2 * j] = torch.bmm(acts[j].transpose(1, 2), dz).view(weights[2 * j].shape)
+        grads[2 * j + 1] = dz.sum(1, keepdim=True).view(weights[2 * j + 1].shape)
+        if j:
+            dz = torch.ops.aten.tanh_backward(torch.bmm(dz, flat[2 * j].transpose(1, 2)),
+                                              acts[j])
+    return grads
+
+
 # --------------------------------------------------------------------------- population
 def check_ppo_spec(family: EnvFamily, spec: StudentSpec) -> None:
     """Raise :class:`UTSDError` unless :class:`PPOPopulation` can train ``spec`` on ``family``."""
@@ -156,6 +223,7 @@ class PPOPopulation(BatchedPopulation):
         check_ppo_spec(family, spec)
         self.hyper = PPOHyper.from_spec(spec)
         super().__init__(family, spec, seeds)
+        self._flatten_params(groups=2)  # (member, tower, weights): gradients are ours
         self._pretrain()
 
     def _init_member(self, gen: torch.Generator) -> list[torch.Tensor]:
@@ -189,7 +257,7 @@ class PPOPopulation(BatchedPopulation):
             params = self._member_params(active)
             for t in range(steps):
                 logits, values = towers_forward(obs, params)
-                log_probs = torch.log_softmax(logits, dim=-1)
+                log_probs = log_softmax(logits)
                 cdf = torch.cumsum(log_probs.exp(), dim=-1)
                 actions = torch.clamp((cdf < uniforms[t]).sum(-1), max=self.n_actions - 1)
                 act_np = actions.numpy()
@@ -218,35 +286,34 @@ class PPOPopulation(BatchedPopulation):
                 "advantages": flat(adv), "returns": flat(returns)}
 
     def _update(self, active: np.ndarray, buf: dict[str, torch.Tensor]) -> None:
-        """``n_epochs`` passes of minibatch PPO updates (SB3's ``PPO.train``)."""
+        """``n_epochs`` passes of minibatch PPO updates (SB3's ``PPO.train``), with the
+        gradients of :func:`ppo_gradients`."""
         h = self.hyper
         k = active.size
         n = buf["obs"].shape[1]
+        d = self.obs_dim
         rows = torch.arange(k).unsqueeze(1)
         idx_t = torch.as_tensor(active)
         full = k == self.size
-        for _ in range(h.n_epochs):
-            perms = torch.as_tensor(np.stack([self._rngs[i].permutation(n) for i in active]))
-            for start in range(0, n, h.batch_size):
-                mb = perms[:, start:start + h.batch_size]
-                obs = buf["obs"][rows, mb]
-                params = self._member_params(active)
-                logits, values = towers_forward(obs, params)
-                log_probs = torch.log_softmax(logits, dim=-1)
-                logp = log_probs.gather(-1, buf["actions"][rows, mb].unsqueeze(-1)).squeeze(-1)
-                entropy = -(log_probs.exp() * log_probs).sum(-1)
-                adv = buf["advantages"][rows, mb]
-                if h.normalize_advantage and mb.shape[1] > 1:
-                    adv = normalize_advantages(adv)
-                ratio = torch.exp(logp - buf["log_probs"][rows, mb])
-                policy_loss = clipped_surrogate_loss(adv, ratio, h.clip_range)
-                value_loss = (buf["returns"][rows, mb] - values).pow(2).mean(dim=-1)
-                entropy_loss = -entropy.mean(dim=-1)
-                loss = policy_loss + h.ent_coef * entropy_loss + h.vf_coef * value_loss
-                for p in self.params:
-                    p.grad = None
-                loss.sum().backward()
-                self._apply_gradients(idx_t, full, h.max_grad_norm)
+        # Every per-sample field side by side, so an epoch's shuffle is one gather.
+        packed = torch.cat([buf["obs"], torch.stack(
+            [buf["advantages"], buf["returns"], buf["log_probs"], buf["actions"].float()],
+            dim=-1)], dim=-1)
+        with torch.no_grad():
+            for _ in range(h.n_epochs):
+                perms = torch.as_tensor(np.stack([self._rngs[i].permutation(n) for i in active]))
+                shuffled = packed[rows, perms]
+                for start in range(0, n, h.batch_size):
+                    mb = shuffled[:, start:start + h.batch_size]
+                    adv = mb[..., d]
+                    if h.normalize_advantage and mb.shape[1] > 1:
+                        adv = normalize_advantages(adv)
+                    grads = ppo_gradients(mb[..., :d], mb[..., d + 3].long(), mb[..., d + 2], adv,
+                                          mb[..., d + 1], self._member_params(active),
+                                          h.clip_range, h.ent_coef, h.vf_coef)
+                    self._apply_flat_gradients(
+                        idx_t, full, h.max_grad_norm,
+                        torch.cat([g.reshape(k, 2, -1) for g in grads], dim=-1))
 
     # ----------------------------------------------------------------- acting
     def _tower(self, i: int, tower: int) -> PolicyFn:
