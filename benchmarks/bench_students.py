@@ -50,7 +50,9 @@ from utsd.runtime import derive_seed, setup_process
 from utsd.runtime.executor import ProcessExecutor
 from utsd.students import SB3Student, parse_spec, resolve_algorithm
 from utsd.students.sb3 import AbsoluteLinearEpsilon
-from utsd.students.batched import PPOPopulation, make_population, towers_forward
+from utsd.students.batched import (PPOPopulation, batched_adam_step, clip_coefficients,
+                                   make_population, towers_forward)
+from utsd.students.batched_ppo import ppo_gradients
 from utsd.teacher_mdp import TeacherMDPConfig
 from utsd.teachers import make_teacher
 from utsd.vec_teacher_mdp import VecTeacherMDP
@@ -295,7 +297,9 @@ def ceiling(family, spec, population: int, repeats: int) -> dict[str, Any]:
     Per rollout of n_steps · n_envs steps: n_steps forward passes on n_envs observations, and
     n_epochs · ⌈n_steps · n_envs / batch_size⌉ minibatch updates (forward, backward, Adam).
     ``single``: one torch MLP pair (policy and value towers) per student, as SB3 builds it;
-    ``batched``: utsd's stacked towers for ``population`` students at once.
+    ``batched``: utsd's stacked towers for ``population`` students at once, with the backend's
+    hand-derived gradients and flat fused Adam; ``batched_autograd``: the same stacked towers
+    differentiated by autograd (the backend before its gradients were written out).
     """
     hyper = {"n_steps": 2048, "batch_size": 64, "n_epochs": 10, **dict(spec.hyper)}
     obs_dim = int(np.prod(family.observation_space.shape))
@@ -328,26 +332,57 @@ def ceiling(family, spec, population: int, repeats: int) -> dict[str, Any]:
     pop = PPOPopulation(family, spec, list(range(population)))
     xb_mb = torch.rand(population, bs, obs_dim)
     xb_env = torch.rand(population, spec.n_envs, obs_dim)
+    ab_mb = torch.randint(0, n_act, (population, bs))
+    zeros = torch.zeros(population, bs)
     every = torch.arange(population)
 
-    def batched_update() -> None:
-        for p in pop.params:
-            p.grad = None
-        logits, values = towers_forward(xb_mb, pop.params)
-        (logits.logsumexp(-1).mean(-1) + values.mean(-1)).sum().backward()
-        pop._apply_gradients(every, True, 0.5)  # per-member clipping and Adam, as one SB3 step
+    def batched_update() -> None:  # what PPOPopulation does per minibatch
+        with torch.no_grad():
+            grads = ppo_gradients(xb_mb, ab_mb, zeros, zeros + 1.0, zeros, pop.params, 0.2,
+                                  0.0, 0.5)
+            pop._apply_flat_gradients(every, True, 0.5, torch.cat(
+                [g.reshape(population, 2, -1) for g in grads], dim=-1))
+
+    auto_update = _autograd_update(pop.params, lambda w: (
+        lambda out: out[0].logsumexp(-1).mean(-1) + out[1].mean(-1))(towers_forward(xb_mb, w)),
+        0.5, spec.lr, 1e-5)
 
     def batched_forward() -> None:
         with torch.no_grad():
             towers_forward(xb_env, pop.params)
 
+    t_forward = hyper["n_steps"] * _time(batched_forward, repeats)
     t_single = updates * _time(single_update, repeats) + hyper["n_steps"] * _time(
         single_forward, repeats)
-    t_batched = updates * _time(batched_update, repeats) + hyper["n_steps"] * _time(
-        batched_forward, repeats)
+    t_batched = updates * _time(batched_update, repeats) + t_forward
+    t_auto = updates * _time(auto_update, repeats) + t_forward
     return {"single_steps_per_s": per_rollout / t_single,
             "batched_steps_per_s": population * per_rollout / t_batched,
+            "batched_autograd_steps_per_s": population * per_rollout / t_auto,
             "population": population}
+
+
+def _autograd_update(weights, loss_fn, max_norm: float, lr: float, eps: float):
+    """One batched update the way autograd does it: stacked leaf copies of ``weights``, the
+    summed per-member loss ``loss_fn(leaves)`` (one value per member) backward, per-member
+    clipping and the batched Adam step."""
+    leaves = [w.detach().clone().requires_grad_(True) for w in weights]
+    m = [torch.zeros_like(w) for w in leaves]
+    v = [torch.zeros_like(w) for w in leaves]
+    step = torch.zeros(leaves[0].shape[0])
+
+    def update() -> None:
+        for w in leaves:
+            w.grad = None
+        loss_fn(leaves).sum().backward()
+        with torch.no_grad():
+            grads = [w.grad for w in leaves]
+            coef = clip_coefficients(grads, max_norm)
+            grads = [g * coef.view((-1,) + (1,) * (g.dim() - 1)) for g in grads]
+            step.add_(1.0)
+            batched_adam_step(leaves, grads, m, v, step, lr, eps=eps)
+
+    return update
 
 
 def dqn_ceiling(family, spec, population: int, repeats: int) -> dict[str, Any]:
@@ -355,7 +390,7 @@ def dqn_ceiling(family, spec, population: int, repeats: int) -> dict[str, Any]:
     observations and one update (online and target forward on a minibatch, Huber loss,
     backward, clipping, Adam): ``single`` as SB3 builds it, ``batched`` for ``population``
     students in utsd's stacked Q-networks."""
-    from utsd.students.batched_dqn import huber_loss, q_forward
+    from utsd.students.batched_dqn import dqn_gradients, huber_loss, q_forward
 
     hyper = {"batch_size": 32, **dict(spec.hyper)}
     obs_dim = int(np.prod(family.observation_space.shape))
@@ -387,21 +422,34 @@ def dqn_ceiling(family, spec, population: int, repeats: int) -> dict[str, Any]:
     pop = make_population(family, spec, list(range(population)))
     xb_mb = torch.rand(population, bs, obs_dim)
     xb_env = torch.rand(population, spec.n_envs, obs_dim)
-    ab_mb = torch.randint(0, n_act, (population, bs, 1))
+    ab_mb = torch.randint(0, n_act, (population, bs))
     every = torch.arange(population)
 
-    def batched_step() -> None:
+    def act_and_target() -> torch.Tensor:
         with torch.no_grad():
             q_forward(xb_env, pop.params).argmax(-1)
-            y = q_forward(xb_mb, pop.target).max(-1).values
-        pred = q_forward(xb_mb, pop.params).gather(-1, ab_mb).squeeze(-1)
-        for p in pop.params:
-            p.grad = None
-        huber_loss(pred, y).sum().backward()
-        pop._apply_gradients(every, True, 10.0)  # per-member clipping and Adam
+            return q_forward(xb_mb, pop.target).max(-1).values
+
+    def batched_step() -> None:  # what DQNPopulation does per env step
+        y = act_and_target()
+        with torch.no_grad():
+            grads = dqn_gradients(xb_mb, ab_mb, y, pop.params)
+            pop._apply_flat_gradients(every, True, 10.0, torch.cat(
+                [g.reshape(population, 1, -1) for g in grads], dim=-1))
+
+    y_fixed = act_and_target()
+    auto = _autograd_update(pop.params, lambda w: huber_loss(
+        q_forward(xb_mb, w).gather(-1, ab_mb.unsqueeze(-1)).squeeze(-1), y_fixed), 10.0,
+        spec.lr, 1e-8)
+
+    def batched_autograd_step() -> None:
+        act_and_target()
+        auto()
 
     return {"single_steps_per_s": spec.n_envs / _time(single_step, repeats),
             "batched_steps_per_s": population * spec.n_envs / _time(batched_step, repeats),
+            "batched_autograd_steps_per_s": population * spec.n_envs / _time(
+                batched_autograd_step, repeats),
             "population": population}
 
 
@@ -546,9 +594,12 @@ def main(argv: list[str] | None = None) -> int:
         fn = ceiling if algo == "ppo" else dqn_ceiling
         ce = fn(family, spec, args.population, args.ceiling_repeats * (20 if algo == "dqn" else 1))
         results["ceiling"] = ce
-        print(f"\nCeiling: bare forward/backward + Adam of {algo.upper()} at these sizes")
-        print(f"  one student {ce['single_steps_per_s']:.0f} steps/s; "
-              f"{ce['population']} batched students {ce['batched_steps_per_s']:.0f} steps/s")
+        print(f"\nCeiling: bare forward/backward + clipping + Adam of {algo.upper()} at these "
+              "sizes (no env, no rollout bookkeeping)")
+        print(f"  one student (torch modules, autograd, torch.optim.Adam) "
+              f"{ce['single_steps_per_s']:.0f} steps/s; {ce['population']} batched students: "
+              f"autograd {ce['batched_autograd_steps_per_s']:.0f} steps/s, hand-derived "
+              f"gradients as the backend computes them {ce['batched_steps_per_s']:.0f} steps/s")
         if "episodes" in results:
             tr = results["episodes"]["train_steps_per_s"]
             print(f"  by CPU time: plain loop at {tr['plain_cpu'] / ce['single_steps_per_s']:.0%}"

@@ -217,3 +217,26 @@ def test_learning_matches_sb3_dqn_in_distribution():
     p = stats.mannwhitneyu(sb3_scores, ours).pvalue
     assert p > 0.01, (sb3_scores, ours)
     assert abs(np.mean(sb3_scores) - np.mean(ours)) < 0.1
+
+
+def test_hand_derived_gradients_equal_autograd_on_the_huber_loss():
+    """dqn_gradients against autograd on huber_loss, with TD errors on both sides of ±1 and
+    units on both sides of the ReLU."""
+    from utsd.students.batched_dqn import dqn_gradients, init_q_params, q_forward
+
+    k, b, d, a = 3, 24, 6, 4
+    gen = torch.Generator().manual_seed(0)
+    weights = [torch.stack(ws) for ws in
+               zip(*[init_q_params(d, [8, 5], a, gen) for _ in range(k)])]
+    x = torch.randn(k, b, d, generator=gen)
+    actions = torch.randint(0, a, (k, b), generator=gen)
+    with torch.no_grad():
+        q_now = q_forward(x, weights).gather(-1, actions.unsqueeze(-1)).squeeze(-1)
+    targets = q_now + torch.linspace(-3.0, 3.0, b).expand(k, b)  # |error| < 1 and > 1
+    leaves = [w.clone().requires_grad_(True) for w in weights]
+    q = q_forward(x, leaves).gather(-1, actions.unsqueeze(-1)).squeeze(-1)
+    huber_loss(q, targets).sum().backward()
+    ours = dqn_gradients(x, actions, targets, weights)
+    for j, (mine, leaf) in enumerate(zip(ours, leaves)):
+        assert mine.shape == leaf.shape
+        assert torch.allclose(mine, leaf.grad, atol=1e-6, rtol=1e-5), j

@@ -8,16 +8,21 @@ import numpy as np
 
 
 def setup_process(threads: int | None = None) -> None:
-    """Set torch's thread count once per process.
+    """Set torch's thread count once per process, and flush denormal floats to zero.
 
     Student networks are tiny: one thread is fastest, and two processes with two threads each
     slow each other down many-fold on a 2-core machine. ``UTSD_TORCH_THREADS`` overrides it.
+    Adam's first moment of a weight whose gradient is often exactly zero (a dead ReLU unit, a
+    Q-value of an action not taken) decays by β₁ = 0.9 a step into the denormal range, where
+    every arithmetic operation on it is many times slower on x86 CPUs; flushing them to zero
+    (values below 1.2e-38) changes no result that matters and made DQN students 1.25× faster.
     """
     import torch
 
     n = threads or int(os.environ.get("UTSD_TORCH_THREADS", "1"))
     if torch.get_num_threads() != n:
         torch.set_num_threads(n)
+    torch.set_flush_denormal(True)
 
 
 def derive_seed(seed: int, *keys: int | str) -> int:

@@ -271,7 +271,7 @@ class BatchedPopulation(abc.ABC):
             buf = torch.cat([t.detach().reshape(self.size, groups, -1) for t in tensors], dim=-1)
             views, start = [], 0
             for t in tensors:
-                n = t[0, 0].numel()
+                n = t[0].numel() // groups
                 views.append(buf[:, :, start:start + n].view(t.shape))
                 start += n
             return buf, views

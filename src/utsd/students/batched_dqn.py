@@ -19,7 +19,8 @@ The algorithm follows SB3's ``DQN`` with an ``MlpPolicy`` step for step:
   terminal observation as s′; ``gradient_steps`` updates after every ``train_freq`` env steps
   once more than ``learning_starts`` steps were taken;
 - the Huber loss of Q(s, a) against r + γ (1 − done) max_a′ Q_target(s′, a′)
-  (:func:`dqn_targets`, :func:`huber_loss`), per-member gradient-norm clipping and Adam (ε = 1e-8).
+  (:func:`dqn_targets`, :func:`huber_loss`), its gradient derived by hand
+  (:func:`dqn_gradients`), per-member gradient-norm clipping and Adam (ε = 1e-8).
 
 Only Discrete action spaces are supported.
 """
@@ -115,6 +116,39 @@ def q_forward(x: torch.Tensor, weights: Sequence[torch.Tensor]) -> torch.Tensor:
     return h
 
 
+def dqn_gradients(x: torch.Tensor, actions: torch.Tensor, targets: torch.Tensor,
+                  weights: Sequence[torch.Tensor]) -> list[torch.Tensor]:
+    """Each member's gradient of SB3's DQN loss on its minibatch, derived by hand.
+
+    Member k's loss on its B samples is the Huber loss (δ = 1) L = (1/B) Σ_i huber(Q(s_i, a_i)
+    − y_i) (:func:`huber_loss`), so ∂L/∂Q(s_i, a_i) = clip(Q(s_i, a_i) − y_i, −1, 1) / B and
+    every other Q-value gets 0; then the chain rule back through the ReLU MLP (relu′ = 1 where
+    the unit is active), one batched matmul per layer and direction. The same numbers as
+    autograd on the loss (tested), without building a graph. Returns tensors shaped like
+    ``weights``.
+    """
+    b = x.shape[1]
+    n = len(weights) // 2
+    acts = [x]
+    h = x
+    for j in range(n):
+        h = torch.baddbmm(weights[2 * j + 1], h, weights[2 * j])
+        if j < n - 1:
+            h = torch.relu(h)
+        acts.append(h)
+    q_taken = h.gather(-1, actions.unsqueeze(-1))
+    dz = torch.zeros_like(h).scatter_(-1, actions.unsqueeze(-1),
+                                      (q_taken - targets.unsqueeze(-1)).clamp(-1.0, 1.0) / b)
+    grads: list[torch.Tensor] = [torch.empty(0)] * len(weights)
+    for j in reversed(range(n)):
+        grads[2 * j] = torch.bmm(acts[j].transpose(1, 2), dz)
+        grads[2 * j + 1] = dz.sum(1, keepdim=True)
+        if j:
+            dz = torch.ops.aten.threshold_backward(torch.bmm(dz, weights[2 * j].transpose(1, 2)),
+                                                   acts[j], 0.0)
+    return grads
+
+
 # --------------------------------------------------------------------------- replay
 class PopulationReplay:
     """One replay buffer per member, stored as one stacked tensor that grows by doubling up to
@@ -165,7 +199,10 @@ class PopulationReplay:
         ⌊u · count⌋ for the member's uniforms ``u`` ∈ [0, 1) (rows of ``uniforms``, (k, B))."""
         counts = torch.as_tensor(self.count[members], dtype=torch.float64)[:, None]
         idx = (uniforms.double() * counts).long()
-        batch = self.data[torch.as_tensor(members)[:, None], idx]
+        # rows of the flattened (member · slot) buffer: one contiguous copy per transition
+        base = torch.as_tensor(members * self.rows)[:, None]
+        batch = self.data.view(-1, self.width).index_select(0, (idx + base).reshape(-1)).view(
+            *idx.shape, self.width)
         d = self.obs_dim
         return (batch[..., :d], batch[..., 2 * d].long(), batch[..., 2 * d + 1],
                 batch[..., d:2 * d], batch[..., 2 * d + 2])
@@ -190,6 +227,7 @@ class DQNPopulation(BatchedPopulation):
         check_dqn_spec(family, spec)
         self.hyper = DQNHyper.from_spec(spec)
         super().__init__(family, spec, seeds)
+        self._flatten_params()  # gradients are ours (dqn_gradients)
         self.target = [p.detach().clone() for p in self.params]
         capacity = max(1, self.hyper.buffer_size // self.n_envs) * self.n_envs
         self.replay = PopulationReplay(self.size, self.obs_dim, capacity)
@@ -304,13 +342,10 @@ class DQNPopulation(BatchedPopulation):
         with torch.no_grad():
             target_w = self.target if full else [t[idx] for t in self.target]
             y = dqn_targets(rewards, dones, q_forward(next_obs, target_w), h.gamma)
-        q = q_forward(obs, self._member_params(learners))
-        q_taken = q.gather(-1, actions.unsqueeze(-1)).squeeze(-1)
-        loss = huber_loss(q_taken, y)
-        for p in self.params:
-            p.grad = None
-        loss.sum().backward()
-        self._apply_gradients(idx, full, h.max_grad_norm)
+            grads = dqn_gradients(obs, actions, y, self._member_params(learners))
+            self._apply_flat_gradients(idx, full, h.max_grad_norm,
+                                       torch.cat([g.reshape(g.shape[0], 1, -1) for g in grads],
+                                                 dim=-1))
 
     # ----------------------------------------------------------------- acting
     def _q(self, i: int):
