@@ -92,8 +92,17 @@ def sb3_greedy(model):
 
 # --------------------------------------------------------------------------- pipelines
 def plain_episode(job: dict[str, Any]) -> dict[str, Any]:
-    """One teacher episode in the plain SB3 loop."""
+    """One teacher episode in the plain SB3 loop (with denormals flushed, as every utsd
+    process, unless the job says otherwise: an SB3 user's process keeps them)."""
     setup_process(1)
+    torch.set_flush_denormal(job.get("plain_flush_denormal", True))
+    try:
+        return _plain_episode(job)
+    finally:
+        torch.set_flush_denormal(True)
+
+
+def _plain_episode(job: dict[str, Any]) -> dict[str, Any]:
     family = make_family(job["domain"])
     spec = parse_spec(job["student"], family.student_defaults).with_seed(job["seed"])
     sequence = family.human_sequence()[:job["horizon"]]
@@ -478,6 +487,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--skip", default="", help="comma list of: episodes,eval,workers,ceiling")
     ap.add_argument("--quick", action="store_true",
                     help="B=1024, H=4, 10 eval episodes, 4 seeds, population 8, 2 worker jobs")
+    ap.add_argument("--plain-denormals", choices=("flush", "keep"), default="flush",
+                    help="the plain loop with denormal floats flushed to zero, as utsd's "
+                    "processes run (default), or kept, as a plain SB3 process runs")
     ap.add_argument("--json", help="also write the results to this JSON file")
     if "--quick" in (sys.argv[1:] if argv is None else argv):  # explicit flags still win
         ap.set_defaults(budget=1024, horizon=4, eval_episodes=10, seeds=4, population=8,
@@ -490,10 +502,12 @@ def main(argv: list[str] | None = None) -> int:
     family = make_family(args.domain)
     spec = parse_spec(args.student, family.student_defaults)
     job = {"domain": args.domain, "student": spec.to_string(), "budget": args.budget,
-           "horizon": args.horizon, "eval_episodes": args.eval_episodes, "eval_seed": 12345}
+           "horizon": args.horizon, "eval_episodes": args.eval_episodes, "eval_seed": 12345,
+           "plain_flush_denormal": args.plain_denormals == "flush"}
     results: dict[str, Any] = {"args": vars(args), "student": spec.to_string()}
     print(f"student {spec.to_string()}; B={args.budget}, H={args.horizon}, "
-          f"{args.eval_episodes} eval episodes per env; torch threads {torch.get_num_threads()}")
+          f"{args.eval_episodes} eval episodes per env; torch threads {torch.get_num_threads()}; "
+          f"plain loop denormals: {args.plain_denormals}")
 
     if "episodes" not in skip:
         plain, ours = [], []

@@ -311,3 +311,32 @@ def test_flat_weight_buffer_keeps_views_and_subsets_in_step(family):
     assert all(torch.equal(a, b) for a, b in zip(before, member_params(pop, 1)))
     assert float(pop._flat_m[0].abs().sum()) > 0 and float(pop._flat_m[1].abs().sum()) == 0
     assert pop.adam_steps.tolist() == [8.0, 0.0, 8.0]
+
+
+def test_values_after_rollout_bootstraps_each_truncation_with_its_own_terminal_value():
+    from utsd.students.batched_ppo import init_member_params, towers_forward, values_after_rollout
+
+    gen = torch.Generator().manual_seed(3)
+    k, e, d, steps = 3, 4, 5, 6
+    weights = [torch.stack(ws) for ws in
+               zip(*[init_member_params(d, [8], 3, gen) for _ in range(k)])]
+    last = torch.randn(k, e, d, generator=gen)
+    rng = np.random.default_rng(0)
+    truncations = []
+    for t in (1, 4, 5):
+        mask = rng.random((k, e)) < 0.4
+        mask[0, 0] = t == 4  # member 0 truncates once; the others a varying number of times
+        truncations.append((t, mask, rng.standard_normal((k, e, d)).astype(np.float32)))
+    rewards = torch.randn(steps, k, e, generator=gen)
+    expected = rewards.clone()
+    with torch.no_grad():
+        for t, mask, term in truncations:
+            v = towers_forward(torch.as_tensor(term), weights)[1]
+            expected[t][torch.as_tensor(mask)] += 0.9 * v[torch.as_tensor(mask)]
+        last_v = values_after_rollout(last, truncations, weights, rewards, 0.9)
+        assert torch.allclose(last_v, towers_forward(last, weights)[1], atol=1e-6)
+        assert torch.allclose(rewards, expected, atol=1e-6)
+        # no truncation: values only, rewards untouched
+        before = rewards.clone()
+        assert torch.allclose(values_after_rollout(last, [], weights, rewards, 0.9), last_v)
+        assert torch.equal(rewards, before)

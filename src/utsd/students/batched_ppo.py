@@ -202,6 +202,44 @@ def ppo_gradients(x: torch.Tensor, actions: torch.Tensor, old_log_probs: torch.T
     return grads
 
 
+def values_after_rollout(last_obs: torch.Tensor,
+                         truncations: Sequence[tuple[int, np.ndarray, np.ndarray]],
+                         weights: Sequence[torch.Tensor], rewards: torch.Tensor,
+                         gamma: float) -> torch.Tensor:
+    """V(s) of each member's last observations (K, E), and SB3's time-limit bootstrap.
+
+    A rollout step t whose env (k, e) ended by truncation adds γ V(terminal observation) to
+    ``rewards[t, k, e]`` (in place); ``truncations`` lists (t, truncated (K, E), terminal
+    observations (K, E, in)) for the steps that had any. The weights do not change during a
+    rollout, so every one of these values comes from one forward pass after it, on each member's
+    last observations followed by its own terminal observations (zero-padded per member).
+    """
+    k, e, d = last_obs.shape
+    rows = [np.nonzero(mask) for _, mask, _ in truncations]
+    width = 0
+    if truncations:
+        t_i = torch.as_tensor(np.concatenate([np.full(r[0].size, t) for (t, _, _), r
+                                              in zip(truncations, rows)]))
+        k_np = np.concatenate([r[0] for r in rows])
+        e_i = torch.as_tensor(np.concatenate([r[1] for r in rows]))
+        terminal = torch.as_tensor(np.concatenate([term[r] for (_, _, term), r
+                                                   in zip(truncations, rows)]))
+        counts = np.bincount(k_np, minlength=k)
+        order = np.argsort(k_np, kind="stable")
+        slot = np.empty_like(k_np)
+        slot[order] = np.arange(k_np.size) - np.repeat(np.cumsum(counts) - counts, counts)
+        width = int(counts.max())
+        k_i, slot_i = torch.as_tensor(k_np), torch.as_tensor(e + slot)
+    x = torch.zeros(k, e + width, d)
+    x[:, :e] = last_obs
+    if width:
+        x[k_i, slot_i] = terminal
+    values = towers_forward(x, weights)[1]
+    if width:
+        rewards[t_i, k_i, e_i] += gamma * values[k_i, slot_i]
+    return values[:, :e]
+
+
 # --------------------------------------------------------------------------- population
 def check_ppo_spec(family: EnvFamily, spec: StudentSpec) -> None:
     """Raise :class:`UTSDError` unless :class:`PPOPopulation` can train ``spec`` on ``family``."""
@@ -253,6 +291,7 @@ class PPOPopulation(BatchedPopulation):
         # Inverse-CDF action sampling from each member's own stream keeps members independent.
         uniforms = torch.as_tensor(np.stack([r.random((steps, e)) for r in rngs]),
                                    dtype=torch.float32).transpose(0, 1).unsqueeze(-1)
+        truncations: list[tuple[int, np.ndarray, np.ndarray]] = []
         with torch.no_grad():
             params = self._member_params(active)
             for t in range(steps):
@@ -262,17 +301,15 @@ class PPOPopulation(BatchedPopulation):
                 actions = torch.clamp((cdf < uniforms[t]).sum(-1), max=self.n_actions - 1)
                 act_np = actions.numpy()
                 res = self._step_envs(active, act_np)
-                rew = torch.as_tensor(res.rewards)
-                if res.truncated.any():  # bootstrap γ V(terminal obs) of time-limit ends
-                    term_v = towers_forward(torch.as_tensor(res.terminal_obs), params)[1]
-                    trunc = torch.as_tensor(res.truncated)
-                    rew[trunc] += h.gamma * term_v[trunc]
-                obs_buf[t], act_buf[t], rew_buf[t], start_buf[t] = obs, actions, rew, starts
+                if res.truncated.any():  # bootstrapped with γ V(terminal obs) after the loop
+                    truncations.append((t, res.truncated, res.terminal_obs))
+                obs_buf[t], act_buf[t], start_buf[t] = obs, actions, starts
+                rew_buf[t] = torch.as_tensor(res.rewards)
                 val_buf[t] = values
                 logp_buf[t] = log_probs.gather(-1, actions.unsqueeze(-1)).squeeze(-1)
                 obs = torch.as_tensor(res.obs)
                 starts = torch.as_tensor(res.dones)
-            last_values = towers_forward(obs, params)[1]
+            last_values = values_after_rollout(obs, truncations, params, rew_buf, h.gamma)
         self._last_obs[active] = obs.numpy()
         self._last_starts[active] = starts.numpy()
         self.steps[active] += steps * e
