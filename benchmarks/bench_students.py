@@ -178,6 +178,20 @@ def utsd_batched_population(job: dict[str, Any]) -> dict[str, Any]:
     seeds = [derive_seed(s, "batched") for s in range(job["population"])]
     start, cpu_start = time.perf_counter(), time.process_time()
     pop = make_population(family, spec, seeds)
+    # Training time is timed around the population's learn calls, as the plain loop's is
+    # around model.learn.
+    train = {"wall": 0.0, "cpu": 0.0}
+    population_learn = pop.learn
+
+    def timed_learn(thetas, steps):
+        t, c = time.perf_counter(), time.process_time()
+        try:
+            return population_learn(thetas, steps)
+        finally:
+            train["wall"] += time.perf_counter() - t
+            train["cpu"] += time.process_time() - c
+
+    pop.learn = timed_learn
     vec = VecTeacherMDP(family, pop, family.default_validation_set(), cfg)
     vec.reset()
     actions = [family.encode(t) for t in family.human_sequence()[:job["horizon"]]]
@@ -189,6 +203,7 @@ def utsd_batched_population(job: dict[str, Any]) -> dict[str, Any]:
     vec.reset()
     measure_s, measure_cpu = time.perf_counter() - t, time.process_time() - c
     return {"wall_s": wall, "cpu_s": cpu, "steps": int(pop.steps.sum()),
+            "train_s": train["wall"], "train_cpu_s": train["cpu"],
             "eval_s": measure_s * (len(actions) + 1),
             "eval_cpu_s": measure_cpu * (len(actions) + 1),
             "final_test_scores": [final_test_score(family, pop.policy(i))
@@ -529,8 +544,8 @@ def main(argv: list[str] | None = None) -> int:
         train_sps = {
             "plain_wall": sum(r["steps"] for r in plain) / sum(r["train_s"] for r in plain),
             "plain_cpu": sum(r["steps"] for r in plain) / sum(r["train_cpu_s"] for r in plain),
-            "utsd_batched_wall": pop["steps"] / (pop["wall_s"] - pop["eval_s"]),
-            "utsd_batched_cpu": pop["steps"] / (pop["cpu_s"] - pop["eval_cpu_s"]),
+            "utsd_batched_wall": pop["steps"] / pop["train_s"],
+            "utsd_batched_cpu": pop["steps"] / pop["train_cpu_s"],
         }
         s_plain = [r["final_test_score"] for r in plain]
         s_ours = [r["final_test_score"] for r in ours]
