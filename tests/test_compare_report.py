@@ -187,3 +187,28 @@ def test_compare_uses_a_given_checkpoint_instead_of_training(tmp_path):
     res = CliRunner().invoke(main, [*per_seed[:-1], str(tmp_path / "three"), "--seeds", "3"])
     assert res.exit_code == 2 and "meta-s2" in res.output
     assert not (tmp_path / "three" / "runs").exists()
+
+
+def test_one_process_trainings_run_side_by_side_on_the_workers(tmp_path):
+    """With ``train: {workers: 1}`` and two workers, the learning teachers' trainings are jobs of
+    the comparison's process pool; each ends finished and its runs use its checkpoint."""
+    config = tmp_path / "cmp.yaml"
+    config.write_text(
+        "teachers: [human, minimax, meta]\nseeds: 1\n"
+        "students: ['ppo:n_envs=2,n_steps=32,batch_size=32,n_epochs=1']\n"
+        "mdp: {budget: 64, horizon: 2, eval_episodes: 5}\n"
+        "train: {episodes: 2, workers: 1, student_backend: sb3}\n")
+    out = tmp_path / "cmp"
+    args = ["compare", "--config", str(config), "--workers", "2", "--no-progress", "--out",
+            str(out)]
+    res = CliRunner().invoke(main, args)
+    assert res.exit_code == 0, res.output
+    for teacher in ("minimax", "meta"):
+        rows = (out / "train" / teacher / "seed0" / "metrics.jsonl").read_text().splitlines()
+        assert len(rows) == 2
+        runs = [r for r in load_runs(str(out)) if r["teacher"] == teacher]
+        assert len(runs) == 1 and f"train/{teacher}/seed0" in runs[0]["checkpoint"]
+    before = summaries(out)
+    res = CliRunner().invoke(main, args + ["--resume"])
+    assert res.exit_code == 0, res.output
+    assert summaries(out) == before

@@ -12,7 +12,9 @@ Fairness: for seed k, student i gets the same seed under every teacher, so every
 exactly the same students; teachers that learn are trained with seed k on the training
 population only and meet the held-out students first here. Runs are independent jobs on an
 executor; a finished run (its ``summary.json`` exists, written atomically) is never redone with
-``--resume``, an unfinished one is redone from its start.
+``--resume``, an unfinished one is redone from its start. Teacher trainings that each use one
+process (``train: {workers: 1}``) run side by side on the same executor; other trainings run
+one after another, each spreading its own episodes over its workers.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ from utsd.domains import make_family
 from utsd.errors import UTSDError
 from utsd.runtime.config import dataclass_from_mapping, load_yaml_mapping
 from utsd.runtime import derive_seed, prepare_run_dir, setup_process, write_json_atomic
-from utsd.runtime.executor import make_executor
+from utsd.runtime.executor import default_workers, make_executor
 from utsd.runtime.rundir import write_yaml_atomic
 from utsd.students import StudentSpec, make_student, parse_spec
 from utsd.students.population import load_population
@@ -225,6 +227,13 @@ def train_for_comparison(config: CompareConfig, teacher: str, seed: int, out: st
     return str(resolve_checkpoint(out))
 
 
+def train_job(job: dict[str, Any]) -> str:
+    """One teacher training of a comparison in a worker process (picklable); its checkpoint."""
+    setup_process()
+    return train_for_comparison(CompareConfig.from_mapping(job["config"]), job["teacher"],
+                                job["seed"], job["out"], job["resume"], job["validation_set"])
+
+
 def resumable(earlier: dict[str, Any], now: dict[str, Any]) -> bool:
     """A comparison may be resumed with the same settings, or with teachers added to it, with
     held-out students appended to its list (student i keeps its seed, so the runs already made
@@ -269,15 +278,31 @@ def run_comparison(config: CompareConfig, root: str, *, workers: int | None = No
     validation_set = [family.theta_to_json(t) for t in
                       resolve_validation(family, config.validation, progress=progress)]
     checkpoints: dict[tuple[str, int], str] = {}
-    to_train = [(t, k) for t in config.teachers if trainable(t) for k in range(config.seeds)]
-    train_fn = train_fn or train_for_comparison
-    for teacher, k in tqdm(to_train, desc="train teachers", disable=not progress or not to_train):
-        if teacher in config.teacher_checkpoints:
-            checkpoints[(teacher, k)] = checkpoint_for(config.teacher_checkpoints[teacher], k)
-            continue
-        out = os.path.join(root, "train", teacher, f"seed{k}")
-        checkpoints[(teacher, k)] = train_fn(config, teacher, k, out, resume, validation_set,
-                                             progress=progress)
+    to_train = []
+    for teacher in config.teachers:
+        for k in range(config.seeds):
+            if not trainable(teacher):
+                continue
+            if teacher in config.teacher_checkpoints:
+                checkpoints[(teacher, k)] = checkpoint_for(config.teacher_checkpoints[teacher], k)
+            else:
+                to_train.append((teacher, k, os.path.join(root, "train", teacher, f"seed{k}")))
+    n_workers = default_workers() if workers is None else int(workers)
+    if train_fn is None and n_workers > 1 and config.train.get("workers") == 1 \
+            and len(to_train) > 1:
+        # One-process trainings are independent: run them side by side, one per worker.
+        jobs = [{"config": config.to_dict(), "teacher": t, "seed": k, "out": out,
+                 "resume": resume, "validation_set": validation_set} for t, k, out in to_train]
+        with tqdm(total=len(jobs), desc="train teachers", disable=not progress) as bar:
+            for i, ckpt in make_executor(n_workers).map(train_job, jobs):
+                checkpoints[to_train[i][:2]] = ckpt
+                bar.update(1)
+    else:
+        train_fn = train_fn or train_for_comparison
+        for teacher, k, out in tqdm(to_train, desc="train teachers",
+                                    disable=not progress or not to_train):
+            checkpoints[(teacher, k)] = train_fn(config, teacher, k, out, resume,
+                                                 validation_set, progress=progress)
     jobs = plan_runs(config, root, checkpoints, validation_set)
     todo = [j for j in jobs if not os.path.isfile(os.path.join(j["out"], "summary.json"))]
     executor = make_executor(workers)
