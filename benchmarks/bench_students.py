@@ -364,8 +364,7 @@ def ceiling(family, spec, population: int, repeats: int) -> dict[str, Any]:
         with torch.no_grad():
             grads = ppo_gradients(xb_mb, ab_mb, zeros, zeros + 1.0, zeros, pop.params, 0.2,
                                   0.0, 0.5)
-            pop._apply_flat_gradients(every, True, 0.5, torch.cat(
-                [g.reshape(population, 2, -1) for g in grads], dim=-1))
+            pop._apply_gradients(every, True, 0.5, pop._flat_grads(grads))
 
     auto_update = _autograd_update(pop.params, lambda w: (
         lambda out: out[0].logsumexp(-1).mean(-1) + out[1].mean(-1))(towers_forward(xb_mb, w)),
@@ -458,8 +457,7 @@ def dqn_ceiling(family, spec, population: int, repeats: int) -> dict[str, Any]:
         y = act_and_target()
         with torch.no_grad():
             grads = dqn_gradients(xb_mb, ab_mb, y, pop.params)
-            pop._apply_flat_gradients(every, True, 10.0, torch.cat(
-                [g.reshape(population, 1, -1) for g in grads], dim=-1))
+            pop._apply_gradients(every, True, 10.0, pop._flat_grads(grads))
 
     y_fixed = act_and_target()
     auto = _autograd_update(pop.params, lambda w: huber_loss(

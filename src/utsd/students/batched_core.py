@@ -117,12 +117,18 @@ class BatchedPopulation(abc.ABC):
 
     ``learn(thetas, steps)`` trains member i on ``thetas[i]`` (``None``: leave member i alone);
     ``member(i)`` is member i behind the :class:`~utsd.students.base.Student` protocol.
-    Subclasses set ``adam_eps`` and implement :meth:`_init_member`, :meth:`_train`,
+    Subclasses compute their gradients themselves (no autograd graph: the weights are views of
+    one buffer) and apply them with ``_apply_gradients(idx, full, max_norm,
+    self._flat_grads(grads))``. Subclasses set ``adam_eps`` (and ``param_groups``) and implement
+    :meth:`_init_member`, :meth:`_train`,
     :meth:`policy` and :meth:`value_fn`.
     """
 
     #: Adam's ε (SB3: 1e-5 for actor-critic policies, torch's 1e-8 otherwise).
     adam_eps: float = 1e-8
+    #: Every parameter is (size, param_groups, ...): the groups (e.g. PPO's policy and value
+    #: towers) are contiguous blocks of a member's row of the weight buffer.
+    param_groups: int = 1
 
     def __init__(self, family: EnvFamily, spec: StudentSpec, seeds: Sequence[int]):
         if len(seeds) < 1:
@@ -147,9 +153,12 @@ class BatchedPopulation(abc.ABC):
             self._rngs.append(np.random.default_rng([seed, 1]))
         #: Every member's envs, stepped in one call (domains/population_vec.py).
         self.envs = family.make_population_vec(groups)
-        self.params = [torch.stack(ws).requires_grad_(True) for ws in zip(*members)]
+        # Weights and Adam moments live in one buffer each; ``params`` etc. are views of them
+        # with the member axis first (acting, saving and loading index them per member).
+        self.params = [torch.stack(ws) for ws in zip(*members)]
         self.exp_avg = [torch.zeros_like(p) for p in self.params]
         self.exp_avg_sq = [torch.zeros_like(p) for p in self.params]
+        self._flatten_params()
         self.adam_steps = torch.zeros(self.size)
         self.steps = np.zeros(self.size, dtype=np.int64)
         self._last_obs = self.envs.reset()
@@ -213,40 +222,15 @@ class BatchedPopulation(abc.ABC):
         return self.envs.step(active, actions)
 
     def _apply_gradients(self, idx: torch.Tensor, full: bool, max_grad_norm: float,
-                         grads: Sequence[torch.Tensor] | None = None) -> None:
+                         grads: torch.Tensor) -> None:
         """Per-member gradient clipping and one Adam step on the members ``idx``.
 
-        ``grads`` holds those members' gradients (one row each); by default they are read from
-        the parameters' ``.grad`` (left there by autograd).
+        ``grads`` is (k, groups, P) in the layout of the weight buffer (:meth:`_flat_grads`),
+        one row per member of ``idx``; clipping and Adam are then a few calls on whole buffers.
         """
         with torch.no_grad():
-            if grads is None:
-                grads = [p.grad if full else p.grad[idx] for p in self.params]
-            coef = clip_coefficients(grads, max_grad_norm)
-            grads = torch._foreach_mul(
-                grads, [coef.view((-1,) + (1,) * (g.dim() - 1)) for g in grads])
-            self.adam_steps[idx] += 1
-            if full:
-                batched_adam_step(self.params, grads, self.exp_avg, self.exp_avg_sq,
-                                  self.adam_steps, self.spec.lr, eps=self.adam_eps)
-                return
-            params = [p[idx] for p in self.params]
-            m = [x[idx] for x in self.exp_avg]
-            v = [x[idx] for x in self.exp_avg_sq]
-            batched_adam_step(params, grads, m, v, self.adam_steps[idx], self.spec.lr,
-                              eps=self.adam_eps)
-            for dst, src in zip((*self.params, *self.exp_avg, *self.exp_avg_sq), (*params, *m, *v)):
-                dst[idx] = src
-
-    def _apply_flat_gradients(self, idx: torch.Tensor, full: bool, max_grad_norm: float,
-                              grads: torch.Tensor) -> None:
-        """:meth:`_apply_gradients` for a population whose weights live in one buffer
-        (:meth:`_flatten_params`): ``grads`` is (k, …) in that buffer's layout, one row per
-        member of ``idx``; clipping and Adam are then a handful of calls on whole buffers."""
-        with torch.no_grad():
             g = grads.reshape(grads.shape[0], -1)
-            g = g * torch.clamp(max_grad_norm / (torch.linalg.vector_norm(g, dim=1) + 1e-6),
-                                max=1.0).unsqueeze(1)
+            g = g * clip_coefficients([g], max_grad_norm).unsqueeze(1)
             self.adam_steps[idx] += 1
             flat = [x.view(self.size, -1) for x in (self._flat, self._flat_m, self._flat_v)]
             if full:
@@ -259,13 +243,17 @@ class BatchedPopulation(abc.ABC):
             for dst, src in zip(flat, rows):
                 dst[idx] = src
 
-    def _flatten_params(self, groups: int = 1) -> None:
-        """Move every weight, and both Adam moments, into one buffer each, (size, groups, P),
-        leaving ``params``, ``exp_avg`` and ``exp_avg_sq`` as views of those buffers (same
-        shapes as before, so acting, saving and loading are unchanged). Each parameter is
-        (size, groups, …); group g of every parameter is contiguous within a member's row, so
-        ``p.reshape(size · groups, …)`` stays a view. For backends that compute gradients
-        themselves (no autograd on these views)."""
+    def _flat_grads(self, grads: Sequence[torch.Tensor]) -> torch.Tensor:
+        """Per-parameter gradients (each shaped like its parameter, k members) in the weight
+        buffer's (k, groups, P) layout."""
+        return torch.cat([g.reshape(g.shape[0], self.param_groups, -1) for g in grads], dim=-1)
+
+    def _flatten_params(self) -> None:
+        """Move every weight, and both Adam moments, into one buffer each,
+        (size, param_groups, P), leaving ``params``, ``exp_avg`` and ``exp_avg_sq`` as views of
+        those buffers. Group g of every parameter is contiguous within a member's row, so
+        ``p.reshape(size · groups, …)`` stays a view."""
+        groups = self.param_groups
 
         def flatten(tensors: Sequence[torch.Tensor]) -> tuple[torch.Tensor, list[torch.Tensor]]:
             buf = torch.cat([t.detach().reshape(self.size, groups, -1) for t in tensors], dim=-1)

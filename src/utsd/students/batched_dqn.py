@@ -227,7 +227,6 @@ class DQNPopulation(BatchedPopulation):
         check_dqn_spec(family, spec)
         self.hyper = DQNHyper.from_spec(spec)
         super().__init__(family, spec, seeds)
-        self._flatten_params()  # gradients are ours (dqn_gradients)
         self.target = [p.detach().clone() for p in self.params]
         capacity = max(1, self.hyper.buffer_size // self.n_envs) * self.n_envs
         self.replay = PopulationReplay(self.size, self.obs_dim, capacity)
@@ -343,9 +342,7 @@ class DQNPopulation(BatchedPopulation):
             target_w = self.target if full else [t[idx] for t in self.target]
             y = dqn_targets(rewards, dones, q_forward(next_obs, target_w), h.gamma)
             grads = dqn_gradients(obs, actions, y, self._member_params(learners))
-            self._apply_flat_gradients(idx, full, h.max_grad_norm,
-                                       torch.cat([g.reshape(g.shape[0], 1, -1) for g in grads],
-                                                 dim=-1))
+            self._apply_gradients(idx, full, h.max_grad_norm, self._flat_grads(grads))
 
     # ----------------------------------------------------------------- acting
     def _q(self, i: int):

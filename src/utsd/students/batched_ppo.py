@@ -254,6 +254,7 @@ class PPOPopulation(BatchedPopulation):
     """``len(seeds)`` PPO students of one spec, trained and evaluated together."""
 
     adam_eps = 1e-5  # SB3's ActorCriticPolicy
+    param_groups = 2  # every weight is (member, tower, ...)
 
     def __init__(self, family: EnvFamily, spec: StudentSpec, seeds: Sequence[int]):
         if spec.algo.lower() != "ppo":
@@ -261,7 +262,6 @@ class PPOPopulation(BatchedPopulation):
         check_ppo_spec(family, spec)
         self.hyper = PPOHyper.from_spec(spec)
         super().__init__(family, spec, seeds)
-        self._flatten_params(groups=2)  # (member, tower, weights): gradients are ours
         self._pretrain()
 
     def _init_member(self, gen: torch.Generator) -> list[torch.Tensor]:
@@ -348,9 +348,8 @@ class PPOPopulation(BatchedPopulation):
                     grads = ppo_gradients(mb[..., :d], mb[..., d + 3].long(), mb[..., d + 2], adv,
                                           mb[..., d + 1], self._member_params(active),
                                           h.clip_range, h.ent_coef, h.vf_coef)
-                    self._apply_flat_gradients(
-                        idx_t, full, h.max_grad_norm,
-                        torch.cat([g.reshape(k, 2, -1) for g in grads], dim=-1))
+                    self._apply_gradients(idx_t, full, h.max_grad_norm,
+                                          self._flat_grads(grads))
 
     # ----------------------------------------------------------------- acting
     def _tower(self, i: int, tower: int) -> PolicyFn:
