@@ -12,15 +12,21 @@ from utsd.teacher_mdp import TeacherMDPConfig
 from utsd.teachers import make_teacher
 
 TINY = TeacherMDPConfig(budget=128, horizon=3, eval_episodes=5)
+SPEC = "ppo:n_envs=2,n_steps=32,batch_size=32,n_epochs=1"
+
+
+def lockstep_batch(family, name):
+    """Three lockstep episodes of a fresh ``name`` teacher on tiny PPO students; the teacher
+    and the episodes."""
+    teacher = make_teacher(name, family)
+    teacher.build(12)
+    return teacher, collect_lockstep(family, name, {}, teacher.policy_state(),
+                                     parse_spec(SPEC, family.student_defaults), [1, 2, 3],
+                                     [10, 11, 12], TINY, family.test_set())
 
 
 def test_lockstep_episodes_match_the_teacher_mdp_protocol(bitflip):
-    teacher = make_teacher("meta", bitflip)
-    teacher.build(12)
-    spec = parse_spec("ppo:n_envs=2,n_steps=32,batch_size=32,n_epochs=1",
-                      bitflip.student_defaults)
-    results = collect_lockstep(bitflip, "meta", {}, teacher.policy_state(), spec, [1, 2, 3],
-                               [10, 11, 12], TINY, bitflip.test_set())
+    teacher, results = lockstep_batch(bitflip, "meta")
     assert len(results) == 3
     for summary, record in results:
         assert summary["sequence_length"] == 3 and len(summary["test_scores"]) == 3
@@ -55,8 +61,7 @@ def test_companion_pool_trains_companions_together_and_once(bitflip):
     from utsd.experiments.lockstep import CompanionPool
     from utsd.students.batched import make_population
 
-    spec = parse_spec("ppo:n_envs=2,n_steps=32,batch_size=32,n_epochs=1",
-                      bitflip.student_defaults)
+    spec = parse_spec(SPEC, bitflip.student_defaults)
     pool = CompanionPool(bitflip, spec)
     a, b, c = (pool.make(s) for s in (5, 6, 7))
     pool.build()
@@ -79,12 +84,7 @@ def test_companion_pool_trains_companions_together_and_once(bitflip):
 
 
 def test_lockstep_paired_trains_one_antagonist_per_episode(bitflip):
-    teacher = make_teacher("paired", bitflip)
-    teacher.build(12)
-    spec = parse_spec("ppo:n_envs=2,n_steps=32,batch_size=32,n_epochs=1",
-                      bitflip.student_defaults)
-    results = collect_lockstep(bitflip, "paired", {}, teacher.policy_state(), spec, [1, 2, 3],
-                               [10, 11, 12], TINY, bitflip.test_set())
+    teacher, results = lockstep_batch(bitflip, "paired")
     for summary, record in results:
         n = summary["sequence_length"]
         assert summary["antagonist_sequence_steps"] == n * TINY.budget
