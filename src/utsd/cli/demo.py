@@ -23,9 +23,9 @@ def demo_config(train_episodes: int, seeds: int) -> CompareConfig:
         # (configs/populations/bitflip_ppo.yaml; DQN students train ~3x slower), taught 16 at
         # a time in lockstep by the population-batched backend (docs/results.md, "Performance").
         population="bitflip_ppo",
-        # One training process: with only 64 episodes, four rounds of one 16-student batch
-        # learned better here than splitting each round between two workers (docs/results.md,
-        # "utsd demo").
+        # One training process: with a budget this small (64 episodes then), four rounds of one
+        # 16-student batch learned better here than splitting each round between two workers
+        # (docs/results.md, "utsd demo").
         train={"episodes": train_episodes, "checkpoint_every": 16, "student_backend": "batched",
                "batch_students": 16, "workers": 1})
 
@@ -54,7 +54,7 @@ def verdict(results: dict) -> str:
 @click.command("demo")
 @click.option("--out", default="runs/demo", show_default=True, type=click.Path(file_okay=False),
               help="Directory for the demo's runs, report and figures.")
-@click.option("--train-episodes", default=64, show_default=True, type=int,
+@click.option("--train-episodes", default=96, show_default=True, type=int,
               help="Teacher episodes (one student's whole sequence each) to train the meta-teacher.")
 @click.option("--seeds", default=1, show_default=True, type=int, help="Independent seeds.")
 @click.option("--workers", type=int,
