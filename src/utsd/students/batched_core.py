@@ -42,6 +42,10 @@ def clip_coefficients(grads: Sequence[torch.Tensor], max_norm: float) -> torch.T
     return torch.clamp(max_norm / (sq.sqrt() + 1e-6), max=1.0)
 
 
+#: torch's fused Adam kernel (``torch.optim.Adam(fused=True)``), where this torch has one.
+_FUSED_ADAM = getattr(torch, "_fused_adam_", None)
+
+
 def batched_adam_step(params: Sequence[torch.Tensor], grads: Sequence[torch.Tensor],
                       exp_avg: Sequence[torch.Tensor], exp_avg_sq: Sequence[torch.Tensor],
                       step: torch.Tensor, lr: float, betas: tuple[float, float] = (0.9, 0.999),
@@ -54,19 +58,21 @@ def batched_adam_step(params: Sequence[torch.Tensor], grads: Sequence[torch.Tens
     ``torch.optim.Adam(fused=True)``) with one entry per member row, or, where this torch has
     no such kernel, as :func:`foreach_adam_step`.
     """
-    fused = getattr(torch, "_fused_adam_", None)
-    if fused is not None:
+    global _FUSED_ADAM
+    if _FUSED_ADAM is not None:
         def rows(tensors: Sequence[torch.Tensor]) -> list[torch.Tensor]:
             return [r for t in tensors for r in t.unbind(0)]
 
         steps = list(step.unbind(0)) * len(params)
         try:
-            fused(rows(params), rows(grads), rows(exp_avg), rows(exp_avg_sq), [], steps,
-                  lr=lr, beta1=betas[0], beta2=betas[1], weight_decay=0.0, eps=eps,
-                  amsgrad=False, maximize=False)
+            _FUSED_ADAM(rows(params), rows(grads), rows(exp_avg), rows(exp_avg_sq), [], steps,
+                        lr=lr, beta1=betas[0], beta2=betas[1], weight_decay=0.0, eps=eps,
+                        amsgrad=False, maximize=False)
             return
         except (RuntimeError, TypeError, NotImplementedError):
-            pass  # an older or different kernel: the reference implementation below
+            # A kernel with another signature (a different torch version) rejects the call:
+            # use the reference implementation from now on.
+            _FUSED_ADAM = None
     foreach_adam_step(params, grads, exp_avg, exp_avg_sq, step, lr, betas, eps)
 
 
