@@ -279,10 +279,8 @@ def run_comparison(config: CompareConfig, root: str, *, workers: int | None = No
                       resolve_validation(family, config.validation, progress=progress)]
     checkpoints: dict[tuple[str, int], str] = {}
     to_train = []
-    for teacher in config.teachers:
+    for teacher in filter(trainable, config.teachers):
         for k in range(config.seeds):
-            if not trainable(teacher):
-                continue
             if teacher in config.teacher_checkpoints:
                 checkpoints[(teacher, k)] = checkpoint_for(config.teacher_checkpoints[teacher], k)
             else:

@@ -366,6 +366,37 @@ def mlp_forward(x: torch.Tensor, weights: Sequence[torch.Tensor], activation) ->
     return h
 
 
+def stacked_mlp_activations(x: torch.Tensor, weights: Sequence[torch.Tensor],
+                            activation) -> list[torch.Tensor]:
+    """Forward pass of a stack of MLPs (leading batch axis: one MLP each) on inputs ``x``
+    (N, B, in), weights (N, in, out) and biases (N, 1, out) alternating; returns the input,
+    every hidden layer's output and the last layer's (linear) output, for
+    :func:`stacked_mlp_gradients`."""
+    acts = [x]
+    n = len(weights) // 2
+    for j in range(n):
+        h = torch.baddbmm(weights[2 * j + 1], acts[-1], weights[2 * j])
+        acts.append(activation(h) if j < n - 1 else h)
+    return acts
+
+
+def stacked_mlp_gradients(acts: Sequence[torch.Tensor], weights: Sequence[torch.Tensor],
+                          grad_out: torch.Tensor, activation_backward) -> list[torch.Tensor]:
+    """Backward pass of :func:`stacked_mlp_activations`: the gradients of every weight and
+    bias (shaped like ``weights``) given ∂L/∂output ``grad_out`` (N, B, out).
+    ``activation_backward(grad, output)`` turns ∂L/∂h into ∂L/∂(pre-activation) from the
+    activation's output h (tanh: grad · (1 − h²); ReLU: grad · 1[h > 0])."""
+    n = len(weights) // 2
+    grads: list[torch.Tensor] = [torch.empty(0)] * len(weights)
+    dz = grad_out
+    for j in reversed(range(n)):
+        grads[2 * j] = torch.bmm(acts[j].transpose(1, 2), dz)
+        grads[2 * j + 1] = dz.sum(1, keepdim=True)
+        if j:
+            dz = activation_backward(torch.bmm(dz, weights[2 * j].transpose(1, 2)), acts[j])
+    return grads
+
+
 def fan_in_uniform(fan_in: int, shape: tuple[int, ...], gen: torch.Generator) -> torch.Tensor:
     """U(−1/√fan_in, 1/√fan_in): ``nn.Linear``'s default initialization of weights and biases
     (Kaiming-uniform with a = √5)."""

@@ -37,7 +37,8 @@ from gymnasium import spaces
 from utsd.domains.base import EnvFamily, PolicyFn
 from utsd.errors import UTSDError
 from utsd.students.batched_core import (BatchedPopulation, fan_in_uniform, hyper_from_spec,
-                                        mlp_forward)
+                                        mlp_forward, stacked_mlp_activations,
+                                        stacked_mlp_gradients)
 from utsd.students.spec import StudentSpec
 
 
@@ -127,26 +128,18 @@ def dqn_gradients(x: torch.Tensor, actions: torch.Tensor, targets: torch.Tensor,
     autograd on the loss (tested), without building a graph. Returns tensors shaped like
     ``weights``.
     """
-    b = x.shape[1]
-    n = len(weights) // 2
-    acts = [x]
-    h = x
-    for j in range(n):
-        h = torch.baddbmm(weights[2 * j + 1], h, weights[2 * j])
-        if j < n - 1:
-            h = torch.relu(h)
-        acts.append(h)
-    q_taken = h.gather(-1, actions.unsqueeze(-1))
-    dz = torch.zeros_like(h).scatter_(-1, actions.unsqueeze(-1),
-                                      (q_taken - targets.unsqueeze(-1)).clamp(-1.0, 1.0) / b)
-    grads: list[torch.Tensor] = [torch.empty(0)] * len(weights)
-    for j in reversed(range(n)):
-        grads[2 * j] = torch.bmm(acts[j].transpose(1, 2), dz)
-        grads[2 * j + 1] = dz.sum(1, keepdim=True)
-        if j:
-            dz = torch.ops.aten.threshold_backward(torch.bmm(dz, weights[2 * j].transpose(1, 2)),
-                                                   acts[j], 0.0)
-    return grads
+    acts = stacked_mlp_activations(x, weights, torch.relu)
+    q = acts[-1]
+    q_taken = q.gather(-1, actions.unsqueeze(-1))
+    dq = torch.zeros_like(q).scatter_(-1, actions.unsqueeze(-1),
+                                      (q_taken - targets.unsqueeze(-1)).clamp(-1.0, 1.0)
+                                      / x.shape[1])
+    return stacked_mlp_gradients(acts, weights, dq, relu_backward)
+
+
+def relu_backward(grad: torch.Tensor, out: torch.Tensor) -> torch.Tensor:
+    """∂L/∂(pre-activation) of a ReLU from ∂L/∂(output) and its output: grad · 1[out > 0]."""
+    return torch.ops.aten.threshold_backward(grad, out, 0.0)
 
 
 # --------------------------------------------------------------------------- replay

@@ -33,7 +33,8 @@ from gymnasium import spaces
 from utsd.domains.base import EnvFamily, PolicyFn
 from utsd.errors import UTSDError
 from utsd.students.batched_core import (BatchedPopulation, hyper_from_spec, mlp_forward,
-                                        orthogonal)
+                                        orthogonal, stacked_mlp_activations,
+                                        stacked_mlp_gradients)
 from utsd.students.spec import StudentSpec
 
 
@@ -166,16 +167,10 @@ def ppo_gradients(x: torch.Tensor, actions: torch.Tensor, old_log_probs: torch.T
     Returns tensors shaped like ``weights``.
     """
     k, b, d = x.shape
-    n = len(weights) // 2
     flat = [w.reshape(2 * k, *w.shape[2:]) for w in weights]
-    h = x.unsqueeze(1).expand(k, 2, b, d).reshape(2 * k, b, d)
-    acts = [h]
-    for j in range(n):
-        h = torch.baddbmm(flat[2 * j + 1], h, flat[2 * j])
-        if j < n - 1:
-            h = torch.tanh(h)
-        acts.append(h)
-    out = h.view(k, 2, b, -1)
+    acts = stacked_mlp_activations(x.unsqueeze(1).expand(k, 2, b, d).reshape(2 * k, b, d),
+                                   flat, torch.tanh)
+    out = acts[-1].view(k, 2, b, -1)
     logits, values = out[:, 0], out[:, 1, :, 0]
     log_p = log_softmax(logits)
     p = log_p.exp()
@@ -191,15 +186,9 @@ def ppo_gradients(x: torch.Tensor, actions: torch.Tensor, old_log_probs: torch.T
     dz = torch.zeros_like(out)
     dz[:, 0] = dlogits
     dz[:, 1, :, 0] = (2.0 * vf_coef / b) * (values - returns)
-    dz = dz.view(2 * k, b, -1)
-    grads: list[torch.Tensor] = [torch.empty(0)] * len(weights)
-    for j in reversed(range(n)):
-        grads[2 * j] = torch.bmm(acts[j].transpose(1, 2), dz).view(weights[2 * j].shape)
-        grads[2 * j + 1] = dz.sum(1, keepdim=True).view(weights[2 * j + 1].shape)
-        if j:
-            dz = torch.ops.aten.tanh_backward(torch.bmm(dz, flat[2 * j].transpose(1, 2)),
-                                              acts[j])
-    return grads
+    grads = stacked_mlp_gradients(acts, flat, dz.view(2 * k, b, -1),
+                                  torch.ops.aten.tanh_backward)
+    return [gr.view(w.shape) for gr, w in zip(grads, weights)]
 
 
 def values_after_rollout(last_obs: torch.Tensor,
