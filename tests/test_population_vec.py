@@ -32,3 +32,24 @@ def test_bitflip_population_vec_matches_one_vec_env_per_member():
         ended += int(a.dones.sum())
         truncated += int(a.truncated.sum())
     assert ended > 50 and 0 < truncated < ended  # both kinds of episode end were exercised
+
+
+def test_population_steps_return_fresh_float32_arrays():
+    """A PPO rollout keeps every step's arrays and stacks them afterwards, so a later step must
+    never write into an earlier step's arrays."""
+    family = make_family("bitflip", n_bits=6)
+    groups = [([np.array([m]) for m in (2, 6)], seed) for seed in (3, 4)]
+    for env in (family.make_population_vec(groups), PopulationVecEnv(family, groups)):
+        env.reset()
+        rng = np.random.default_rng(1)
+        members = np.array([0, 1])
+        kept = []
+        for _ in range(30):
+            res = env.step(members, rng.integers(0, 6, (2, 2)))
+            for name in ("obs", "rewards", "dones"):
+                assert getattr(res, name).dtype == np.float32, name
+            kept.append((res, {n: getattr(res, n).copy() for n in ("obs", "rewards", "dones",
+                                                                  "truncated", "terminal_obs")}))
+        for res, copies in kept:
+            for name, value in copies.items():
+                assert np.array_equal(getattr(res, name), value), (type(env).__name__, name)

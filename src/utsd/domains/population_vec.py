@@ -24,7 +24,8 @@ if TYPE_CHECKING:
 
 @dataclass
 class PopulationStep:
-    """One step of the members asked for, each array shaped (k, E, ...)."""
+    """One step of the members asked for, each array shaped (k, E, ...); every step returns
+    fresh arrays (a caller may keep them)."""
 
     obs: np.ndarray            #: next observations (already reset where an episode ended)
     rewards: np.ndarray        #: float32

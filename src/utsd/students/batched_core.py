@@ -49,23 +49,24 @@ _FUSED_ADAM = getattr(torch, "_fused_adam_", None)
 def batched_adam_step(params: Sequence[torch.Tensor], grads: Sequence[torch.Tensor],
                       exp_avg: Sequence[torch.Tensor], exp_avg_sq: Sequence[torch.Tensor],
                       step: torch.Tensor, lr: float, betas: tuple[float, float] = (0.9, 0.999),
-                      eps: float = 1e-5) -> None:
+                      eps: float = 1e-5, state_rows: Sequence[list[torch.Tensor]] | None = None
+                      ) -> None:
     """Adam (Kingma & Ba 2015, Alg. 1) in place on the members whose rows are given.
 
     Tensors have the member axis first; ``step`` holds each member's own update count (already
     incremented), so bias corrections 1 − β^t are per member, as with one optimizer each.
     Runs as torch's fused Adam kernel (one pass over the memory, as
     ``torch.optim.Adam(fused=True)``) with one entry per member row, or, where this torch has
-    no such kernel, as :func:`foreach_adam_step`.
+    no such kernel, as :func:`foreach_adam_step`. ``state_rows`` may give the member rows of
+    ``params``, ``exp_avg``, ``exp_avg_sq`` and the step counts (:func:`member_rows`) where
+    the caller keeps them between calls, as views of buffers it updates in place.
     """
     global _FUSED_ADAM
     if _FUSED_ADAM is not None:
-        def rows(tensors: Sequence[torch.Tensor]) -> list[torch.Tensor]:
-            return [r for t in tensors for r in t.unbind(0)]
-
-        steps = list(step.unbind(0)) * len(params)
+        rows = state_rows or [member_rows(params), member_rows(exp_avg),
+                              member_rows(exp_avg_sq), list(step.unbind(0)) * len(params)]
         try:
-            _FUSED_ADAM(rows(params), rows(grads), rows(exp_avg), rows(exp_avg_sq), [], steps,
+            _FUSED_ADAM(rows[0], member_rows(grads), rows[1], rows[2], [], rows[3],
                         lr=lr, beta1=betas[0], beta2=betas[1], weight_decay=0.0, eps=eps,
                         amsgrad=False, maximize=False)
             return
@@ -74,6 +75,11 @@ def batched_adam_step(params: Sequence[torch.Tensor], grads: Sequence[torch.Tens
             # use the reference implementation from now on.
             _FUSED_ADAM = None
     foreach_adam_step(params, grads, exp_avg, exp_avg_sq, step, lr, betas, eps)
+
+
+def member_rows(tensors: Sequence[torch.Tensor]) -> list[torch.Tensor]:
+    """Every tensor's rows along the member axis, one list (the fused kernel's entries)."""
+    return [r for t in tensors for r in t.unbind(0)]
 
 
 def foreach_adam_step(params: Sequence[torch.Tensor], grads: Sequence[torch.Tensor],
@@ -166,6 +172,7 @@ class BatchedPopulation(abc.ABC):
         self.exp_avg_sq = [torch.zeros_like(p) for p in self.params]
         self._flatten_params()
         self.adam_steps = torch.zeros(self.size)
+        self._adam_rows: list[list[torch.Tensor]] | None = None
         self.steps = np.zeros(self.size, dtype=np.int64)
         self._last_obs = self.envs.reset()
         self._last_starts = np.ones((self.size, self.n_envs), dtype=np.float32)
@@ -237,12 +244,16 @@ class BatchedPopulation(abc.ABC):
         with torch.no_grad():
             g = grads.reshape(grads.shape[0], -1)
             g = g * clip_coefficients([g], max_grad_norm).unsqueeze(1)
-            self.adam_steps[idx] += 1
             flat = [x.view(self.size, -1) for x in (self._flat, self._flat_m, self._flat_v)]
             if full:
+                self.adam_steps += 1
+                if self._adam_rows is None:  # views of buffers only ever updated in place
+                    self._adam_rows = [member_rows(flat[:1]), member_rows(flat[1:2]),
+                                       member_rows(flat[2:]), list(self.adam_steps.unbind(0))]
                 batched_adam_step(flat[:1], [g], flat[1:2], flat[2:], self.adam_steps,
-                                  self.spec.lr, eps=self.adam_eps)
+                                  self.spec.lr, eps=self.adam_eps, state_rows=self._adam_rows)
                 return
+            self.adam_steps[idx] += 1
             rows = [x[idx] for x in flat]
             batched_adam_step(rows[:1], [g], rows[1:2], rows[2:], self.adam_steps[idx],
                               self.spec.lr, eps=self.adam_eps)
@@ -371,7 +382,8 @@ def stacked_mlp_activations(x: torch.Tensor, weights: Sequence[torch.Tensor],
     """Forward pass of a stack of MLPs (leading batch axis: one MLP each) on inputs ``x``
     (N, B, in), weights (N, in, out) and biases (N, 1, out) alternating; returns the input,
     every hidden layer's output and the last layer's (linear) output, for
-    :func:`stacked_mlp_gradients`."""
+    :func:`stacked_mlp_gradients`. ``activation`` may work in place (``torch.tanh_``): the
+    pre-activations are not kept."""
     acts = [x]
     n = len(weights) // 2
     for j in range(n):
@@ -385,7 +397,8 @@ def stacked_mlp_gradients(acts: Sequence[torch.Tensor], weights: Sequence[torch.
     """Backward pass of :func:`stacked_mlp_activations`: the gradients of every weight and
     bias (shaped like ``weights``) given ∂L/∂output ``grad_out`` (N, B, out).
     ``activation_backward(grad, output)`` turns ∂L/∂h into ∂L/∂(pre-activation) from the
-    activation's output h (tanh: grad · (1 − h²); ReLU: grad · 1[h > 0])."""
+    activation's output h (tanh: grad · (1 − h²); ReLU: grad · 1[h > 0]); it may overwrite
+    ``grad``, which is a fresh product each time."""
     n = len(weights) // 2
     grads: list[torch.Tensor] = [torch.empty(0)] * len(weights)
     dz = grad_out

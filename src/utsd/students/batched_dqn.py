@@ -128,7 +128,7 @@ def dqn_gradients(x: torch.Tensor, actions: torch.Tensor, targets: torch.Tensor,
     autograd on the loss (tested), without building a graph. Returns tensors shaped like
     ``weights``.
     """
-    acts = stacked_mlp_activations(x, weights, torch.relu)
+    acts = stacked_mlp_activations(x, weights, torch.relu_)
     q = acts[-1]
     q_taken = q.gather(-1, actions.unsqueeze(-1))
     dq = torch.zeros_like(q).scatter_(-1, actions.unsqueeze(-1),
@@ -138,8 +138,9 @@ def dqn_gradients(x: torch.Tensor, actions: torch.Tensor, targets: torch.Tensor,
 
 
 def relu_backward(grad: torch.Tensor, out: torch.Tensor) -> torch.Tensor:
-    """∂L/∂(pre-activation) of a ReLU from ∂L/∂(output) and its output: grad · 1[out > 0]."""
-    return torch.ops.aten.threshold_backward(grad, out, 0.0)
+    """∂L/∂(pre-activation) of a ReLU from ∂L/∂(output) and its output: grad · 1[out > 0],
+    written into ``grad``."""
+    return torch.ops.aten.threshold_backward.grad_input(grad, out, 0.0, grad_input=grad)
 
 
 # --------------------------------------------------------------------------- replay

@@ -67,18 +67,26 @@ def gae_advantages(rewards: torch.Tensor, values: torch.Tensor, episode_starts: 
     δ_t = r_t + γ V(s_{t+1}) (1 − done_{t+1}) − V(s_t); A_t = δ_t + γλ (1 − done_{t+1}) A_{t+1}.
     ``episode_starts[t]`` marks that s_t began an episode (the previous step ended one).
     """
-    steps = rewards.shape[0]
-    adv = torch.zeros_like(rewards)
-    last_gae = torch.zeros_like(last_values)
+    # The recursion runs in numpy on the tensors' memory: numpy's per-call cost on these small
+    # arrays is a fraction of torch's, and float32 arithmetic in the same order is the same.
+    r, v, s = (np.asarray(t.numpy(), dtype=np.float32) for t in (rewards, values,
+                                                                 episode_starts))
+    last_v = np.asarray(last_values.numpy(), dtype=np.float32)
+    not_done = np.float32(1.0) - np.asarray(last_dones.numpy(), dtype=np.float32)
+    g, gl = np.float32(gamma), np.float32(gamma * gae_lambda)
+    steps = r.shape[0]
+    adv = np.zeros_like(r)
+    last_gae = np.zeros_like(last_v)
     for t in reversed(range(steps)):
         if t == steps - 1:
-            non_terminal, next_values = 1.0 - last_dones, last_values
+            non_terminal, next_values = not_done, last_v
         else:
-            non_terminal, next_values = 1.0 - episode_starts[t + 1], values[t + 1]
-        delta = rewards[t] + gamma * next_values * non_terminal - values[t]
-        last_gae = delta + gamma * gae_lambda * non_terminal * last_gae
+            non_terminal, next_values = np.float32(1.0) - s[t + 1], v[t + 1]
+        delta = r[t] + g * next_values * non_terminal - v[t]
+        last_gae = delta + gl * non_terminal * last_gae
         adv[t] = last_gae
-    return adv, adv + values
+    adv_t = torch.from_numpy(adv)
+    return adv_t, adv_t + values
 
 
 def clipped_surrogate_loss(advantages: torch.Tensor, ratio: torch.Tensor,
@@ -130,16 +138,32 @@ def towers_forward(x: torch.Tensor, weights: Sequence[torch.Tensor]
     Weights are (K, 2, in, out) and biases (K, 2, 1, out); the two towers of all members are
     one batch of 2K tanh MLPs.
     """
-    k, b, _ = x.shape
-    h = x.unsqueeze(1).expand(k, 2, b, x.shape[-1]).reshape(2 * k, b, x.shape[-1])
-    n = len(weights) // 2
+    return stacked_towers_forward(x, stack_towers(weights))
+
+
+def stack_towers(weights: Sequence[torch.Tensor]) -> list[torch.Tensor]:
+    """Views of (K, 2, ...) tower weights as one stack of 2K MLPs, (2K, ...) each."""
+    return [w.reshape(2 * w.shape[0], *w.shape[2:]) for w in weights]
+
+
+def stacked_towers_forward(x: torch.Tensor, flat: Sequence[torch.Tensor]
+                           ) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`towers_forward` on weights already viewed by :func:`stack_towers` (a rollout
+    makes those views once, not at every step)."""
+    k, b, d = x.shape
+    h = x.unsqueeze(1).expand(k, 2, b, d).reshape(2 * k, b, d)
+    n = len(flat) // 2
     for j in range(n):
-        w, bias = weights[2 * j], weights[2 * j + 1]
-        h = torch.baddbmm(bias.reshape(2 * k, 1, -1), h, w.reshape(2 * k, *w.shape[2:]))
+        h = torch.baddbmm(flat[2 * j + 1], h, flat[2 * j])
         if j < n - 1:
-            h = torch.tanh(h)
-    h = h.reshape(k, 2, b, -1)
+            h = torch.tanh_(h)
+    h = h.view(k, 2, b, -1)
     return h[:, 0], h[:, 1, :, 0]
+
+
+def tanh_backward_(grad: torch.Tensor, out: torch.Tensor) -> torch.Tensor:
+    """grad · (1 − out²), the gradient through tanh from its output, written into ``grad``."""
+    return torch.ops.aten.tanh_backward.grad_input(grad, out, grad_input=grad)
 
 
 def ppo_gradients(x: torch.Tensor, actions: torch.Tensor, old_log_probs: torch.Tensor,
@@ -167,9 +191,9 @@ def ppo_gradients(x: torch.Tensor, actions: torch.Tensor, old_log_probs: torch.T
     Returns tensors shaped like ``weights``.
     """
     k, b, d = x.shape
-    flat = [w.reshape(2 * k, *w.shape[2:]) for w in weights]
+    flat = stack_towers(weights)
     acts = stacked_mlp_activations(x.unsqueeze(1).expand(k, 2, b, d).reshape(2 * k, b, d),
-                                   flat, torch.tanh)
+                                   flat, torch.tanh_)
     out = acts[-1].view(k, 2, b, -1)
     logits, values = out[:, 0], out[:, 1, :, 0]
     log_p = log_softmax(logits)
@@ -186,8 +210,7 @@ def ppo_gradients(x: torch.Tensor, actions: torch.Tensor, old_log_probs: torch.T
     dz = torch.zeros_like(out)
     dz[:, 0] = dlogits
     dz[:, 1, :, 0] = (2.0 * vf_coef / b) * (values - returns)
-    grads = stacked_mlp_gradients(acts, flat, dz.view(2 * k, b, -1),
-                                  torch.ops.aten.tanh_backward)
+    grads = stacked_mlp_gradients(acts, flat, dz.view(2 * k, b, -1), tanh_backward_)
     return [gr.view(w.shape) for gr, w in zip(grads, weights)]
 
 
@@ -268,36 +291,38 @@ class PPOPopulation(BatchedPopulation):
         ``collect_rollouts``)."""
         h = self.hyper
         k, e, steps = active.size, self.n_envs, h.n_steps
-        obs_buf = torch.zeros(steps, k, e, self.obs_dim)
-        act_buf = torch.zeros(steps, k, e, dtype=torch.long)
-        rew_buf = torch.zeros(steps, k, e)
-        start_buf = torch.zeros(steps, k, e)
-        val_buf = torch.zeros(steps, k, e)
-        logp_buf = torch.zeros(steps, k, e)
         rngs = [self._rngs[i] for i in active]
         obs = torch.as_tensor(self._last_obs[active])
         starts = torch.as_tensor(self._last_starts[active])
         # Inverse-CDF action sampling from each member's own stream keeps members independent.
         uniforms = torch.as_tensor(np.stack([r.random((steps, e)) for r in rngs]),
-                                   dtype=torch.float32).transpose(0, 1).unsqueeze(-1)
+                                   dtype=torch.float32).transpose(0, 1).unsqueeze(-1).unbind(0)
+        # Every per-step tensor is fresh, so the buffers are lists stacked once at the end.
+        obs_l, act_l, start_l, rew_l, val_l, logp_l = [], [], [], [], [], []
         truncations: list[tuple[int, np.ndarray, np.ndarray]] = []
         with torch.no_grad():
             params = self._member_params(active)
+            flat = stack_towers(params)
             for t in range(steps):
-                logits, values = towers_forward(obs, params)
+                logits, values = stacked_towers_forward(obs, flat)
                 log_probs = log_softmax(logits)
                 cdf = torch.cumsum(log_probs.exp(), dim=-1)
                 actions = torch.clamp((cdf < uniforms[t]).sum(-1), max=self.n_actions - 1)
-                act_np = actions.numpy()
-                res = self._step_envs(active, act_np)
+                res = self._step_envs(active, actions.numpy())
                 if res.truncated.any():  # bootstrapped with γ V(terminal obs) after the loop
                     truncations.append((t, res.truncated, res.terminal_obs))
-                obs_buf[t], act_buf[t], start_buf[t] = obs, actions, starts
-                rew_buf[t] = torch.as_tensor(res.rewards)
-                val_buf[t] = values
-                logp_buf[t] = log_probs.gather(-1, actions.unsqueeze(-1)).squeeze(-1)
+                obs_l.append(obs)
+                act_l.append(actions)
+                start_l.append(starts)
+                rew_l.append(torch.as_tensor(res.rewards))
+                val_l.append(values)
+                logp_l.append(log_probs)
                 obs = torch.as_tensor(res.obs)
                 starts = torch.as_tensor(res.dones)
+            obs_buf, act_buf = torch.stack(obs_l), torch.stack(act_l)
+            start_buf, rew_buf = torch.stack(start_l), torch.stack(rew_l)
+            val_buf = torch.stack(val_l)
+            logp_buf = torch.stack(logp_l).gather(-1, act_buf.unsqueeze(-1)).squeeze(-1)
             last_values = values_after_rollout(obs, truncations, params, rew_buf, h.gamma)
         self._last_obs[active] = obs.numpy()
         self._last_starts[active] = starts.numpy()
