@@ -274,12 +274,7 @@ class BatchedPopulation(abc.ABC):
 
         def flatten(tensors: Sequence[torch.Tensor]) -> tuple[torch.Tensor, list[torch.Tensor]]:
             buf = torch.cat([t.detach().reshape(self.size, groups, -1) for t in tensors], dim=-1)
-            views, start = [], 0
-            for t in tensors:
-                n = t[0].numel() // groups
-                views.append(buf[:, :, start:start + n].view(t.shape))
-                start += n
-            return buf, views
+            return buf, buffer_views(buf, [t.shape for t in tensors])
 
         self._flat, self.params = flatten(self.params)
         self._flat_m, self.exp_avg = flatten(self.exp_avg)
@@ -365,6 +360,18 @@ class BatchedStudent(Student):
     def state_fingerprint(self) -> float:
         """Sum of this member's parameters (a cheap check that training changed the weights)."""
         return float(sum(p[self.index].detach().double().sum() for p in self.population.params))
+
+
+def buffer_views(buf: torch.Tensor, shapes: Sequence[Sequence[int]]) -> list[torch.Tensor]:
+    """Views of a (N, groups, P) buffer as consecutive tensors of ``shapes`` (each (N, ...)):
+    tensor j is the slice of every row that follows tensors 0..j−1."""
+    n_rows, groups = buf.shape[0], buf.shape[1]
+    views, start = [], 0
+    for shape in shapes:
+        n = math.prod(shape[1:]) // groups
+        views.append(buf[:, :, start:start + n].view(n_rows, *shape[1:]))
+        start += n
+    return views
 
 
 def mlp_forward(x: torch.Tensor, weights: Sequence[torch.Tensor], activation) -> torch.Tensor:

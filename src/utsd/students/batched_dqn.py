@@ -36,8 +36,8 @@ from gymnasium import spaces
 
 from utsd.domains.base import EnvFamily, PolicyFn
 from utsd.errors import UTSDError
-from utsd.students.batched_core import (BatchedPopulation, fan_in_uniform, hyper_from_spec,
-                                        mlp_forward, stacked_mlp_activations,
+from utsd.students.batched_core import (BatchedPopulation, buffer_views, fan_in_uniform,
+                                        hyper_from_spec, mlp_forward, stacked_mlp_activations,
                                         stacked_mlp_gradients)
 from utsd.students.spec import StudentSpec
 
@@ -118,7 +118,8 @@ def q_forward(x: torch.Tensor, weights: Sequence[torch.Tensor]) -> torch.Tensor:
 
 
 def dqn_gradients(x: torch.Tensor, actions: torch.Tensor, targets: torch.Tensor,
-                  weights: Sequence[torch.Tensor]) -> list[torch.Tensor]:
+                  weights: Sequence[torch.Tensor],
+                  acts: Sequence[torch.Tensor] | None = None) -> list[torch.Tensor]:
     """Each member's gradient of SB3's DQN loss on its minibatch, derived by hand.
 
     Member k's loss on its B samples is the Huber loss (δ = 1) L = (1/B) Σ_i huber(Q(s_i, a_i)
@@ -126,9 +127,12 @@ def dqn_gradients(x: torch.Tensor, actions: torch.Tensor, targets: torch.Tensor,
     every other Q-value gets 0; then the chain rule back through the ReLU MLP (relu′ = 1 where
     the unit is active), one batched matmul per layer and direction. The same numbers as
     autograd on the loss (tested), without building a graph. Returns tensors shaped like
-    ``weights``.
+    ``weights``. ``acts``: the forward pass's activations
+    (:func:`~utsd.students.batched_core.stacked_mlp_activations` of ``x``) where the caller
+    already has them.
     """
-    acts = stacked_mlp_activations(x, weights, torch.relu_)
+    if acts is None:
+        acts = stacked_mlp_activations(x, weights, torch.relu_)
     q = acts[-1]
     q_taken = q.gather(-1, actions.unsqueeze(-1))
     dq = torch.zeros_like(q).scatter_(-1, actions.unsqueeze(-1),
@@ -174,29 +178,36 @@ class PopulationReplay:
         self.data = grown
 
     def add(self, members: np.ndarray, obs, next_obs, actions, rewards, dones) -> None:
-        """Add E transitions for each of ``members`` (tensors shaped (k, E, ...))."""
+        """Add E transitions for each of ``members`` (arrays or tensors shaped (k, E, ...))."""
         e = obs.shape[1]
         self._grow(int(self.count[members].max()) + e)
         rows = self.rows
-        slots = torch.as_tensor((self.pos[members, None] + np.arange(e)) % rows)  # (k, E)
-        self.data[torch.as_tensor(members)[:, None], slots] = torch.cat(
-            [obs, next_obs, actions.unsqueeze(-1).float(), rewards.unsqueeze(-1),
-             dones.unsqueeze(-1)], dim=-1)
+        # The rows are built in numpy (a few small arrays: numpy's per-call cost is a fraction
+        # of torch's) and written with one indexing operation.
+        row = np.concatenate([np.asarray(obs, dtype=np.float32),
+                              np.asarray(next_obs, dtype=np.float32),
+                              np.asarray(actions, dtype=np.float32)[..., None],
+                              np.asarray(rewards, dtype=np.float32)[..., None],
+                              np.asarray(dones, dtype=np.float32)[..., None]], axis=-1)
+        slots = (self.pos[members, None] + np.arange(e)) % rows + members[:, None] * rows
+        self.data.view(-1, self.width)[torch.as_tensor(slots.reshape(-1))] = torch.as_tensor(
+            row.reshape(-1, self.width))
         self.count[members] = np.minimum(self.count[members] + e, self.capacity)
         if rows < self.capacity:  # not yet a ring: the next free slot is the count
             self.pos[members] = self.count[members]
         else:
             self.pos[members] = (self.pos[members] + e) % rows
 
-    def sample(self, members: np.ndarray, uniforms: torch.Tensor):
+    def sample(self, members: np.ndarray, uniforms):
         """(s, a, r, s′, done) of each member, uniformly from its own buffer: index
-        ⌊u · count⌋ for the member's uniforms ``u`` ∈ [0, 1) (rows of ``uniforms``, (k, B))."""
-        counts = torch.as_tensor(self.count[members], dtype=torch.float64)[:, None]
-        idx = (uniforms.double() * counts).long()
+        ⌊u · count⌋ for the member's uniforms ``u`` ∈ [0, 1) (rows of ``uniforms``, (k, B),
+        an array or a tensor)."""
+        u = np.asarray(uniforms, dtype=np.float64)
+        idx = (u * self.count[members][:, None]).astype(np.int64)
         # rows of the flattened (member · slot) buffer: one contiguous copy per transition
-        base = torch.as_tensor(members * self.rows)[:, None]
-        batch = self.data.view(-1, self.width).index_select(0, (idx + base).reshape(-1)).view(
-            *idx.shape, self.width)
+        flat = torch.as_tensor((idx + (members * self.rows)[:, None]).reshape(-1))
+        batch = self.data.view(-1, self.width).index_select(0, flat).view(*idx.shape,
+                                                                           self.width)
         d = self.obs_dim
         return (batch[..., :d], batch[..., 2 * d].long(), batch[..., 2 * d + 1],
                 batch[..., d:2 * d], batch[..., 2 * d + 2])
@@ -221,7 +232,7 @@ class DQNPopulation(BatchedPopulation):
         check_dqn_spec(family, spec)
         self.hyper = DQNHyper.from_spec(spec)
         super().__init__(family, spec, seeds)
-        self.target = [p.detach().clone() for p in self.params]
+        self._pair_with_target()
         capacity = max(1, self.hyper.buffer_size // self.n_envs) * self.n_envs
         self.replay = PopulationReplay(self.size, self.obs_dim, capacity)
         self.env_calls = np.zeros(self.size, dtype=np.int64)  # SB3's _n_calls
@@ -230,6 +241,19 @@ class DQNPopulation(BatchedPopulation):
 
     def _init_member(self, gen: torch.Generator) -> list[torch.Tensor]:
         return init_q_params(self.obs_dim, self.spec.net, self.n_actions, gen)
+
+    def _pair_with_target(self) -> None:
+        """Target networks (copies of the weights) in one buffer with the weights: rows 0..K−1
+        are the members' Q-networks (``params``), rows K..2K−1 their targets (``target``), and
+        ``_joint`` views both as one stack of 2K MLPs, so a training step computes Q(s) and
+        Q_target(s′) in one batched forward pass."""
+        shapes = [tuple(p.shape) for p in self.params]
+        joint = torch.stack([self._flat, self._flat.clone()])  # (2, K, 1, P)
+        self._flat = joint[0]
+        self.params = buffer_views(self._flat, shapes)
+        self.target = buffer_views(joint[1], shapes)
+        self._joint = buffer_views(joint.view(2 * self.size, *self._flat.shape[1:]),
+                                   [(2 * self.size, *sh[1:]) for sh in shapes])
 
     # ----------------------------------------------------------------- training
     def _epsilon(self, members: np.ndarray, start_steps: np.ndarray, steps: int) -> np.ndarray:
@@ -266,8 +290,8 @@ class DQNPopulation(BatchedPopulation):
             coins = np.stack([r.random(n) for r in rngs], axis=1)                  # (n, k)
             random_actions = np.stack([r.integers(0, self.n_actions, (n, e)) for r in rngs],
                                       axis=1)                                      # (n, k, E)
-            sample_u = torch.as_tensor(np.stack(
-                [r.random((n, h.gradient_steps, h.batch_size)) for r in rngs], axis=2))
+            sample_u = np.stack([r.random((n, h.gradient_steps, h.batch_size)) for r in rngs],
+                                axis=2)                                            # (n, G, k, B)
             for t in range(n):
                 obs = self._env_step(active, obs, coins[t], random_actions[t], sample_u[t],
                                      start_steps, steps, target_every)
@@ -287,9 +311,7 @@ class DQNPopulation(BatchedPopulation):
         # ---- store: s' of a finished episode is its terminal observation; time-limit
         # truncations are not terminal for the TD target
         td_done = res.dones * ~res.truncated
-        self.replay.add(active, torch.as_tensor(obs), torch.as_tensor(res.terminal_obs),
-                        torch.as_tensor(actions), torch.as_tensor(res.rewards),
-                        torch.as_tensor(td_done))
+        self.replay.add(active, obs, res.terminal_obs, actions, res.rewards, td_done)
         self.steps[active] += e
         self.env_calls[active] += 1
         # ---- SB3's _on_step: target update, then the exploration rate
@@ -301,9 +323,10 @@ class DQNPopulation(BatchedPopulation):
         learn = (self.steps[active] > h.learning_starts) & \
             (self.env_calls[active] % h.train_freq == 0)
         if learn.any():
-            learners = active[learn]
+            every = learn.all()
+            learners = active if every else active[learn]
             for g in range(h.gradient_steps):
-                batch = self.replay.sample(learners, sample_u[g][torch.as_tensor(learn)])
+                batch = self.replay.sample(learners, sample_u[g] if every else sample_u[g][learn])
                 self._gradient_step(learners, batch)
         return res.obs
 
@@ -326,16 +349,22 @@ class DQNPopulation(BatchedPopulation):
         dones; (k, B, ...) each), by default a fresh sample of their replay buffers."""
         h = self.hyper
         if batch is None:
-            u = torch.as_tensor(np.stack([self._rngs[i].random(h.batch_size)
-                                          for i in learners]))
+            u = np.stack([self._rngs[i].random(h.batch_size) for i in learners])
             batch = self.replay.sample(learners, u)
         obs, actions, rewards, next_obs, dones = batch
         full = learners.size == self.size
         idx = torch.as_tensor(learners)
         with torch.no_grad():
-            target_w = self.target if full else [t[idx] for t in self.target]
-            y = dqn_targets(rewards, dones, q_forward(next_obs, target_w), h.gamma)
-            grads = dqn_gradients(obs, actions, y, self._member_params(learners))
+            if full:  # Q(s) and Q_target(s′) in one pass over the joint stack
+                k = self.size
+                acts = stacked_mlp_activations(torch.cat([obs, next_obs]), self._joint,
+                                               torch.relu_)
+                y = dqn_targets(rewards, dones, acts[-1][k:], h.gamma)
+                grads = dqn_gradients(obs, actions, y, self.params, [a[:k] for a in acts])
+            else:
+                target_w = [t[idx] for t in self.target]
+                y = dqn_targets(rewards, dones, q_forward(next_obs, target_w), h.gamma)
+                grads = dqn_gradients(obs, actions, y, self._member_params(learners))
             self._apply_gradients(idx, full, h.max_grad_norm, self._flat_grads(grads))
 
     # ----------------------------------------------------------------- acting
