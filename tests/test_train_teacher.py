@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy as copy_module
 import json
 import shutil
 
@@ -97,6 +98,23 @@ def test_resume_continues_the_counters_and_drops_rows_after_the_checkpoint(train
     teacher = make_teacher("meta", make_family("bitflip"))
     teacher.load(str(resolve_checkpoint(copy)))
     assert teacher.updates == 3 * TINY["updates_per_episode"]
+
+
+def test_resume_before_the_first_checkpoint_starts_from_episode_zero(trained, tmp_path):
+    """A run killed after writing its config but before its first checkpoint resumes as a
+    fresh run (a comparison resumed at that moment must not fail), with the same result."""
+    out, config, result = trained
+    copy = tmp_path / "meta"
+    copy.mkdir()
+    shutil.copy(out / "config.yaml", copy / "config.yaml")
+    (copy / "metrics.jsonl").write_text(json.dumps({"episode": 0, "return": 99.0}) + "\n{\"ep")
+    config = copy_module.deepcopy(config)
+    config.episodes = 2  # the fixture's config object is shared (another test raises it)
+    resumed = train_teacher(config, copy, resume=True, progress=False)
+    assert [r["episode"] for r in _rows(copy)] == [0, 1]
+    assert resumed["episodes_done"] == 2
+    assert [r["return"] for r in _rows(copy)] == [r["return"] for r in _rows(out)]
+    assert resumed["teacher_steps"] == result["teacher_steps"]
 
 
 def test_train_refuses_a_used_directory_and_untrainable_teachers(trained, tmp_path, population):

@@ -190,7 +190,13 @@ class TeacherTrainer:
                           {**self.config.to_dict(), "mdp": dataclasses.asdict(self.mdp)})
 
     def resume(self) -> None:
-        """Load the newest checkpoint and forget metric rows written after it."""
+        """Load the newest checkpoint and forget metric rows written after it. A run stopped
+        before its first checkpoint (its config written, no ``checkpoints/latest.json``) had
+        nothing to keep: it starts again from episode 0."""
+        if (self.out / "config.yaml").is_file() and not (self.out / CHECKPOINTS / LATEST).is_file():
+            if self.metrics_path.is_file():
+                write_text_atomic(self.metrics_path, "")
+            return
         ckpt = resolve_checkpoint(self.out)
         self.teacher.load(str(ckpt))
         state = read_json(ckpt / TRAINER_STATE)
