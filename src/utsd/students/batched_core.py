@@ -243,7 +243,9 @@ class BatchedPopulation(abc.ABC):
         """
         with torch.no_grad():
             g = grads.reshape(grads.shape[0], -1)
-            g = g * clip_coefficients([g], max_grad_norm).unsqueeze(1)
+            coef = clip_coefficients([g], max_grad_norm)
+            if bool((coef < 1.0).any()):  # g · 1 = g: skip the pass when no member is clipped
+                g = g * coef.unsqueeze(1)
             flat = [x.view(self.size, -1) for x in (self._flat, self._flat_m, self._flat_v)]
             if full:
                 self.adam_steps += 1
