@@ -139,6 +139,14 @@ def test_compare_trains_learning_teachers_and_uses_their_checkpoints(tmp_path):
     assert len((out / "train" / "meta" / "seed0" / "metrics.jsonl").read_text().splitlines()) == 2
     meta_runs = [r for r in load_runs(str(out)) if r["teacher"] == "meta"]
     assert len(meta_runs) == 1 and "train/meta/seed0" in meta_runs[0]["checkpoint"]
+    # the report sums the training's episodes and wall time from its metrics
+    rows = [json.loads(line) for line in
+            (out / "train" / "meta" / "seed0" / "metrics.jsonl").read_text().splitlines()]
+    training = json.loads((out / "results.json").read_text())["training"]
+    assert training["meta"]["seeds"] == ["seed0"] and training["meta"]["episodes"] == 2
+    assert training["meta"]["wall_seconds"] == pytest.approx(sum(r["wall_seconds"] for r in rows))
+    assert training["meta"]["wall_seconds"] > 0
+    assert "teacher training, meta: 1 seed(s), 2 episodes" in (out / "report.md").read_text()
     # resuming a finished comparison trains nothing more and redoes no run
     before = summaries(out)
     res = CliRunner().invoke(main, args + ["--resume"])

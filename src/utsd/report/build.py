@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import platform
 from typing import Any
@@ -26,6 +27,35 @@ def machine_description() -> dict[str, Any]:
     return {"platform": platform.platform(), "processor": platform.processor() or "unknown",
             "cpus": os.cpu_count(), "python": platform.python_version(),
             "torch": torch.__version__}
+
+
+def training_summary(root: str) -> dict[str, Any]:
+    """The teacher trainings of a comparison (``root/train/<teacher>/seed<k>/metrics.jsonl``):
+    per teacher the seeds, episodes and wall time summed over its trainings (each episode row's
+    ``wall_seconds`` is its share of its lockstep batch's wall time)."""
+    out: dict[str, Any] = {}
+    train_dir = os.path.join(root, "train")
+    if not os.path.isdir(train_dir):
+        return out
+    for teacher in sorted(os.listdir(train_dir)):
+        seeds, episodes, wall = [], 0, 0.0
+        for name in sorted(os.listdir(os.path.join(train_dir, teacher))):
+            path = os.path.join(train_dir, teacher, name, "metrics.jsonl")
+            if not os.path.isfile(path):
+                continue
+            rows = []
+            with open(path) as fh:
+                for line in fh:
+                    try:
+                        rows.append(json.loads(line))
+                    except json.JSONDecodeError:
+                        continue  # a line cut off by an interruption
+            seeds.append(name)
+            episodes += len(rows)
+            wall += sum(float(r.get("wall_seconds", 0.0)) for r in rows)
+        if seeds:
+            out[teacher] = {"seeds": seeds, "episodes": episodes, "wall_seconds": wall}
+    return out
 
 
 def _order(stats: dict[str, Any], preferred: list[str] | None) -> dict[str, Any]:
@@ -60,7 +90,7 @@ def build_report(root: str, reps: int = 2000) -> dict[str, Any]:
     results = {"domain": domain, "horizon": horizon, "teachers": stats, "rliable": intervals,
                "config": config, "machine": machine_description(),
                "figures": {k: os.path.relpath(v, root) for k, v in paths.items()},
-               "runs": len(runs)}
+               "runs": len(runs), "training": training_summary(root)}
     write_json_atomic(os.path.join(root, "results.json"), results)
     write_text_atomic(os.path.join(root, "report.md"), render_markdown(results))
     return results
@@ -99,6 +129,10 @@ def render_markdown(results: dict[str, Any]) -> str:
               f"- machine: {m['platform']}, {m['cpus']} CPUs, Python {m['python']}, "
               f"torch {m['torch']}",
               f"- student wall time summed over runs: "
-              f"{sum(s['wall_seconds'] for s in results['teachers'].values()) / 60:.1f} min", "",
+              f"{sum(s['wall_seconds'] for s in results['teachers'].values()) / 60:.1f} min"]
+    for name, t in results.get("training", {}).items():
+        lines.append(f"- teacher training, {name}: {len(t['seeds'])} seed(s), {t['episodes']} "
+                     f"episodes, {t['wall_seconds'] / 60:.1f} min wall summed over trainings")
+    lines += ["",
               "```yaml", yaml.safe_dump(results["config"], sort_keys=False).rstrip(), "```", ""]
     return "\n".join(lines)
