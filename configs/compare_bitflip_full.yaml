@@ -1,12 +1,13 @@
-# The full Bit-Flipping protocol of configs/compare_bitflip.yaml with each seed's meta-teacher
-# taken from its own default-settings training run (seed k: `utsd train-teacher --domain bitflip
-# --teacher meta --seed k --out runs/meta-default-sk`), and the other learning teachers
-# (Minimax, PAIRED, single-task) trained here, per seed, in one process each (one lockstep batch
-# of 16 students at a time, which keeps one core free on a 2-core machine):
+# The full Bit-Flipping protocol: configs/compare_bitflip.yaml's teachers plus the single-task
+# ablation, with every learning teacher (Minimax, PAIRED, single-task, meta) trained here, per
+# seed, for 320 episodes on the training population (one lockstep batch of 16 students at a
+# time in one process, so two trainings run side by side on a 2-core machine):
 #
-#   utsd compare --config configs/compare_bitflip_full.yaml --workers 1 --out runs/compare-full
+#   utsd compare --config configs/compare_bitflip_full.yaml --workers 2 --out results/compare-bitflip-full
 #
-# and, after an interruption, the same command with --resume.
+# and, after an interruption, the same command with --resume. A comparison may be built in
+# steps (`--teachers minimax,paired --seeds 3`, then more teachers or seeds with --resume):
+# finished trainings and runs are never redone, and seed k's runs do not depend on the others.
 domain: bitflip
 teachers: [human, dr, minimax, paired, plr, accel, single-task, meta]
 students: heldout
@@ -24,4 +25,3 @@ train:
   student_backend: batched
   batch_students: 16
   workers: 1
-teacher_checkpoints: {meta: "runs/meta-default-s{seed}"}

@@ -37,10 +37,31 @@ class SerialExecutor:
         return None
 
 
-def _worker_init() -> None:
+def _exit_with_parent(parent: int, interval: float = 1.0) -> None:
+    """Leave this worker process as soon as the process that started it is gone.
+
+    A parent killed by a signal (SIGTERM, SIGKILL, a closed terminal) runs none of its
+    clean-up, and its pool's workers would otherwise go on training and writing into the run
+    directories that a resumed command is using again. The worker stops mid-job; what it was
+    writing is rewritten from its start on resume (files are replaced atomically).
+    """
+    import threading
+    import time
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(interval)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="utsd-parent-watch", daemon=True).start()
+
+
+def _worker_init(parent: int | None = None) -> None:
     from utsd.runtime.seeding import setup_process
 
     setup_process(1)
+    if parent is not None:
+        _exit_with_parent(parent)
 
 
 def _call(payload: tuple[Callable[[Any], Any], int, Any]) -> tuple[int, Any]:
@@ -64,15 +85,18 @@ class ProcessExecutor:
         if self._pool is not None:
             yield from self._pool.imap_unordered(_call, payload)
             return
-        ctx = mp.get_context("spawn")
-        with ctx.Pool(self.workers, initializer=_worker_init) as pool:
+        with self._new_pool() as pool:
             yield from pool.imap_unordered(_call, payload)
 
     def __enter__(self) -> "ProcessExecutor":
         """Keep one pool for every ``map`` inside the ``with`` block: a loop that maps small
         batches (a teacher's training batches) pays the workers' start-up once."""
-        self._pool = mp.get_context("spawn").Pool(self.workers, initializer=_worker_init)
+        self._pool = self._new_pool()
         return self
+
+    def _new_pool(self) -> Any:
+        return mp.get_context("spawn").Pool(self.workers, initializer=_worker_init,
+                                            initargs=(os.getpid(),))
 
     def __exit__(self, *exc: Any) -> None:
         self._pool.terminate()
