@@ -146,6 +146,10 @@ def test_compare_trains_learning_teachers_and_uses_their_checkpoints(tmp_path):
     assert training["meta"]["seeds"] == ["seed0"] and training["meta"]["episodes"] == 2
     assert training["meta"]["wall_seconds"] == pytest.approx(sum(r["wall_seconds"] for r in rows))
     assert training["meta"]["wall_seconds"] > 0
+    end = training["meta"]["end"]  # the last episodes (both here) on the training students
+    assert end["sequence_length"] == pytest.approx(np.mean([r["sequence_length"] for r in rows]))
+    assert end["competent"] == pytest.approx(np.mean([r["terminated"] for r in rows]))
+    assert end["final_test_score"] == pytest.approx(np.mean([r["final_test_score"] for r in rows]))
     assert "teacher training, meta: 1 seed(s), 2 episodes" in (out / "report.md").read_text()
     # resuming a finished comparison trains nothing more and redoes no run
     before = summaries(out)

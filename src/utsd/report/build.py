@@ -7,6 +7,7 @@ import os
 import platform
 from typing import Any
 
+import numpy as np
 import yaml
 
 from utsd.report import figures
@@ -29,16 +30,22 @@ def machine_description() -> dict[str, Any]:
             "torch": torch.__version__}
 
 
-def training_summary(root: str) -> dict[str, Any]:
+TRAINING_WINDOW = 32
+
+
+def training_summary(root: str, window: int = TRAINING_WINDOW) -> dict[str, Any]:
     """The teacher trainings of a comparison (``root/train/<teacher>/seed<k>/metrics.jsonl``):
     per teacher the seeds, episodes and wall time summed over its trainings (each episode row's
-    ``wall_seconds`` is its share of its lockstep batch's wall time)."""
+    ``wall_seconds`` is its share of its lockstep batch's wall time), and how the teacher did
+    on its training students at the end: over the last ``window`` episodes of each training,
+    the mean sequence length, the fraction of episodes that ended with the student competent,
+    and the mean final normalized test score, each averaged over the seeds (``end``)."""
     out: dict[str, Any] = {}
     train_dir = os.path.join(root, "train")
     if not os.path.isdir(train_dir):
         return out
     for teacher in sorted(os.listdir(train_dir)):
-        seeds, episodes, wall = [], 0, 0.0
+        seeds, episodes, wall, ends = [], 0, 0.0, []
         for name in sorted(os.listdir(os.path.join(train_dir, teacher))):
             path = os.path.join(train_dir, teacher, name, "metrics.jsonl")
             if not os.path.isfile(path):
@@ -53,8 +60,17 @@ def training_summary(root: str) -> dict[str, Any]:
             seeds.append(name)
             episodes += len(rows)
             wall += sum(float(r.get("wall_seconds", 0.0)) for r in rows)
+            last = rows[-window:]
+            if last:
+                ends.append([float(np.mean([r.get(k, np.nan) for r in last])) for k in
+                             ("sequence_length", "terminated", "final_test_score")])
         if seeds:
             out[teacher] = {"seeds": seeds, "episodes": episodes, "wall_seconds": wall}
+            if ends:
+                length, competent, final = np.mean(ends, axis=0)
+                out[teacher]["end"] = {"window": window, "sequence_length": float(length),
+                                       "competent": float(competent),
+                                       "final_test_score": float(final)}
     return out
 
 
@@ -132,7 +148,12 @@ def render_markdown(results: dict[str, Any]) -> str:
               f"{sum(s['wall_seconds'] for s in results['teachers'].values()) / 60:.1f} min"]
     for name, t in results.get("training", {}).items():
         lines.append(f"- teacher training, {name}: {len(t['seeds'])} seed(s), {t['episodes']} "
-                     f"episodes, {t['wall_seconds'] / 60:.1f} min wall summed over trainings")
+                     f"episodes, {t['wall_seconds'] / 60:.1f} min wall summed over trainings"
+                     + (f"; on its training students over each training's last "
+                        f"{t['end']['window']} episodes: sequence length "
+                        f"{t['end']['sequence_length']:.2f}, competent "
+                        f"{t['end']['competent']:.0%}, final test "
+                        f"{t['end']['final_test_score']:.3f}" if "end" in t else ""))
     lines += ["",
               "```yaml", yaml.safe_dump(results["config"], sort_keys=False).rstrip(), "```", ""]
     return "\n".join(lines)
