@@ -8,12 +8,14 @@ import shutil
 
 import numpy as np
 import pytest
+import torch
+import yaml
 from click.testing import CliRunner
 
 from utsd.cli import main
 from utsd.domains import make_family
 from utsd.errors import UTSDError
-from utsd.experiments.train import TrainConfig, train_teacher
+from utsd.experiments.train import TrainConfig, compact_training, train_teacher
 from utsd.runtime import read_json, setup_process
 from utsd.runtime.checkpoint import resolve_checkpoint
 from utsd.teacher_mdp import TeacherMDPConfig
@@ -171,6 +173,12 @@ def test_single_task_teacher_trains_through_the_same_loop(tmp_path, population):
     teacher = make_teacher("single-task", make_family("bitflip"))
     teacher.load(str(resolve_checkpoint(tmp_path / "st")))
     assert teacher.updates == 3 and len(teacher.buffer) == result["teacher_steps"]
+    compact_training(tmp_path / "st")
+    small = make_teacher("single-task", make_family("bitflip"))
+    small.load(str(resolve_checkpoint(tmp_path / "st")))
+    assert small.policy_only and small.updates == 3
+    for name, param in small.sac.head.actor.state_dict().items():
+        assert torch.equal(param, teacher.sac.head.actor.state_dict()[name])
 
 
 def test_cli_run_with_checkpoint_and_transfer(trained, tmp_path, population):
@@ -197,6 +205,66 @@ def test_cli_run_with_checkpoint_and_transfer(trained, tmp_path, population):
         assert run["student"].startswith("a2c")
     lines = (tmp_path / "tr" / "curves.csv").read_text().splitlines()
     assert lines[0].startswith("student,seed_index,step") and len(lines) == 1 + 2 * 3
+
+
+def test_compact_keeps_one_policy_only_checkpoint_that_acts_exactly_like_the_full_one(
+        trained, tmp_path):
+    out, config, _ = trained
+    full, small = tmp_path / "full", tmp_path / "small"
+    shutil.copytree(out, full)
+    shutil.copytree(out, small)
+    before = sum(f.stat().st_size for f in (small / "checkpoints").rglob("*") if f.is_file())
+    runner = CliRunner()
+    res = runner.invoke(main, ["compact", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    assert res.output.count("MB ->") == 2  # both copies, found under the parent directory
+    ckpts = [p for p in (small / "checkpoints").iterdir() if p.is_dir()]
+    assert [p.name for p in ckpts] == ["ep000002-policy"]
+    assert resolve_checkpoint(small) == ckpts[0]
+    after = sum(f.stat().st_size for f in ckpts[0].rglob("*") if f.is_file())
+    assert after < before / 4
+    res = runner.invoke(main, ["compact", str(small)])
+    assert res.exit_code == 0 and "already compact" in res.output
+
+    # The compact teacher designs the same sequence as the full checkpoint it came from.
+    shutil.rmtree(full)
+    shutil.copytree(out, full)
+    summaries = []
+    for src in (full, small):
+        res = runner.invoke(main, ["run", "--teacher", "meta", "--teacher-checkpoint", str(src),
+                                   "--budget", "128", "--horizon", "2", "--eval-episodes", "5",
+                                   "--seed", "3", "--out", str(tmp_path / f"run-{src.name}"),
+                                   "--no-progress"])
+        assert res.exit_code == 0, res.output
+        summaries.append(read_json(tmp_path / f"run-{src.name}" / "summary.json"))
+    for key in ("sequence", "validation_scores", "final_test_score"):
+        assert summaries[0][key] == summaries[1][key]
+
+    # It acts but cannot learn, and a training cannot continue from it.
+    teacher = make_teacher("meta", make_family("bitflip"), **TINY)
+    teacher.load(str(resolve_checkpoint(small)))
+    assert teacher.policy_only
+    with pytest.raises(UTSDError, match="policy-only"):
+        teacher.learn_from([])
+    with pytest.raises(UTSDError, match="policy-only"):
+        teacher.save(str(tmp_path / "again"))
+    longer = copy_module.deepcopy(config)
+    longer.episodes = 3
+    with pytest.raises(UTSDError, match="policy-only checkpoint"):
+        train_teacher(longer, small, resume=True, progress=False)
+
+
+def test_compact_refuses_an_unfinished_training(trained, tmp_path):
+    out, _, _ = trained
+    shutil.copytree(out, tmp_path / "t")
+    cfg = yaml.safe_load((tmp_path / "t" / "config.yaml").read_text())
+    cfg["episodes"] = 4
+    (tmp_path / "t" / "config.yaml").write_text(yaml.safe_dump(cfg))
+    with pytest.raises(UTSDError, match="episode 2 of 4"):
+        compact_training(tmp_path / "t")
+    assert (tmp_path / "t" / "checkpoints" / "ep000002" / "tensors.safetensors").is_file()
+    res = CliRunner().invoke(main, ["compact", str(tmp_path / "t")])
+    assert res.exit_code != 0 and "episode 2 of 4" in res.output
 
 
 @pytest.mark.slow

@@ -38,6 +38,7 @@ from utsd.cli import validation_set as _validation_set  # noqa: E402
 
 main.add_command(_run.run)
 main.add_command(_train_teacher.train_teacher_cmd)
+main.add_command(_train_teacher.compact_cmd)
 main.add_command(_transfer.transfer)
 main.add_command(_compare.compare)
 main.add_command(_compare.report)

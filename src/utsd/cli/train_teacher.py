@@ -72,3 +72,42 @@ def train_teacher_cmd(domain, teacher, population, out, episodes, workers, check
     result = train_teacher(config, out, resume=resume, progress=progress)
     click.echo(f"trained {result['episodes_done']} episodes ({result['teacher_steps']} teacher "
                f"steps) in {result['wall_seconds']:.1f} s; checkpoint {result['checkpoint']}")
+
+
+@click.command("compact")
+@click.argument("dirs", nargs=-1, required=True, type=click.Path(exists=True, file_okay=False))
+def compact_cmd(dirs):
+    """Shrink finished trainings to policy-only checkpoints (a fraction of the size).
+
+    Each DIR is a train-teacher directory, or a directory holding some (e.g. a `utsd compare`
+    output): every finished training under it keeps one checkpoint with just the networks the
+    teacher acts with, enough for `utsd run`, `utsd transfer` and `utsd compare --resume`, but
+    not for training further. Unfinished trainings are left as they are.
+    """
+    from pathlib import Path
+
+    from utsd.experiments.train import compact_training
+    from utsd.runtime.checkpoint import CHECKPOINTS, LATEST
+
+    found = []
+    for d in dirs:
+        root = Path(d)
+        found += sorted({p.parent.parent for p in root.glob(f"**/{CHECKPOINTS}/{LATEST}")
+                         if (p.parent.parent / "config.yaml").is_file()})
+    if not found:
+        raise UTSDError(f"no training directory (config.yaml and {CHECKPOINTS}/{LATEST}) under "
+                        f"{', '.join(dirs)}")
+    for out in found:
+        try:
+            size = sum(f.stat().st_size for f in (out / CHECKPOINTS).rglob("*") if f.is_file())
+            target = compact_training(out)
+        except UTSDError as exc:
+            if len(found) == 1:
+                raise
+            click.echo(f"{out}: left as it is ({exc})")
+            continue
+        if target is None:
+            click.echo(f"{out}: already compact")
+        else:
+            new = sum(f.stat().st_size for f in target.rglob("*") if f.is_file())
+            click.echo(f"{out}: {size / 1e6:.2f} MB -> {new / 1e6:.2f} MB ({target.name})")

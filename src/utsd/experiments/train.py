@@ -28,6 +28,7 @@ whichever worker runs it.
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import json
 import os
 import shutil
@@ -205,6 +206,10 @@ class TeacherTrainer:
             self.teacher_steps = int(state["teacher_steps"])
         except (KeyError, TypeError, ValueError):
             raise UTSDError(f"{ckpt / TRAINER_STATE} is corrupt (no episode counters)") from None
+        if getattr(self.teacher, "policy_only", False) and self.episodes_done < self.config.episodes:
+            raise UTSDError(f"{ckpt} is a policy-only checkpoint (utsd compact): training cannot "
+                            f"continue from episode {self.episodes_done} to "
+                            f"{self.config.episodes}; keep full checkpoints to train further")
         if self.metrics_path.is_file():
             kept = []
             for line in self.metrics_path.read_text().splitlines():
@@ -380,6 +385,42 @@ def batchable(family, population: Population) -> Population:
                         "train (PPO and DQN only); use --student-backend sb3")
     return Population(population.name + "(batched)", tuple(s for s, _ in keep),
                       tuple(w for _, w in keep))
+
+
+def compact_training(out: str | os.PathLike) -> Path | None:
+    """Shrink a finished training directory to one policy-only checkpoint (``utsd compact``).
+
+    The newest checkpoint is loaded and saved again with only what acting needs (see the
+    teacher's ``save(policy_only=True)``), ``checkpoints/latest.json`` is switched to it, and
+    only then are the full checkpoints removed, so an interruption leaves a usable directory.
+    Teachers without policy-only checkpoints (small already, e.g. PAIRED) and directories
+    compacted before are left alone (None). A training that has not finished raises: it still
+    needs its full checkpoint to resume.
+    """
+    out = Path(out)
+    config = load_train_config(out)
+    ckpt = resolve_checkpoint(out)
+    state = read_json(ckpt / TRAINER_STATE)
+    done = int(state.get("episodes_done", 0)) if isinstance(state, dict) else 0
+    if done < config.episodes:
+        raise UTSDError(f"{out}: training stopped at episode {done} of {config.episodes}; "
+                        "finish it (--resume) before compacting")
+    family = make_family(config.domain, **config.domain_options)
+    teacher = make_teacher(config.teacher, family, **config.teacher_options)
+    if "policy_only" not in inspect.signature(teacher.save).parameters:
+        return None
+    teacher.load(str(ckpt))
+    if getattr(teacher, "policy_only", False):
+        return None
+    folder = out / CHECKPOINTS
+    target = folder / f"{ckpt.name}-policy"
+    teacher.save(str(target), policy_only=True)
+    write_json_atomic(target / TRAINER_STATE, state)
+    write_json_atomic(folder / LATEST, {"checkpoint": target.name})
+    for stale in folder.iterdir():
+        if stale.is_dir() and stale != target:
+            shutil.rmtree(stale, ignore_errors=True)
+    return target
 
 
 def load_train_config(out: str | os.PathLike) -> TrainConfig:

@@ -237,8 +237,11 @@ class PEARLTeacher(SingleTaskTeacher):
     def _task_order(self) -> list[str]:
         return sorted(set(self.buffers) | set(self.contexts))
 
-    def _arrays(self, full: bool) -> dict[str, np.ndarray]:
-        arrays = super()._arrays(full)
+    def _acting_modules(self) -> dict[str, nn.Module]:
+        return {**super()._acting_modules(), "encoder": self.encoder}
+
+    def _context_arrays(self) -> dict[str, np.ndarray]:
+        arrays: dict[str, np.ndarray] = {}
         for i, task in enumerate(self._task_order()):
             if self.contexts.get(task):
                 arrays[f"context.{i}"] = np.concatenate(list(self.contexts[task]), axis=0)

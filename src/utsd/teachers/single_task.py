@@ -75,6 +75,9 @@ class SingleTaskTeacher(Teacher):
         self.episodes_learned = 0
         self.updates = 0
         self._actor_only = False
+        #: Loaded from a policy-only checkpoint: it acts (and adapts its context) but has no
+        #: critics, optimizers or replay to learn with.
+        self.policy_only = False
         self._rows: list[tuple] = []
         self._task = ""
         self._rng = np.random.default_rng(self.cfg.seed)
@@ -152,6 +155,10 @@ class SingleTaskTeacher(Teacher):
         ``updates_per_episode`` gradient steps per episode; return mean losses."""
         if self.sac is None:
             raise UTSDError(f"teacher {self.name!r} has not been built: call begin() first")
+        if self.policy_only:
+            raise UTSDError(f"teacher {self.name!r} was loaded from a policy-only checkpoint (the "
+                            "networks it acts with, without critics, optimizers or replay): it "
+                            "can act but not learn; train from a full checkpoint")
         for rec in records:
             if remember:
                 self._remember(rec)
@@ -182,10 +189,26 @@ class SingleTaskTeacher(Teacher):
     def _optimizers(self) -> dict[str, torch.optim.Optimizer]:
         return self.sac.optimizers()
 
+    def _acting_modules(self) -> dict[str, torch.nn.Module]:
+        """The networks that choose actions (what a policy-only checkpoint keeps)."""
+        return {"head.actor": self.sac.head.actor}
+
+    def _context_arrays(self) -> dict[str, np.ndarray]:
+        """Per-student context the teacher acts on (PEARL only)."""
+        return {}
+
+    def _policy_arrays(self) -> dict[str, np.ndarray]:
+        arrays: dict[str, np.ndarray] = {}
+        for name, mod in self._acting_modules().items():
+            arrays.update(module_arrays(mod, name))
+        arrays.update(self._context_arrays())
+        return arrays
+
     def _arrays(self, full: bool) -> dict[str, np.ndarray]:
         arrays: dict[str, np.ndarray] = {}
         for name, mod in self._modules().items():
             arrays.update(module_arrays(mod, name))
+        arrays.update(self._context_arrays())
         if full:
             for name, opt in self._optimizers().items():
                 arrays.update(optimizer_arrays(opt, name))
@@ -201,7 +224,8 @@ class SingleTaskTeacher(Teacher):
                 "action_space": str(self.space), "config": self.cfg.to_dict(),
                 "episodes_learned": self.episodes_learned, "updates": self.updates}
 
-    def _restore(self, arrays: dict[str, np.ndarray], meta: dict[str, Any], full: bool) -> None:
+    def _restore(self, arrays: dict[str, np.ndarray], meta: dict[str, Any], full: bool,
+                 policy_only: bool = False) -> None:
         if meta.get("family") != self.family.name or meta.get("action_space") != str(self.space):
             raise UTSDError(f"checkpoint is for {meta.get('family')} with actions "
                             f"{meta.get('action_space')}, not {self.family.name} with {self.space}")
@@ -212,7 +236,8 @@ class SingleTaskTeacher(Teacher):
             raise UTSDError(f"checkpoint metadata is incomplete or invalid: {exc}") from None
         self._rng = np.random.default_rng([self.cfg.seed, int(meta.get("updates", 0))])
         self._build(obs_dim)
-        for name, mod in self._modules().items():
+        modules = self._acting_modules() if policy_only else self._modules()
+        for name, mod in modules.items():
             load_module_arrays(mod, arrays, name)
         if full:
             for name, opt in self._optimizers().items():
@@ -230,14 +255,27 @@ class SingleTaskTeacher(Teacher):
         if full:
             self.buffer = ReplayBuffer.from_arrays(arrays, "replay", self.cfg.buffer_size)
 
-    def save(self, directory: str) -> None:
+    def save(self, directory: str, policy_only: bool = False) -> None:
+        """A full checkpoint (every network, optimizer moments, replay: training resumes from
+        it) or, with ``policy_only``, just what acting needs (the actor, PEARL's encoder and
+        context): 0.66 of 4.5 MB for the Bit-Flipping meta-teacher, for evaluating or sharing
+        a finished teacher."""
         if self.sac is None:
             raise UTSDError(f"teacher {self.name!r} has nothing to save before its first episode")
+        if policy_only:
+            save_checkpoint(directory, self._policy_arrays(), {**self._meta(), "policy_only": True})
+            return
+        if self.policy_only:
+            raise UTSDError(f"teacher {self.name!r} was loaded from a policy-only checkpoint; "
+                            "it has no training state for a full checkpoint")
         save_checkpoint(directory, self._arrays(full=True), self._meta())
 
     def load(self, directory: str) -> None:
+        """Restore a full or a policy-only checkpoint (see :meth:`save`)."""
         arrays, meta = load_checkpoint(directory, kind=self.kind)
-        self._restore(arrays, meta, full=True)
+        policy_only = bool(meta.get("policy_only", False))
+        self._restore(arrays, meta, full=not policy_only, policy_only=policy_only)
+        self.policy_only = policy_only
 
     def policy_state(self) -> dict[str, Any]:
         """What a worker process needs to act like this teacher (weights and context)."""
