@@ -1,5 +1,6 @@
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -156,6 +157,21 @@ def test_compare_trains_learning_teachers_and_uses_their_checkpoints(tmp_path):
     res = CliRunner().invoke(main, args + ["--resume"])
     assert res.exit_code == 0, res.output
     assert summaries(out) == before
+    assert len((out / "train" / "meta" / "seed0" / "metrics.jsonl").read_text().splitlines()) == 2
+    # a compacted comparison resumes too: a lost meta run is redone, identically, from the
+    # policy-only checkpoint, and the training is not repeated
+    res = CliRunner().invoke(main, ["compact", str(out)])
+    assert res.exit_code == 0 and "MB ->" in res.output, res.output
+    meta_dir = [d for d in before if "/runs/meta/" in d]
+    assert len(meta_dir) == 1
+    original = json.loads(open(os.path.join(meta_dir[0], "summary.json")).read())
+    shutil.rmtree(meta_dir[0])
+    res = CliRunner().invoke(main, args + ["--resume"])
+    assert res.exit_code == 0, res.output
+    redone = json.loads(open(os.path.join(meta_dir[0], "summary.json")).read())
+    assert "-policy" in redone["checkpoint"]
+    for key in ("sequence", "validation_scores", "final_test_score"):
+        assert redone[key] == original[key]
     assert len((out / "train" / "meta" / "seed0" / "metrics.jsonl").read_text().splitlines()) == 2
 
 
