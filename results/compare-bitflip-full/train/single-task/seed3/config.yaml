@@ -1,0 +1,32 @@
+domain: bitflip
+domain_options: {}
+teacher: single-task
+teacher_options: {}
+population: null
+validation_set:
+- 1
+- 2
+- 3
+- 4
+- 5
+- 6
+- 7
+- 8
+- 9
+- 10
+- 11
+- 12
+mdp:
+  budget: 5000
+  horizon: 12
+  epsilon: 0.05
+  eval_episodes: 100
+  eval_seed: 12345
+  track_test: true
+  step_cost: 0.2
+episodes: 320
+workers: 1
+checkpoint_every: 16
+seed: 3
+student_backend: batched
+batch_students: 16
