@@ -7,6 +7,8 @@ teachers:
 - paired
 - plr
 - accel
+- single-task
+- meta
 teacher_options: {}
 students: heldout
 population: null
