@@ -11,7 +11,7 @@ import pytest
 from click.testing import CliRunner
 
 from utsd.cli import main
-from utsd.report.aggregate import adaptation_curve, aggregate, load_runs
+from utsd.report.aggregate import adaptation_curve, aggregate, load_runs, rliable_intervals
 
 STUDENTS = "ppo:n_envs=2,n_steps=32,batch_size=32,n_epochs=1;a2c:n_envs=2"
 TINY = ["--teachers", "human,dr", "--seeds", "1", "--students", STUDENTS, "--budget", "64",
@@ -127,6 +127,24 @@ def test_aggregate_means_over_students_then_seeds():
     assert stats["sequence_length_mean"] == pytest.approx(np.mean([2.5, 3.0]))
     assert stats["sequence_length_sd"] == pytest.approx(np.std([2.5, 3.0], ddof=1))
     assert np.allclose(stats["score_matrix"], [[1.0, 0.5], [0.2, 0.4]])
+
+
+def test_bootstrap_intervals_are_reproducible_and_independent_of_other_teachers():
+    rng = np.random.default_rng(0)
+    stats = {t: {"score_matrix": rng.uniform(size=(5, 4)).tolist()} for t in ("meta", "human")}
+    np.random.seed(123)
+    before = np.random.random()
+    np.random.seed(123)
+    first = rliable_intervals(stats, reps=300)
+    assert np.random.random() == before  # the caller's global generator is left as it was
+    assert rliable_intervals(stats, reps=300) == first
+    alone = rliable_intervals({"meta": stats["meta"]}, reps=300)
+    assert alone["meta"] == first["meta"]
+    for t in stats:
+        r = first[t]
+        assert r["iqm_low"] <= r["iqm"] <= r["iqm_high"]
+        assert r["optimality_gap_low"] <= r["optimality_gap"] <= r["optimality_gap_high"]
+    assert first["meta"]["iqm_low"] < first["meta"]["iqm_high"]
 
 
 def test_compare_trains_learning_teachers_and_uses_their_checkpoints(tmp_path):

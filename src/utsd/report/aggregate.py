@@ -20,6 +20,7 @@ import numpy as np
 
 from utsd.errors import UTSDError
 from utsd.runtime.rundir import read_json
+from utsd.runtime.seeding import derive_seed
 
 
 def load_runs(root: str) -> list[dict[str, Any]]:
@@ -118,6 +119,11 @@ def rliable_intervals(stats: dict[str, Any], reps: int = 2000, seed: int = 0
 
     The score matrix of a teacher is (runs = seeds) × (tasks = held-out students), normalized
     scores in [0, 1] with 1 optimal, as rliable expects.
+
+    rliable's stratified bootstrap draws its resamples from NumPy's global generator (it
+    ignores ``random_state``), so each teacher's bootstrap runs with the global generator
+    seeded from ``seed`` and the teacher's name, and the caller's global state is restored:
+    the same runs give the same intervals, whichever other teachers are in the report.
     """
     from rliable import library as rly
     from rliable import metrics
@@ -130,10 +136,17 @@ def rliable_intervals(stats: dict[str, Any], reps: int = 2000, seed: int = 0
 
     import warnings
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", FutureWarning)
-        point, interval = rly.get_interval_estimates(
-            scores, both, reps=reps, random_state=np.random.RandomState(seed))
+    point, interval = {}, {}
+    saved = np.random.get_state()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FutureWarning)
+            for t, matrix in scores.items():
+                np.random.seed(derive_seed(seed, "bootstrap", t))
+                p, i = rly.get_interval_estimates({t: matrix}, both, reps=reps)
+                point[t], interval[t] = p[t], i[t]
+    finally:
+        np.random.set_state(saved)
     return {t: {"iqm": float(point[t][0]), "iqm_low": float(interval[t][0, 0]),
                 "iqm_high": float(interval[t][1, 0]), "optimality_gap": float(point[t][1]),
                 "optimality_gap_low": float(interval[t][0, 1]),
