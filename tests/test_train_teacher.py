@@ -224,7 +224,7 @@ def test_compact_keeps_one_policy_only_checkpoint_that_acts_exactly_like_the_ful
     after = sum(f.stat().st_size for f in ckpts[0].rglob("*") if f.is_file())
     assert after < before / 4
     res = runner.invoke(main, ["compact", str(small)])
-    assert res.exit_code == 0 and "already compact" in res.output
+    assert res.exit_code == 0 and "nothing to compact" in res.output
 
     # The compact teacher designs the same sequence as the full checkpoint it came from.
     shutil.rmtree(full)

@@ -97,9 +97,12 @@ def compact_cmd(dirs):
     if not found:
         raise UTSDError(f"no training directory (config.yaml and {CHECKPOINTS}/{LATEST}) under "
                         f"{', '.join(dirs)}")
+    def megabytes(folder: Path) -> float:
+        return sum(f.stat().st_size for f in folder.rglob("*") if f.is_file()) / 1e6
+
     for out in found:
         try:
-            size = sum(f.stat().st_size for f in (out / CHECKPOINTS).rglob("*") if f.is_file())
+            size = megabytes(out / CHECKPOINTS)
             target = compact_training(out)
         except UTSDError as exc:
             if len(found) == 1:
@@ -107,7 +110,7 @@ def compact_cmd(dirs):
             click.echo(f"{out}: left as it is ({exc})")
             continue
         if target is None:
-            click.echo(f"{out}: already compact")
+            click.echo(f"{out}: nothing to compact (already policy-only, or a teacher whose "
+                       "checkpoints have no policy-only form)")
         else:
-            new = sum(f.stat().st_size for f in target.rglob("*") if f.is_file())
-            click.echo(f"{out}: {size / 1e6:.2f} MB -> {new / 1e6:.2f} MB ({target.name})")
+            click.echo(f"{out}: {size:.2f} MB -> {megabytes(target):.2f} MB ({target.name})")

@@ -28,7 +28,6 @@ whichever worker runs it.
 from __future__ import annotations
 
 import dataclasses
-import inspect
 import json
 import os
 import shutil
@@ -407,7 +406,7 @@ def compact_training(out: str | os.PathLike) -> Path | None:
                         "finish it (--resume) before compacting")
     family = make_family(config.domain, **config.domain_options)
     teacher = make_teacher(config.teacher, family, **config.teacher_options)
-    if "policy_only" not in inspect.signature(teacher.save).parameters:
+    if not teacher.policy_checkpoints:
         return None
     teacher.load(str(ckpt))
     if getattr(teacher, "policy_only", False):

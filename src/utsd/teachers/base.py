@@ -55,6 +55,9 @@ class Teacher(abc.ABC):
     #: True for teachers that learn across students and so are trained by ``utsd train-teacher``
     #: and saved as checkpoints (safetensors weights + JSON state, never pickle).
     trainable: bool = False
+    #: ``save(directory, policy_only=True)`` writes a checkpoint with just what acting needs
+    #: (``utsd compact``), which ``load`` accepts.
+    policy_checkpoints: bool = False
 
     def begin(self, ctx: TeachingContext) -> None:
         """Start a new sequence for ``ctx.student``."""

@@ -59,6 +59,7 @@ class SingleTaskTeacher(Teacher):
     name = "single-task"
     kind = "single-task"
     trainable = True
+    policy_checkpoints = True
     config_cls: type[SACConfig] = SACConfig
     #: Options that only change how a trained teacher acts: given when the teacher is made,
     #: they override the values saved in a checkpoint it then loads.
