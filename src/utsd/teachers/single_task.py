@@ -198,18 +198,16 @@ class SingleTaskTeacher(Teacher):
         """Per-student context the teacher acts on (PEARL only)."""
         return {}
 
-    def _policy_arrays(self) -> dict[str, np.ndarray]:
+    def _weights(self, modules: dict[str, torch.nn.Module]) -> dict[str, np.ndarray]:
+        """The weights of ``modules`` and the context: what acting with them needs."""
         arrays: dict[str, np.ndarray] = {}
-        for name, mod in self._acting_modules().items():
+        for name, mod in modules.items():
             arrays.update(module_arrays(mod, name))
         arrays.update(self._context_arrays())
         return arrays
 
     def _arrays(self, full: bool) -> dict[str, np.ndarray]:
-        arrays: dict[str, np.ndarray] = {}
-        for name, mod in self._modules().items():
-            arrays.update(module_arrays(mod, name))
-        arrays.update(self._context_arrays())
+        arrays = self._weights(self._modules())
         if full:
             for name, opt in self._optimizers().items():
                 arrays.update(optimizer_arrays(opt, name))
@@ -259,12 +257,13 @@ class SingleTaskTeacher(Teacher):
     def save(self, directory: str, policy_only: bool = False) -> None:
         """A full checkpoint (every network, optimizer moments, replay: training resumes from
         it) or, with ``policy_only``, just what acting needs (the actor, PEARL's encoder and
-        context): 0.66 of 4.5 MB for the Bit-Flipping meta-teacher, for evaluating or sharing
+        context): 0.67 of 4.5 MB for the Bit-Flipping meta-teacher, for evaluating or sharing
         a finished teacher."""
         if self.sac is None:
             raise UTSDError(f"teacher {self.name!r} has nothing to save before its first episode")
         if policy_only:
-            save_checkpoint(directory, self._policy_arrays(), {**self._meta(), "policy_only": True})
+            save_checkpoint(directory, self._weights(self._acting_modules()),
+                            {**self._meta(), "policy_only": True})
             return
         if self.policy_only:
             raise UTSDError(f"teacher {self.name!r} was loaded from a policy-only checkpoint; "
