@@ -6,11 +6,13 @@ def stats(length, final):
 
 
 def test_demo_config_is_valid_and_uses_the_batched_backend_for_training():
-    config = demo_config(48, 1)
+    config = demo_config("bitflip", 48, 1)
     config.validate()
     assert config.teachers == ["human", "dr", "meta"] and len(config.students) == 2
-    assert config.train["student_backend"] == "batched"
-    assert config.mdp["budget"] == 5000 and config.mdp["horizon"] == 12
+    assert config.train["student_backend"] == "batched" and config.train["episodes"] == 48
+    mdp = config.mdp_config(config.make_family())
+    assert mdp.budget == 5000 and mdp.horizon == 12  # the domain's calibrated protocol
+    assert demo_config("bitflip", None, None).train["episodes"] == 96
 
 
 def test_verdict_reports_what_the_runs_show():

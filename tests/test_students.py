@@ -3,7 +3,7 @@ import pytest
 import yaml
 
 from utsd.errors import UTSDError
-from utsd.students import SB3Student, StudentSpec, make_student, parse_spec
+from utsd.students import SB3Student, StudentSpec, check_student, make_student, parse_spec
 
 
 def test_parse_cli_spec_with_family_defaults(bitflip):
@@ -36,9 +36,10 @@ def test_parse_yaml_file_and_mapping(tmp_path, bitflip):
     ("missing.yaml", "does not exist"),
     ("dqn:n_epochs=3", "n_epochs"),
 ])
-def test_bad_specs_name_the_problem(text, needle):
+def test_bad_specs_name_the_problem(text, needle, bitflip):
+    # the spec parser checks our own keys, the backend that trains it the algorithm's keys
     with pytest.raises(UTSDError, match=needle):
-        parse_spec(text)
+        check_student(bitflip, parse_spec(text))
 
 
 def test_learn_continues_the_same_model_and_evaluate_is_batched(bitflip):
@@ -74,7 +75,7 @@ def test_dqn_absolute_exploration_schedule(bitflip):
     student.learn(np.array([2.0]), 150)
     assert 0.4 < eps_mid < 0.6  # halfway through 200 absolute steps, not restarted per task
     assert student.model.exploration_rate == pytest.approx(0.05)
-    assert student.value_fn()(np.zeros((3, 36), np.float32)).shape == (3,)
+    assert student.value(np.zeros((3, 36), np.float32)).shape == (3,)
 
 
 def test_pretraining_counts_steps(bitflip):

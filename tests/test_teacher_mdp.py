@@ -65,12 +65,19 @@ def test_encoding_reward_and_competence_formulas():
                                          ({"epsilon": 1.5}, "epsilon")])
 def test_bad_config_rejected(cfg, needle):
     with pytest.raises(UTSDError, match=needle):
-        TeacherMDPConfig(**cfg)
+        TeacherMDPConfig(**{"budget": 10, "horizon": 2, **cfg})
 
 
 def test_unknown_config_key_rejected():
     with pytest.raises(UTSDError, match="budgett"):
-        TeacherMDPConfig.from_dict({"budgett": 3})
+        TeacherMDPConfig.from_dict({"budget": 3, "horizon": 2, "budgett": 3})
+
+
+def test_budget_and_horizon_come_from_the_domain(bitflip):
+    with pytest.raises(UTSDError, match="budget and horizon not set"):
+        TeacherMDPConfig.from_dict({"epsilon": 0.1})
+    cfg = TeacherMDPConfig.for_family(bitflip, {"horizon": 5})
+    assert (cfg.budget, cfg.horizon, cfg.epsilon) == (5000, 5, 0.05)
 
 
 def test_bad_action_rejected(bitflip):
@@ -87,4 +94,4 @@ def test_step_cost_charges_every_environment(bitflip):
     obs, reward, *_ = mdp.step(0)
     assert reward == pytest.approx(float(np.mean(obs)) - 1.5)
     with pytest.raises(UTSDError, match="step_cost"):
-        TeacherMDPConfig(step_cost=-1.0)
+        TeacherMDPConfig(budget=10, horizon=2, step_cost=-1.0)

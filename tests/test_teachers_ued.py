@@ -118,7 +118,7 @@ def test_collect_trajectories_records_whole_episodes_of_a_real_student(bitflip):
     assert tr.mask.sum(axis=1).tolist() == tr.lengths.tolist()
     # Bit-Flipping: −1 per step, 0 on the step that reaches the target
     assert all(r in (-(n - 1), -n) for r, n in zip(tr.returns, tr.lengths))
-    value = student.value_fn()
+    value = student.value
     obs = bitflip.make_vec([np.array([2.0])] * 8, seed=3).reset()
     assert tr.values[:, 0] == pytest.approx(value(obs), abs=1e-5)
     est = estimate_regret(student, np.array([2.0]), 8, 3, "max_mc", previous_max_return=5.0)
@@ -151,7 +151,7 @@ class _TargetReward(AdversaryTeacher):
 
 
 def _ctx(bitflip, seed=0):
-    return TeachingContext(bitflip, None, TeacherMDPConfig(horizon=4),
+    return TeachingContext(bitflip, None, TeacherMDPConfig(budget=5000, horizon=4),
                            bitflip.default_validation_set(), np.random.default_rng(seed))
 
 

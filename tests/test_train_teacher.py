@@ -61,7 +61,7 @@ def test_tiny_train_changes_weights_and_logs_every_episode(trained):
     for r in rows:
         assert 1 <= r["sequence_length"] <= TINY_MDP["horizon"]
         # every step costs its gap (≤ 1) plus the default step cost (float32 scores)
-        cost = 1.0 + TeacherMDPConfig().step_cost
+        cost = 1.0 + TeacherMDPConfig.for_family(make_family("bitflip")).step_cost
         assert -cost * r["sequence_length"] - 1e-5 <= r["return"] <= 0
         assert np.isfinite(r["critic_loss"]) and np.isfinite(r["kl"])
     assert result["teacher_steps"] == sum(r["sequence_length"] for r in rows)

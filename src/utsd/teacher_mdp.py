@@ -13,7 +13,7 @@ episodes at every step (``eval_seed``), so the state changes only when the stude
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import gymnasium as gym
 import numpy as np
@@ -28,10 +28,14 @@ from utsd.validation.encoding import encode, is_competent, teacher_reward
 
 @dataclasses.dataclass
 class TeacherMDPConfig:
-    """Budgets, horizon and evaluation settings of the teacher MDP."""
+    """Budgets, horizon and evaluation settings of the teacher MDP.
 
-    budget: int = 5000
-    horizon: int = 12
+    ``budget`` (B) and ``horizon`` (H) are calibrated per domain and have no default here:
+    :meth:`for_family` takes them from the family's ``defaults().mdp``.
+    """
+
+    budget: int
+    horizon: int
     epsilon: float = 0.05
     eval_episodes: int = 100
     eval_seed: int = 12345
@@ -52,7 +56,17 @@ class TeacherMDPConfig:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "TeacherMDPConfig":
+        missing = [k for k in ("budget", "horizon") if k not in data]
+        if missing:
+            raise UTSDError(f"teacher MDP: {' and '.join(missing)} not set (the domain's "
+                            "defaults give them: configs/<domain>/family.yaml, mdp)")
         return dataclass_from_mapping(cls, data, "teacher MDP")
+
+    @classmethod
+    def for_family(cls, family: EnvFamily, overrides: Mapping[str, Any] | None = None
+                   ) -> "TeacherMDPConfig":
+        """The family's calibrated settings (``family.defaults().mdp``) with ``overrides``."""
+        return cls.from_dict({**family.defaults().mdp, **(overrides or {})})
 
 
 class TeacherMDP(gym.Env):
@@ -69,7 +83,7 @@ class TeacherMDP(gym.Env):
                  test_set: Sequence[Theta] | None = None):
         self.family = family
         self.student_factory = student_factory
-        self.config = config or TeacherMDPConfig()
+        self.config = config or TeacherMDPConfig.for_family(family)
         if len(validation_set) == 0:
             raise UTSDError("the validation set is empty")
         self.validation_set = [family.validate(t, bounds="any") for t in validation_set]

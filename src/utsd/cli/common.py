@@ -7,8 +7,18 @@ from typing import Any
 import click
 import yaml
 
+from utsd.domains import DEFAULT_DOMAIN, FAMILIES
 from utsd.errors import UTSDError
 from utsd.experiments.run import RunConfig
+from utsd.students import STUDENT_BACKENDS
+from utsd.teachers import TEACHERS, is_trainable
+
+#: ``--help`` texts built from the registries, so they list what is registered.
+DOMAIN_HELP = (f"Environment family: {', '.join(FAMILIES.names())}, or package.module:Class "
+               f"[default: {DEFAULT_DOMAIN}].")
+TEACHER_NAMES = ", ".join(TEACHERS.names())
+TRAINABLE_NAMES = ", ".join(n for n in TEACHERS.names() if is_trainable(n))
+BACKEND_NAMES = STUDENT_BACKENDS.names()
 
 TEACHER_OPTION_HELP = ("Teacher option KEY=VALUE (repeatable; VALUE as YAML), e.g. "
                        "eval_latent=mean or kl_weight=0.2.")

@@ -21,7 +21,7 @@ def _table(results: dict) -> None:
 
 @click.command("compare")
 @click.option("--config", "config_path", type=click.Path(dir_okay=False),
-              help="YAML comparison config (e.g. configs/compare_bitflip.yaml); flags override.")
+              help="YAML comparison config (e.g. configs/bitflip/compare.yaml); flags override.")
 @click.option("--domain", help="Environment family.")
 @click.option("--teachers", help="Comma-separated teachers (default: all).")
 @click.option("--students", help="Held-out students: a population split (heldout) or specs "

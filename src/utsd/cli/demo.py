@@ -7,27 +7,23 @@ import os
 import click
 
 from utsd.cli.compare import _table
+from utsd.domains import DEFAULT_DOMAIN, make_family
 from utsd.experiments.compare import CompareConfig, run_comparison
+from utsd.students import parse_spec
 
-#: Held-out students of the demo: an algorithm the meta-teacher never trained with, and a
-#: network size it never saw.
-DEMO_STUDENTS = [{"algo": "a2c"}, {"algo": "ppo", "net": [128, 128]}]
+DEMO_CONFIG = "demo.yaml"
 
 
-def demo_config(train_episodes: int, seeds: int) -> CompareConfig:
-    return CompareConfig(
-        domain="bitflip", teachers=["human", "dr", "meta"], students=list(DEMO_STUDENTS),
-        seeds=seeds, mdp={"budget": 5000, "horizon": 12, "epsilon": 0.05, "eval_episodes": 100},
-        validation="all",
-        # The meta-teacher trains on the training population's PPO students
-        # (configs/populations/bitflip_ppo.yaml; DQN students train ~3x slower), taught 16 at
-        # a time in lockstep by the population-batched backend (docs/results.md, "Performance").
-        population="bitflip_ppo",
-        # One training process: with a budget this small (64 episodes then), four rounds of one
-        # 16-student batch learned better here than splitting each round between two workers
-        # (docs/results.md, "utsd demo").
-        train={"episodes": train_episodes, "checkpoint_every": 16, "student_backend": "batched",
-               "batch_students": 16, "workers": 1})
+def demo_config(domain: str, train_episodes: int | None, seeds: int | None) -> CompareConfig:
+    """The domain's demo comparison (``configs/<domain>/demo.yaml``), with the episodes and
+    seeds given."""
+    family = make_family(domain)
+    config = CompareConfig.from_yaml(str(family.defaults().config_file(DEMO_CONFIG)))
+    if train_episodes is not None:
+        config.train = {**config.train, "episodes": train_episodes}
+    if seeds is not None:
+        config.seeds = seeds
+    return config
 
 
 def verdict(results: dict) -> str:
@@ -52,21 +48,27 @@ def verdict(results: dict) -> str:
 
 
 @click.command("demo")
+@click.option("--domain", default=DEFAULT_DOMAIN, show_default=True,
+              help="Domain whose demo to run (its config folder's demo.yaml).")
 @click.option("--out", default="runs/demo", show_default=True, type=click.Path(file_okay=False),
               help="Directory for the demo's runs, report and figures.")
-@click.option("--train-episodes", default=96, show_default=True, type=int,
-              help="Teacher episodes (one student's whole sequence each) to train the meta-teacher.")
-@click.option("--seeds", default=1, show_default=True, type=int, help="Independent seeds.")
+@click.option("--train-episodes", type=int,
+              help="Teacher episodes (one student's whole sequence each) to train the "
+                   "meta-teacher [default: the demo config's, 96 on bitflip].")
+@click.option("--seeds", type=int, help="Independent seeds [default: the demo config's, 1].")
 @click.option("--workers", type=int,
               help="Worker processes for the runs (default: one per core); training uses one.")
 @click.option("--resume", is_flag=True, help="Continue an interrupted demo in --out.")
 @click.option("--overwrite", is_flag=True, help="Replace an earlier demo in --out.")
-def demo(out, train_episodes, seeds, workers, resume, overwrite):
-    """Train a small meta-teacher on Bit-Flipping and compare it with human and DR."""
-    config = demo_config(train_episodes, seeds)
-    click.echo(f"Training a meta-teacher for {train_episodes} teacher episodes on the training "
-               "students, then letting it, the human sequence 1..12 and Domain Randomization "
-               f"teach {len(DEMO_STUDENTS)} held-out students (a2c, ppo 128x128).")
+def demo(domain, out, train_episodes, seeds, workers, resume, overwrite):
+    """Train a small meta-teacher and compare it with the human sequence and DR."""
+    config = demo_config(domain, train_episodes, seeds)
+    students = ", ".join(parse_spec(s).label if not isinstance(s, str) else s
+                         for s in config.students) if isinstance(config.students, list) \
+        else config.students
+    click.echo(f"Training a meta-teacher for {config.train.get('episodes')} teacher episodes on "
+               f"the training students of {config.domain}, then letting "
+               f"{', '.join(config.teachers)} teach held-out students ({students}).")
     results = run_comparison(config, out, workers=workers, resume=resume, overwrite=overwrite)
     _table(results)
     for name, stats in results["teachers"].items():

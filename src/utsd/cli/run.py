@@ -4,24 +4,27 @@ from __future__ import annotations
 
 import click
 
-from utsd.cli.common import (apply_overrides, print_sequence_table, teacher_option_flag,
-                              teacher_options_from)
+from utsd.cli.common import (BACKEND_NAMES, DOMAIN_HELP, TEACHER_NAMES, apply_overrides,
+                              print_sequence_table, teacher_option_flag, teacher_options_from)
 from utsd.errors import UTSDError
 from utsd.experiments.run import RunConfig, execute_run
 
 
 @click.command("run")
 @click.option("--config", "config_path", type=click.Path(dir_okay=False),
-              help="YAML run config (e.g. configs/bitflip.yaml); flags override it.")
-@click.option("--domain", help="Environment family: bitflip, or package.module:Class.")
-@click.option("--teacher", help="Teacher: human (= fixed), dr, plr, accel, paired, minimax, meta, "
-                                 "single-task (learning teachers take --teacher-checkpoint).")
+              help="YAML run config (e.g. configs/bitflip/run.yaml); flags override it.")
+@click.option("--domain", help=DOMAIN_HELP)
+@click.option("--teacher", help=f"Teacher: {TEACHER_NAMES} (human = fixed; learning teachers "
+                                 "take --teacher-checkpoint) [default: human].")
 @click.option("--student", help="Student spec, e.g. 'ppo:net=128x128,lr=3e-4,pretrain=5000', "
                                 "or a YAML file.")
-@click.option("--student-backend", type=click.Choice(["sb3", "batched"]),
-              help="sb3 (default) or batched: utsd's own PPO, same learning, faster.")
+@click.option("--student-backend", type=click.Choice(BACKEND_NAMES),
+              help="sb3 (any SB3 algorithm) or batched (utsd's own PPO and DQN: same learning, "
+                   "faster) [default: sb3].")
 @click.option("--seed", type=int, help="Seed of the student, the teacher and the run.")
-@click.option("--sequence", help="Fixed teacher only: comma-separated θ, e.g. 1,2,4,8,12.")
+@click.option("--sequence", help="Fixed teacher only: the θ in order, e.g. 1,2,4,8,12 (one value "
+                                 "each), or 13,0.6;14,1 for θ of several values (';' between "
+                                 "θ).")
 @click.option("--budget", type=int, help="Student steps per environment (B).")
 @click.option("--horizon", type=int, help="Maximum sequence length (H).")
 @click.option("--epsilon", type=float, help="Competence threshold: every validation score ≥ 1−ε.")
@@ -54,10 +57,7 @@ def run(config_path, domain, teacher, student, student_backend, seed, sequence, 
     if sequence is not None:
         if config.teacher not in ("human", "fixed"):
             raise UTSDError("--sequence applies to the fixed teacher only")
-        try:
-            config.teacher_options["sequence"] = [float(x) for x in sequence.split(",") if x]
-        except ValueError:
-            raise UTSDError(f"--sequence {sequence!r}: write numbers like 1,2,4,8,12") from None
+        config.teacher_options["sequence"] = parse_sequence(sequence)
     summary = execute_run(config, out, overwrite=overwrite, progress=progress)
     print_sequence_table(summary)
     click.echo(f"sequence length {summary['sequence_length']} "
@@ -65,3 +65,14 @@ def run(config_path, domain, teacher, student, student_backend, seed, sequence, 
                f"set), final test score {summary['final_test_score']:.3f}, "
                f"{summary['wall_seconds']:.1f} s")
     click.echo(f"wrote {out}/summary.json")
+
+
+def parse_sequence(text: str) -> list:
+    """``1,2,4`` → three one-value θ; ``13,0.6;14,1`` → two θ of two values each."""
+    try:
+        if ";" in text:
+            return [[float(x) for x in item.split(",")] for item in text.split(";") if item]
+        return [float(x) for x in text.split(",") if x]
+    except ValueError:
+        raise UTSDError(f"--sequence {text!r}: write numbers like 1,2,4,8,12, or 13,0.6;14,1 "
+                        "for θ of several values") from None

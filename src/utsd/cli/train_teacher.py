@@ -5,15 +5,19 @@ from __future__ import annotations
 import click
 
 from utsd.errors import UTSDError
-from utsd.cli.common import teacher_option_flag, teacher_options_from
+from utsd.cli.common import (DOMAIN_HELP, TRAINABLE_NAMES, teacher_option_flag,
+                              teacher_options_from)
+from utsd.domains import DEFAULT_DOMAIN
 from utsd.experiments.train import TrainConfig, load_train_config, train_teacher
 
 
 @click.command("train-teacher")
-@click.option("--domain", default=None, help="Environment family (default bitflip).")
-@click.option("--teacher", default=None, help="Trainable teacher: meta (PEARL), single-task, ...")
+@click.option("--domain", default=None, help=DOMAIN_HELP)
+@click.option("--teacher", default=None,
+              help=f"Trainable teacher: {TRAINABLE_NAMES} [default: meta].")
 @click.option("--population", default=None,
-              help="Population name or YAML (default configs/populations/<domain>.yaml).")
+              help="Population: a name in the domain's config folder "
+                   "(configs/<domain>/populations/NAME.yaml) or a YAML path [default: default].")
 @click.option("--out", required=True, type=click.Path(file_okay=False),
               help="Training directory: config.yaml, metrics.jsonl, checkpoints/.")
 @click.option("--episodes", type=int, default=None, help="Total teacher episodes (default 320).")
@@ -25,13 +29,13 @@ from utsd.experiments.train import TrainConfig, load_train_config, train_teacher
 @click.option("--horizon", type=int, help="Maximum sequence length (H).")
 @click.option("--epsilon", type=float, help="Competence threshold: every validation score ≥ 1−ε.")
 @click.option("--eval-episodes", type=int, help="Evaluation episodes per validation/test env.")
-@click.option("--step-cost", type=float, help="Constant reward cost per environment (default 0.2).")
+@click.option("--step-cost", type=float, help="Constant reward cost per environment [default: 0.2].")
 @click.option("--seed", type=int, default=None, help="Seed of the whole training run.")
 @click.option("--student-backend", type=click.Choice(["auto", "sb3", "batched"]), default=None,
               help="sb3: one SB3 student per episode; batched: --batch-students students of one "
                    "spec taught in lockstep and trained together (much faster; PPO and DQN "
-                   "members only); auto (default): batched where the domain is natively "
-                   "vectorized (bitflip), else sb3.")
+                   "members only); auto (default): batched where the domain steps a population "
+                   "natively, else sb3.")
 @click.option("--batch-students", type=int, default=None,
               help="Episodes per training round with the batched backend, split into one "
                    "lockstep batch per worker (default 16).")
@@ -56,7 +60,7 @@ def train_teacher_cmd(domain, teacher, population, out, episodes, workers, check
                             f"{', '.join('--' + k.replace('_', '-') for k in given)}")
         config = load_train_config(out)
     else:
-        config = TrainConfig(domain=domain or "bitflip", teacher=teacher or "meta",
+        config = TrainConfig(domain=domain or DEFAULT_DOMAIN, teacher=teacher or "meta",
                              population=population, seed=seed or 0,
                              student_backend=student_backend or "auto",
                              batch_students=batch_students or 16,

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import click
 
-from utsd.cli.common import teacher_option_flag, teacher_options_from
+from utsd.cli.common import DOMAIN_HELP, teacher_option_flag, teacher_options_from
+from utsd.domains import DEFAULT_DOMAIN
 from utsd.experiments.transfer import TransferConfig, run_transfer
 
 
 @click.command("transfer")
-@click.option("--domain", default="bitflip", show_default=True, help="Environment family.")
+@click.option("--domain", default=DEFAULT_DOMAIN, show_default=True, help=DOMAIN_HELP)
 @click.option("--teacher-checkpoint", type=click.Path(),
               help="A trained teacher: a train-teacher directory or a checkpoint directory.")
 @click.option("--teacher", default=None,
@@ -17,7 +18,8 @@ from utsd.experiments.transfer import TransferConfig, run_transfer
 @click.option("--students", default="heldout", show_default=True,
               help="Population split to transfer to: heldout or train.")
 @click.option("--population", default=None,
-              help="Population name or YAML (default configs/populations/<domain>.yaml).")
+              help="Population: a name in the domain's config folder "
+                   "(configs/<domain>/populations/NAME.yaml) or a YAML path [default: default].")
 @click.option("--seeds", type=int, default=5, show_default=True, help="Runs per student.")
 @click.option("--seed", type=int, default=0, show_default=True, help="Base seed.")
 @click.option("--budget", type=int, help="Student steps per environment (B).")

@@ -6,11 +6,11 @@ from pathlib import Path
 
 import click
 
-from utsd.domains import make_family
+from utsd.cli.common import DOMAIN_HELP
+from utsd.domains import DEFAULT_DOMAIN, make_family
 from utsd.errors import UTSDError
 from utsd.runtime import setup_process
 from utsd.validation.qd import DEFAULT_CELLS, QDConfig
-from utsd.validation.references import DEFAULT_REFERENCES
 from utsd.validation.sets import (FILENAME, HEATMAP, METHODS, build_validation_set, plot_archive,
                                   save_validation_set)
 
@@ -37,8 +37,7 @@ def _parse_grid(text: str | None) -> tuple[int, ...] | None:
 
 
 @click.command("validation-set")
-@click.option("--domain", default="bitflip", show_default=True,
-              help="Environment family: bitflip, or package.module:Class.")
+@click.option("--domain", default=DEFAULT_DOMAIN, show_default=True, help=DOMAIN_HELP)
 @click.option("--domain-opt", "domain_opts", multiple=True, metavar="KEY=VALUE",
               help="Family option, e.g. n_bits=8 (repeatable).")
 @click.option("--out", required=True, type=click.Path(file_okay=False),
@@ -58,7 +57,7 @@ def _parse_grid(text: str | None) -> tuple[int, ...] | None:
                                            f"[{QDConfig.episodes}].")
 @click.option("--reference", "references", multiple=True, metavar="SPEC@STEPS",
               help="Reference student trained STEPS steps on DR tasks, e.g. ppo@4000 or "
-                   f"'dqn:lr=5e-4@8000' (repeatable) [{' '.join(DEFAULT_REFERENCES)}].")
+                   f"'dqn:lr=5e-4@8000' (repeatable) [the domain's, configs/<domain>/family.yaml].")
 @click.option("--overwrite", is_flag=True, help=f"Replace an existing {FILENAME} in --out.")
 @click.option("--progress/--no-progress", default=True, help="Show a progress bar.")
 def validation_set(domain, domain_opts, out, method, size, seed, iterations, batch_size, grid,

@@ -6,18 +6,26 @@ how to turn raw returns into a normalized score in [0, 1] (1 = optimal).
 
 θ is always a 1-D ``numpy`` float array of length ``theta_dim`` inside utsd; families with integer
 parameters round and check them in :meth:`EnvFamily.validate`.
+
+The core a family must implement is small: the θ space (``teacher_action_space``, ``theta_low``,
+``theta_high``, ``decode``, ``encode``), ``mutate``, ``test_set``, ``make_env``, the student's
+spaces and ``score``. Its calibrated settings come from ``defaults()`` (the domain's config
+folder ``configs/<name>/``, see :mod:`utsd.domains.defaults`). The batched interface
+(``make_vec``, ``make_population_vec``, ``rollout``) is optional: its defaults step single
+``make_env`` envs, and families that step natively in numpy override it.
 """
 
 from __future__ import annotations
 
 import abc
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import gymnasium as gym
 import numpy as np
-from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
+from utsd.domains.defaults import FamilyDefaults, find_config_dir
 from utsd.errors import UTSDError
 
 Theta = np.ndarray
@@ -44,8 +52,22 @@ class RolloutResult:
 class EnvFamily(abc.ABC):
     """A parameterized environment family. Subclass it to bring your own domain."""
 
-    #: Registry name (``bitflip``, ``lunar``, ...).
+    #: Registry name (``bitflip``, ``lunar``, ...); also the name of the config folder.
     name: str = "family"
+    #: The domain's config folder; ``None`` looks up ``configs/<name>/``.
+    config_dir: str | None = None
+
+    def defaults(self) -> FamilyDefaults:
+        """The domain's calibrated settings (``config_dir/family.yaml``; cached).
+
+        Override to give them in code (a family without a config folder).
+        """
+        cached = self.__dict__.get("_defaults")
+        if cached is None:
+            folder = self.config_dir or find_config_dir(self.name)
+            cached = FamilyDefaults.from_folder(None if folder is None else Path(folder))
+            self.__dict__["_defaults"] = cached
+        return cached
 
     # ----------------------------------------------------------------- parameter space
     @property
@@ -140,8 +162,9 @@ class EnvFamily(abc.ABC):
         raise UTSDError(f"{self.name} defines no human-designed sequence; give one explicitly")
 
     def student_defaults(self, algo: str) -> dict[str, Any]:
-        """Calibrated student settings for this family and algorithm (a spec overrides them)."""
-        return {}
+        """Calibrated student settings for this family and algorithm (a spec overrides them):
+        ``defaults().students[algo]``."""
+        return self.defaults().student_defaults(algo)
 
     def theta_to_json(self, theta: Theta) -> Any:
         """θ as a JSON value: a scalar for 1-D families, a list otherwise."""
@@ -164,13 +187,23 @@ class EnvFamily(abc.ABC):
     def make_env(self, theta: Theta) -> gym.Env:
         """One plain ``gymnasium.Env`` for θ."""
 
-    def make_vec(self, thetas: Sequence[Theta], seed: int | None = None) -> VecEnv:
-        """A vectorized env with one sub-env per θ, supporting ``set_thetas``.
+    # ----------------------------------------------------------------- batched interface
+    def make_vec(self, thetas: Sequence[Theta], seed: int | None = None):
+        """A vectorized env (stable-baselines3's ``VecEnv`` API) with one sub-env per θ,
+        supporting ``set_thetas``.
 
-        The default builds a :class:`ThetaDummyVecEnv` of single envs; natively batched families
-        override it.
+        The default builds a :class:`~utsd.domains.vector.ThetaDummyVecEnv` of single envs;
+        natively batched families override it.
         """
+        from utsd.domains.vector import ThetaDummyVecEnv
+
         return ThetaDummyVecEnv(self, [self.validate(t, bounds="any") for t in thetas], seed)
+
+    @property
+    def steps_natively(self) -> bool:
+        """True where the family steps a whole student population in one batched state (it
+        overrides :meth:`make_population_vec`), which makes lockstep training pay."""
+        return type(self).make_population_vec is not EnvFamily.make_population_vec
 
     def make_population_vec(self, groups: Sequence[tuple[Sequence[Theta], int]]):
         """Envs for a batched student population: member i gets one env per θ of
@@ -189,7 +222,9 @@ class EnvFamily(abc.ABC):
     ) -> RolloutResult:
         """Run ``episodes`` episodes on every θ, all in lockstep, with one policy call per step.
 
-        The default steps a list of single envs; natively batched families override it.
+        The default steps a list of single envs; natively batched families override it. An
+        episode is a success only where the env says so in ``info["is_success"]`` on its last
+        step (a crash terminates an episode too, and is no success).
         """
         thetas = [self.validate(t, bounds="any") for t in thetas]
         envs = [self.make_env(t) for t in thetas for _ in range(episodes)]
@@ -210,7 +245,7 @@ class EnvFamily(abc.ABC):
                 lengths[i] += 1
                 if term or trunc:
                     alive[i] = False
-                    successes[i] = bool(info.get("is_success", term))
+                    successes[i] = bool(info.get("is_success", False))
         for env in envs:
             env.close()
         shape = (len(thetas), episodes)
@@ -240,26 +275,3 @@ class EnvFamily(abc.ABC):
         how the policy acts (Bit-Flipping: episode length and distinct bits flipped).
         """
         return np.stack([result.successes.mean(axis=1), self.score(result)], axis=1)
-
-
-class ThetaDummyVecEnv(DummyVecEnv):
-    """A ``DummyVecEnv`` of a family's single envs whose θ can be changed in place."""
-
-    def __init__(self, family: EnvFamily, thetas: Sequence[Theta], seed: int | None = None):
-        self.family = family
-        self.thetas = list(thetas)
-        self._rng = np.random.default_rng(seed)
-        super().__init__([(lambda t=t: family.make_env(t)) for t in self.thetas])
-        self.seed(int(self._rng.integers(2**31 - 1)))
-
-    def set_thetas(self, thetas: Sequence[Theta]) -> np.ndarray:
-        """Rebuild every sub-env for new θ and return the reset observations."""
-        thetas = [self.family.validate(t, bounds="any") for t in thetas]
-        if len(thetas) != self.num_envs:
-            raise UTSDError(f"expected {self.num_envs} θ, got {len(thetas)}")
-        for env in self.envs:
-            env.close()
-        self.thetas = thetas
-        self.envs = [self.family.make_env(t) for t in thetas]
-        self.seed(int(self._rng.integers(2**31 - 1)))
-        return self.reset()

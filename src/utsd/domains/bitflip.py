@@ -309,17 +309,6 @@ class BitFlipPopulationVec(PopulationVecEnv):
                               terminal.reshape(k, e, -1))
 
 
-#: Calibrated student settings per algorithm (see docs/results.md, "Bit-Flipping calibration").
-STUDENT_DEFAULTS: dict[str, dict[str, Any]] = {
-    "ppo": {"net": [64, 64], "lr": 1e-3, "n_envs": 8, "n_steps": 64, "batch_size": 128,
-            "n_epochs": 10},
-    "dqn": {"net": [64, 64], "lr": 1e-3, "n_envs": 1, "train_freq": 1,
-            "target_update_interval": 250, "learning_starts": 100, "explore_steps": 6000,
-            "exploration_final_eps": 0.05},
-    "a2c": {"net": [64, 64], "lr": 1e-3, "n_envs": 8},
-}
-
-
 class BitFlipFamily(EnvFamily):
     """The Bit-Flipping family: θ = (m,), the number of free bits, in 1..n_bits.
 
@@ -392,10 +381,6 @@ class BitFlipFamily(EnvFamily):
 
     def human_sequence(self) -> list[Theta]:
         return [np.array([float(m)]) for m in range(1, self.n_bits + 1)]
-
-    def student_defaults(self, algo: str) -> dict[str, Any]:
-        """The calibrated defaults (docs/results.md, "Bit-Flipping calibration")."""
-        return dict(STUDENT_DEFAULTS.get(algo.lower(), {}))
 
     def make_env(self, theta: Theta) -> BitFlipEnv:
         m = int(self.validate(theta, bounds="any")[0])

@@ -28,38 +28,31 @@ from typing import Any, Callable, Mapping
 import yaml
 from tqdm.auto import tqdm
 
-from utsd.domains import make_family
 from utsd.errors import UTSDError
-from utsd.runtime.config import dataclass_from_mapping, load_yaml_mapping
-from utsd.runtime import derive_seed, prepare_run_dir, setup_process, write_json_atomic
+from utsd.experiments.jobs import SUMMARY_EXTRAS, sequence_job
+from utsd.experiments.protocol import ExperimentProtocol
+from utsd.runtime import derive_seed, prepare_run_dir, setup_process
 from utsd.runtime.executor import default_workers, make_executor
 from utsd.runtime.rundir import write_yaml_atomic
-from utsd.students import StudentSpec, make_student, parse_spec
+from utsd.students import StudentSpec, check_student, parse_spec
 from utsd.students.population import load_population
-from utsd.teacher_mdp import TeacherMDPConfig
-from utsd.teachers import TEACHERS, make_teacher
-from utsd.validation.sets import check_validation, resolve_validation
+from utsd.teachers import is_trainable, make_teacher
 
 REWARD_KEYS = {"step_cost"}
 ALL_TEACHERS = ["human", "dr", "minimax", "paired", "plr", "accel", "single-task", "meta"]
 
 
 @dataclasses.dataclass
-class CompareConfig:
-    """What ``utsd compare`` runs; every field can be set in YAML and most from flags."""
+class CompareConfig(ExperimentProtocol):
+    """What ``utsd compare`` runs: the protocol every teacher shares (domain, MDP, validation
+    set, population) plus the teachers, their held-out students and seeds ``seed`` ..
+    ``seed + seeds − 1``; every field can be set in YAML and most from flags."""
 
-    domain: str = "bitflip"
-    domain_options: dict[str, Any] = dataclasses.field(default_factory=dict)
     teachers: list[str] = dataclasses.field(default_factory=lambda: list(ALL_TEACHERS))
     teacher_options: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
     #: Held-out students: a population split name ("heldout") or a list of specs.
     students: Any = "heldout"
-    #: Population file (name or YAML path) for the training and held-out students.
-    population: str | None = None
     seeds: int = 5
-    mdp: dict[str, Any] = dataclasses.field(default_factory=dict)
-    #: Validation set shared by every teacher: default, qd, uniform, all, or a file.
-    validation: str = "default"
     #: Settings of teacher training (``episodes``, ``workers``, ``checkpoint_every``,
     #: ``student_backend``, ``batch_students``).
     train: dict[str, Any] = dataclasses.field(default_factory=dict)
@@ -74,33 +67,30 @@ class CompareConfig:
     #: students) stays the same for all.
     teacher_mdp: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
 
+    @property
+    def seed_range(self) -> range:
+        """The comparison's seeds k (run directories ``seed<k>``)."""
+        return range(self.seed, self.seed + self.seeds)
+
     def mdp_for(self, teacher: str) -> dict[str, Any]:
         """The teacher-MDP settings of ``teacher``'s runs."""
         return {**self.mdp, **self.teacher_mdp.get(teacher, {})}
 
-    @classmethod
-    def from_mapping(cls, data: Mapping[str, Any], source: str = "config") -> "CompareConfig":
-        return dataclass_from_mapping(cls, data, source)
-
-    @classmethod
-    def from_yaml(cls, path: str) -> "CompareConfig":
-        return cls.from_mapping(load_yaml_mapping(path), source=path)
-
     def validate(self) -> None:
         """Check everything before any run starts."""
-        if not isinstance(self.seeds, int) or self.seeds < 1:
+        if not isinstance(self.seeds, int) or isinstance(self.seeds, bool) or self.seeds < 1:
             raise UTSDError(f"seeds={self.seeds!r} must be a positive integer")
         if not self.teachers:
             raise UTSDError("no teachers to compare")
-        family = make_family(self.domain, **self.domain_options)
+        family = self.make_family()
+        self.check(family)
         for name in self.teachers:
             make_teacher(name, family, **self.teacher_options.get(name, {}))
         unknown = sorted(set(self.teacher_options) - set(self.teachers))
         if unknown:
             raise UTSDError(f"teacher_options for teachers not compared: {', '.join(unknown)}")
-        self.held_out_specs(family)
-        TeacherMDPConfig.from_dict(self.mdp)
-        check_validation(family, self.validation)
+        for spec in self.held_out_specs(family):
+            check_student(family, spec)
         train_keys = {"episodes", "workers", "checkpoint_every", "student_backend",
                       "batch_students"}
         unknown = sorted(set(self.train) - train_keys)
@@ -112,12 +102,12 @@ class CompareConfig:
                     set(changes) - REWARD_KEYS:
                 raise UTSDError(f"teacher_mdp: {name!r} must be a compared teacher with only "
                                 f"reward settings ({', '.join(sorted(REWARD_KEYS))})")
-            TeacherMDPConfig.from_dict(self.mdp_for(name))
+            self.mdp_config(family, self.mdp_for(name))
         for name, path in self.teacher_checkpoints.items():
             if name not in self.teachers or not trainable(name):
                 raise UTSDError(f"teacher_checkpoints: {name!r} is not a compared learning "
                                 "teacher")
-            for k in range(self.seeds):
+            for k in self.seed_range:
                 checkpoint_for(path, k)
 
     def held_out_specs(self, family) -> list[StudentSpec]:
@@ -127,10 +117,6 @@ class CompareConfig:
         if not self.students:
             raise UTSDError("no held-out students")
         return [parse_spec(s, family.student_defaults) for s in self.students]
-
-    def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
-
 
 def checkpoint_for(path: str, seed: int) -> str:
     """The checkpoint that seed ``seed`` of a comparison uses: ``path`` with ``{seed}``
@@ -144,56 +130,39 @@ def checkpoint_for(path: str, seed: int) -> str:
 
 
 def trainable(name: str) -> bool:
-    return bool(getattr(TEACHERS[name], "trainable", False))
+    return is_trainable(name)
 
 
 def run_job(job: dict[str, Any]) -> dict[str, Any]:
-    """One training sequence (picklable for worker processes); writes its run directory."""
-    from utsd.experiments.run import run_sequence
-
-    setup_process()
-    out = job["out"]
-    os.makedirs(out, exist_ok=True)
-    family = make_family(job["domain"], **job["domain_options"])
-    spec = parse_spec(job["student"], family.student_defaults).with_seed(job["student_seed"])
-    teacher = make_teacher(job["teacher"], family, **job["teacher_options"])
-    if job.get("checkpoint"):
-        teacher.load(job["checkpoint"])
-    mdp = TeacherMDPConfig.from_dict(job["mdp"])
-    log_path = os.path.join(out, "steps.jsonl")
-    with open(log_path, "w") as log:
-        def on_step(row: dict[str, Any]) -> None:
-            log.write(json.dumps(row) + "\n")
-            log.flush()
-
-        summary = run_sequence(
-            family, teacher, make_student(family, spec), mdp, job["run_seed"],
-            validation_set=job["validation_set"],
-            make_student_fn=lambda s: make_student(family, spec.with_seed(s)), on_step=on_step)
-    summary.update({"teacher_seed": job["teacher_seed"], "student_index": job["student_index"],
-                    "checkpoint": job.get("checkpoint")})
-    write_json_atomic(os.path.join(out, "summary.json"), summary)
-    return {"out": out, "sequence_length": summary["sequence_length"],
+    """One training sequence of the comparison (:func:`~utsd.experiments.jobs.sequence_job`,
+    which writes its run directory); the numbers the progress bar shows."""
+    summary = sequence_job(job)
+    return {"out": job["out"], "sequence_length": summary["sequence_length"],
             "final_test_score": summary["final_test_score"]}
 
 
 def plan_runs(config: CompareConfig, root: str, checkpoints: Mapping[tuple[str, int], str],
               validation_set: list[Any]) -> list[dict[str, Any]]:
-    """Every (teacher, seed, held-out student) job of the comparison."""
-    family = make_family(config.domain, **config.domain_options)
+    """Every (teacher, seed, held-out student) job of the comparison
+    (:func:`~utsd.experiments.jobs.sequence_job` descriptions)."""
+    family = config.make_family()
+    specs = config.held_out_specs(family)
     jobs = []
     for teacher in config.teachers:
-        for k in range(config.seeds):
-            for i, spec in enumerate(config.held_out_specs(family)):
+        mdp = dataclasses.asdict(config.mdp_config(family, config.mdp_for(teacher)))
+        for k in config.seed_range:
+            for i, spec in enumerate(specs):
+                checkpoint = checkpoints.get((teacher, k))
                 jobs.append({
                     "domain": config.domain, "domain_options": config.domain_options,
                     "teacher": teacher, "teacher_options": config.teacher_options.get(teacher, {}),
-                    "student": spec.to_dict(), "student_index": i,
-                    "student_seed": derive_seed(k, "heldout-student", i),
-                    "run_seed": derive_seed(k, "run", i), "teacher_seed": k,
-                    "mdp": config.mdp_for(teacher), "checkpoint": checkpoints.get((teacher, k)),
+                    "checkpoint": checkpoint,
+                    "student": spec.with_seed(derive_seed(k, "heldout-student", i)).to_dict(),
+                    "run_seed": derive_seed(k, "run", i), "mdp": mdp,
                     "validation_set": validation_set,
                     "out": os.path.join(root, "runs", teacher, f"seed{k}", f"{i}-{spec.label}"),
+                    SUMMARY_EXTRAS: {"teacher_seed": k, "student_index": i,
+                                     "checkpoint": checkpoint},
                 })
     return jobs
 
@@ -213,7 +182,7 @@ def train_for_comparison(config: CompareConfig, teacher: str, seed: int, out: st
     train_cfg = TrainConfig(
         domain=config.domain, domain_options=config.domain_options, teacher=teacher,
         teacher_options=config.teacher_options.get(teacher, {}), population=config.population,
-        validation_set=validation_set, mdp=config.mdp_for(teacher), seed=seed, **config.train)
+        validation=validation_set, mdp=config.mdp_for(teacher), seed=seed, **config.train)
     started = os.path.isfile(os.path.join(out, "config.yaml"))
     if resume and started:
         metrics = os.path.join(out, "metrics.jsonl")
@@ -240,6 +209,8 @@ def resumable(earlier: dict[str, Any], now: dict[str, Any]) -> bool:
     stay valid), or with more seeds (seed k's runs do not depend on how many there are)."""
     added = ("teachers", "teacher_options", "teacher_checkpoints", "teacher_mdp", "students",
              "seeds")
+    # keys that a comparison written before they existed did not store hold their defaults
+    earlier = {**json.loads(json.dumps(CompareConfig().to_dict())), **earlier}
     same = all(earlier.get(k) == now.get(k) for k in set(earlier) | set(now) if k not in added)
     keeps = set(earlier.get("teachers", [])) <= set(now.get("teachers", []))
     keeps = keeps and int(now.get("seeds", 0)) >= int(earlier.get("seeds", 0))
@@ -262,25 +233,29 @@ def run_comparison(config: CompareConfig, root: str, *, workers: int | None = No
     from utsd.report.build import build_report
 
     config.validate()
+    now = json.loads(json.dumps(config.to_dict()))
+    unchanged = False
     if resume and os.path.isfile(os.path.join(root, "config.yaml")):
         with open(os.path.join(root, "config.yaml")) as fh:
             earlier = yaml.safe_load(fh)
-        if not resumable(earlier, json.loads(json.dumps(config.to_dict()))):
+        if not resumable(earlier, now):
             raise UTSDError(f"{root} holds a comparison with a different config; resume it with "
                             "the same settings or choose another --out")
+        unchanged = {**json.loads(json.dumps(CompareConfig().to_dict())), **earlier} == now
     else:
         prepare_run_dir(root, overwrite=overwrite)
         if overwrite:  # replacing an earlier comparison: its runs and trained teachers go too
             for sub in ("runs", "train", "figures"):
                 shutil.rmtree(os.path.join(root, sub), ignore_errors=True)
-    write_yaml_atomic(os.path.join(root, "config.yaml"), config.to_dict())
-    family = make_family(config.domain, **config.domain_options)
+    if not unchanged:  # a record resumed as it was keeps its file as written
+        write_yaml_atomic(os.path.join(root, "config.yaml"), config.to_dict())
+    family = config.make_family()
     validation_set = [family.theta_to_json(t) for t in
-                      resolve_validation(family, config.validation, progress=progress)]
+                      config.validation_set(family, progress=progress)]
     checkpoints: dict[tuple[str, int], str] = {}
     to_train = []
     for teacher in filter(trainable, config.teachers):
-        for k in range(config.seeds):
+        for k in config.seed_range:
             if teacher in config.teacher_checkpoints:
                 checkpoints[(teacher, k)] = checkpoint_for(config.teacher_checkpoints[teacher], k)
             else:

@@ -100,11 +100,16 @@ class CompanionStudent(Student):
             return done[2]
         return self.pool.member(self.index).learn(theta, steps)
 
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        return self.pool.member(self.index).act(obs)
+
     def policy(self) -> PolicyFn:
         return self.pool.member(self.index).policy()
 
-    def value_fn(self):
-        return self.pool.member(self.index).value_fn()
+    has_value = True
+
+    def value(self, obs: np.ndarray) -> np.ndarray:
+        return self.pool.member(self.index).value(obs)
 
     @property
     def steps_trained(self) -> int:

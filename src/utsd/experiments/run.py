@@ -1,79 +1,57 @@
 """One training sequence for one student: the loop behind ``utsd run``.
 
 :func:`run_sequence` drives the teacher MDP with a teacher and returns the summary that
-``utsd run`` writes to ``summary.json``; :class:`RunConfig` is the run's configuration, loaded
-from YAML (``configs/*.yaml``) and overridden from the command line.
+``utsd run`` writes to ``summary.json``; :class:`RunConfig` is the run's configuration (the
+shared :class:`~utsd.experiments.protocol.ExperimentProtocol` plus a teacher and a student),
+loaded from YAML (``configs/<domain>/run.yaml``) and overridden from the command line.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import time
-from typing import Any, Callable, Mapping
+from typing import Any, Callable
 
 import numpy as np
 from tqdm.auto import tqdm
 
-from utsd.domains import EnvFamily, make_family
+from utsd.domains import EnvFamily
 from utsd.errors import UTSDError
-from utsd.runtime.config import dataclass_from_mapping, load_yaml_mapping
+from utsd.experiments.protocol import ExperimentProtocol
 from utsd.runtime import derive_seed, prepare_run_dir, setup_process, write_json_atomic
 from utsd.runtime.checkpoint import resolve_checkpoint
 from utsd.runtime.rundir import write_yaml_atomic
-from utsd.students import Student, StudentSpec, make_student, parse_spec
-from utsd.students.sb3 import check_student_backend
+from utsd.students import Student, StudentSpec, check_student, make_student, parse_spec
 from utsd.teacher_mdp import TeacherMDP, TeacherMDPConfig
 from utsd.teachers import Teacher, TeachingContext, Transition, make_teacher
-from utsd.validation.sets import check_validation, resolve_validation
 
 
 @dataclasses.dataclass
-class RunConfig:
-    """Configuration of one ``utsd run``."""
+class RunConfig(ExperimentProtocol):
+    """Configuration of one ``utsd run``: the protocol plus one teacher and one student."""
 
-    domain: str = "bitflip"
-    domain_options: dict[str, Any] = dataclasses.field(default_factory=dict)
     teacher: str = "human"
     teacher_options: dict[str, Any] = dataclasses.field(default_factory=dict)
     student: Any = "ppo"
-    seed: int = 0
-    mdp: dict[str, Any] = dataclasses.field(default_factory=dict)
-    #: Validation set: default, qd, uniform, all, or the path of a validation_set.json.
-    validation: str = "default"
     #: A trainable teacher's checkpoint (``utsd train-teacher --out DIR`` or a checkpoint dir).
     teacher_checkpoint: str | None = None
-    #: Student backend: ``sb3`` (stable-baselines3) or ``batched`` (utsd's own PPO,
-    #: students/batched.py; learns like SB3 PPO or DQN, faster; ppo and dqn only).
+    #: Student backend, a name of :data:`utsd.students.STUDENT_BACKENDS` (``sb3``, ``batched``).
     student_backend: str = "sb3"
-
-    @classmethod
-    def from_mapping(cls, data: Mapping[str, Any], source: str = "config") -> "RunConfig":
-        return dataclass_from_mapping(cls, data, source)
-
-    @classmethod
-    def from_yaml(cls, path: str) -> "RunConfig":
-        return cls.from_mapping(load_yaml_mapping(path), source=path)
 
     def resolve(self) -> "ResolvedRun":
         """Build and validate every part before anything is written or trained."""
-        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
-            raise UTSDError(f"seed={self.seed!r} must be a non-negative integer")
-        family = make_family(self.domain, **self.domain_options)
+        family = self.make_family()
+        self.check(family)
         spec = parse_spec(self.student, family.student_defaults).with_seed(
             derive_seed(self.seed, "student"))
-        mdp = TeacherMDPConfig.from_dict(self.mdp)
-        check_student_backend(family, spec, self.student_backend)
-        check_validation(family, self.validation)
+        check_student(family, spec, self.student_backend)
         teacher = make_teacher(self.teacher, family, **self.teacher_options)
         if self.teacher_checkpoint is not None:
             if not teacher.trainable:
                 raise UTSDError(f"teacher {self.teacher!r} learns nothing, so it takes no "
                                 "checkpoint; use --teacher meta (or another trainable teacher)")
             teacher.load(str(resolve_checkpoint(self.teacher_checkpoint)))
-        return ResolvedRun(self, family, spec, mdp, teacher)
-
-    def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        return ResolvedRun(self, family, spec, self.mdp_config(family), teacher)
 
 
 @dataclasses.dataclass
@@ -189,7 +167,7 @@ def execute_run(config: RunConfig, out: str, overwrite: bool = False,
     resolved = config.resolve()
     out_dir = prepare_run_dir(out, overwrite)
     setup_process()
-    validation_set = resolve_validation(resolved.family, config.validation, progress=progress)
+    validation_set = config.validation_set(resolved.family, progress=progress)
     write_yaml_atomic(out_dir / "config.yaml",
                       {**config.to_dict(), "student": resolved.spec.to_dict(),
                        "mdp": dataclasses.asdict(resolved.mdp)})

@@ -10,17 +10,12 @@ teacher's losses); every ``checkpoint_every`` episodes the teacher is saved to
 switched to it atomically. ``resume`` reloads the newest checkpoint, drops metric rows written
 after it and continues the episode and teacher-step counters.
 
-Parallel collection (``workers`` > 1) needs a teacher that splits acting from learning:
-
-- ``build(validation_size)`` creates its networks;
-- ``policy_state()`` returns picklable weights (+ context) for acting;
-- ``load_policy_state(state, seed)`` turns a fresh teacher in a worker into a pure actor
-  with its own exploration seed;
-- ``episode_record()`` returns the worker's episode as plain data;
-- ``learn_from(records)`` stores the records and updates in the main process.
-
-A batch of ``workers`` episodes then runs in worker processes with the same policy, and the
-teacher learns from all of them before the next batch. Episode e always gets the student seed
+Collection (:meth:`TeacherTrainer.collect`) is serial (one episode in this process; the
+teacher learns in ``end()``), or runs copies of the acting policy (a
+:class:`~utsd.teachers.LearningTeacher`'s ``policy_state``) as jobs of
+:mod:`utsd.experiments.jobs` — one episode per worker process, or lockstep batches of students
+trained together by a population backend — and the teacher learns from all their records
+(``learn_from``) before the next round. Episode e always gets the student seed
 ``derive_seed(seed, "student", e)`` and sequence seed ``derive_seed(seed, "episode", e)``,
 whichever worker runs it.
 """
@@ -33,43 +28,41 @@ import os
 import shutil
 import time
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import torch
 from tqdm.auto import tqdm
 
-from utsd.domains import make_family
 from utsd.domains.base import EnvFamily
 from utsd.errors import UTSDError
+from utsd.experiments.jobs import lockstep_job, sequence_job
+from utsd.experiments.protocol import ExperimentProtocol
 from utsd.experiments.run import run_sequence
 from utsd.runtime import (derive_seed, prepare_run_dir, read_json, setup_process,
                           write_json_atomic, write_text_atomic, write_yaml_atomic)
-from utsd.runtime.config import dataclass_from_mapping, load_yaml_mapping
 from utsd.runtime.checkpoint import CHECKPOINTS, LATEST, resolve_checkpoint
 from utsd.runtime.executor import default_workers, make_executor
-from utsd.students import make_student, parse_spec
+from utsd.students import check_student, make_student
 from utsd.students.population import Population, load_population
 from utsd.teacher_mdp import TeacherMDPConfig
-from utsd.teachers import Teacher, make_teacher
+from utsd.teachers import TEACHERS, LearningTeacher, Teacher, is_trainable, make_teacher
 
-PARALLEL_API = ("build", "policy_state", "load_policy_state", "episode_record", "learn_from")
 TRAINER_STATE = "trainer.json"
 KEEP_CHECKPOINTS = 2
-
-
 TRAIN_BACKENDS = ("auto", "batched", "sb3")
 
 
 def resolve_train_backend(family: EnvFamily, population: Population, backend: str,
                           teacher: Teacher | None = None) -> str:
-    """``auto`` → ``batched`` if ``family`` overrides ``make_population_vec`` (it steps a whole
-    population natively), the teacher can act in lockstep copies, and the population has members
-    the batched backend trains; else ``sb3``. Explicit choices pass through."""
+    """``auto`` → ``batched`` if ``family`` steps a whole population natively
+    (``steps_natively``), the teacher learns (its actors run in lockstep copies), and the
+    population has members the batched backend trains; else ``sb3``. Explicit choices pass
+    through."""
     if backend != "auto":
         return backend
-    if type(family).make_population_vec is EnvFamily.make_population_vec:
+    if not family.steps_natively:
         return "sb3"
-    if teacher is not None and not all(hasattr(teacher, m) for m in PARALLEL_API):
+    if teacher is not None and not isinstance(teacher, LearningTeacher):
         return "sb3"
     try:
         batchable(family, population)
@@ -79,25 +72,20 @@ def resolve_train_backend(family: EnvFamily, population: Population, backend: st
 
 
 @dataclasses.dataclass
-class TrainConfig:
-    """Configuration of ``utsd train-teacher`` (saved as ``DIR/config.yaml``)."""
+class TrainConfig(ExperimentProtocol):
+    """Configuration of ``utsd train-teacher`` (saved as ``DIR/config.yaml``): the protocol
+    (domain, MDP, validation set, training population, seed) plus the teacher and the loop."""
 
-    domain: str = "bitflip"
-    domain_options: dict[str, Any] = dataclasses.field(default_factory=dict)
     teacher: str = "meta"
     teacher_options: dict[str, Any] = dataclasses.field(default_factory=dict)
-    population: str | None = None
-    validation_set: list[Any] | None = None
-    mdp: dict[str, Any] = dataclasses.field(default_factory=dict)
     episodes: int = 320
     workers: int | None = None
     checkpoint_every: int = 10
-    seed: int = 0
     #: "sb3": one SB3 student per episode (serial or in worker processes); "batched": each
     #: round of ``batch_students`` episodes is split into one lockstep batch per worker, whose
     #: students (one sampled spec) the population-batched backend trains together (PPO and DQN
     #: members of the population only); "auto": batched where the family steps a population
-    #: natively (Bit-Flipping), else sb3.
+    #: natively, else sb3.
     student_backend: str = "auto"
     batch_students: int = 16
 
@@ -114,39 +102,19 @@ class TrainConfig:
         if self.workers is not None and (not isinstance(self.workers, int) or self.workers < 1):
             raise UTSDError(f"workers={self.workers!r} must be a positive integer")
 
-    @classmethod
-    def from_mapping(cls, data: Mapping[str, Any], source: str = "config") -> "TrainConfig":
-        return dataclass_from_mapping(cls, data, source)
 
-    def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
-
-
-def _collect_episode(job: dict[str, Any]) -> tuple[dict[str, Any], Any]:
-    """Worker: act with a shipped policy for one whole teacher episode; return (summary,
-    episode record). Module-level so spawned workers can import it."""
-    setup_process()
-    family = make_family(job["domain"], **job["domain_options"])
-    teacher = make_teacher(job["teacher"], family, **job["teacher_options"])
-    teacher.load_policy_state(job["policy_state"], derive_seed(job["episode_seed"], "actions"))
-    teacher.training = True
-    spec = parse_spec(job["spec"])
-    summary = run_sequence(family, teacher, make_student(family, spec),
-                           TeacherMDPConfig.from_dict(job["mdp"]), job["episode_seed"],
-                           validation_set=job["validation_set"],
-                           make_student_fn=lambda s: make_student(family, spec.with_seed(s)))
-    return summary, teacher.episode_record()
+def _one_episode(job: dict[str, Any]) -> list[dict[str, Any]]:
+    """A worker's share of a round without lockstep: one episode (a list, like a lockstep
+    batch's)."""
+    return [sequence_job(job)]
 
 
-def _collect_lockstep_job(job: dict[str, Any]) -> list[tuple[dict[str, Any], Any]]:
-    """Worker: one lockstep batch (``collect_lockstep``) with a shipped policy."""
-    from utsd.experiments.lockstep import collect_lockstep
-
-    setup_process()
-    family = make_family(job["domain"], **job["domain_options"])
-    return collect_lockstep(family, job["teacher"], job["teacher_options"], job["policy_state"],
-                            parse_spec(job["spec"]), job["student_seeds"], job["episode_seeds"],
-                            TeacherMDPConfig.from_dict(job["mdp"]), job["validation_set"])
+def sequence_summary(family: EnvFamily, teacher: Teacher, spec, mdp: TeacherMDPConfig,
+                     seed: int, validation_set: list) -> dict[str, Any]:
+    """One teacher episode in this process (the teacher learns in ``end()``)."""
+    return run_sequence(family, teacher, make_student(family, spec), mdp, seed,
+                        validation_set=validation_set,
+                        make_student_fn=lambda s: make_student(family, spec.with_seed(s)))
 
 
 class TeacherTrainer:
@@ -155,16 +123,16 @@ class TeacherTrainer:
     def __init__(self, config: TrainConfig, out: str | os.PathLike):
         self.config = config
         self.out = Path(out)
-        self.family = make_family(config.domain, **config.domain_options)
+        self.family = config.make_family()
+        config.check(self.family)
         self.population = load_population(self.family, "train", config.population)
-        self.mdp = TeacherMDPConfig.from_dict(config.mdp)
-        self.validation_set = [self.family.validate(t, bounds="any") for t in
-                               (config.validation_set or self.family.default_validation_set())]
-        self.teacher: Teacher = make_teacher(config.teacher, self.family,
-                                             **config.teacher_options)
-        if not self.teacher.trainable:
+        self.mdp = config.mdp_config(self.family)
+        self.validation_set = config.validation_set(self.family)
+        teacher = make_teacher(config.teacher, self.family, **config.teacher_options)
+        if not isinstance(teacher, LearningTeacher):
             raise UTSDError(f"teacher {config.teacher!r} does not learn; train-teacher needs a "
-                            "trainable teacher (meta, single-task, ...)")
+                            f"trainable teacher ({', '.join(trainable_teachers())})")
+        self.teacher: LearningTeacher = teacher
         self.workers = config.workers or default_workers()
         #: The backend in use (``auto`` resolved for this family and population).
         self.backend = resolve_train_backend(self.family, self.population,
@@ -172,10 +140,6 @@ class TeacherTrainer:
         if self.backend == "batched":
             # Each worker trains one lockstep batch of ``batch_students`` students at a time.
             self.population = batchable(self.family, self.population)
-        needs_actors = self.workers > 1 or self.backend == "batched"
-        if needs_actors and not all(hasattr(self.teacher, m) for m in PARALLEL_API):
-            raise UTSDError(f"teacher {config.teacher!r} cannot collect episodes in worker "
-                            "processes; use --workers 1")
         self.episodes_done = 0
         self.teacher_steps = 0
 
@@ -205,7 +169,7 @@ class TeacherTrainer:
             self.teacher_steps = int(state["teacher_steps"])
         except (KeyError, TypeError, ValueError):
             raise UTSDError(f"{ckpt / TRAINER_STATE} is corrupt (no episode counters)") from None
-        if getattr(self.teacher, "policy_only", False) and self.episodes_done < self.config.episodes:
+        if self.teacher.policy_only and self.episodes_done < self.config.episodes:
             raise UTSDError(f"{ckpt} is a policy-only checkpoint (utsd compact): training cannot "
                             f"continue from episode {self.episodes_done} to "
                             f"{self.config.episodes}; keep full checkpoints to train further")
@@ -235,40 +199,64 @@ class TeacherTrainer:
         return target
 
     # ----------------------------------------------------------------- collection
-    def _episode_job(self, episode: int) -> tuple[int, Any, int]:
-        member, spec = self.population.sample(self.config.seed, episode)
-        return member, spec, derive_seed(self.config.seed, "episode", episode)
+    def collect(self, executor) -> tuple[list[int], list[dict[str, Any]]]:
+        """The next round of teacher episodes and their summaries; the teacher has learned from
+        them when this returns.
 
-    def _run_serial(self, episode: int) -> dict[str, Any]:
-        member, spec, seed = self._episode_job(episode)
-        family = self.family
-        summary = run_sequence(family, self.teacher, make_student(family, spec), self.mdp, seed,
-                               validation_set=self.validation_set,
-                               make_student_fn=lambda s: make_student(family, spec.with_seed(s)))
-        return {**summary, "member": member}
+        - serial (one worker, ``sb3``): one episode in this process, the teacher learns in
+          ``end()``;
+        - process pool (``workers`` > 1, ``sb3``): one episode per worker, acted by copies of
+          the shipped policy (:func:`~utsd.experiments.jobs.sequence_job`);
+        - lockstep (``batched``): a round of ``batch_students`` episodes split into one batch
+          per worker, each of one sampled spec whose students train together
+          (:func:`~utsd.experiments.jobs.lockstep_job`), so the teacher learns as often per
+          episode whatever the number of workers.
 
-    def _worker_job(self, state: Any, spec) -> dict[str, Any]:
-        """What a worker needs to act with the shipped policy ``state`` on students of
-        ``spec`` (plain data, picklable)."""
-        return {"domain": self.config.domain, "domain_options": self.config.domain_options,
-                "teacher": self.config.teacher, "teacher_options": self.config.teacher_options,
-                "policy_state": state, "spec": spec.to_dict(), "mdp": self.config.mdp,
-                "validation_set": self.validation_set}
-
-    def _run_parallel(self, executor, episodes: list[int]) -> list[dict[str, Any]]:
+        A round of one job runs in this process.
+        """
+        start = self.episodes_done
+        if self.backend != "batched" and self.workers == 1:
+            member, spec = self.population.sample(self.config.seed, start)
+            summary = sequence_summary(self.family, self.teacher, spec, self.mdp,
+                                       self.episode_seed(start), self.validation_set)
+            return [start], [{**summary, "member": member}]
         self.teacher.build(len(self.validation_set))
         state = self.teacher.policy_state()
+        if self.backend == "batched":
+            batches = self._lockstep_batches(start)
+        else:
+            batches = [[e] for e in range(start, min(self.config.episodes,
+                                                   start + self.workers))]
         jobs, members = [], []
-        for ep in episodes:
-            member, spec, seed = self._episode_job(ep)
-            members.append(member)
-            jobs.append({**self._worker_job(state, spec), "episode_seed": seed})
-        results: list[Any] = [None] * len(jobs)
-        for i, res in executor.map(_collect_episode, jobs):
-            results[i] = res
-        metrics = self.teacher.learn_from([rec for _, rec in results])
-        return [{**summary, "member": m, "teacher_metrics": metrics}
-                for (summary, _), m in zip(results, members)]
+        for episodes in batches:
+            member, spec = self.population.sample(self.config.seed, episodes[0])
+            members.append([member] * len(episodes))
+            job = {"domain": self.config.domain, "domain_options": self.config.domain_options,
+                   "teacher": self.config.teacher, "teacher_options": self.config.teacher_options,
+                   "policy_state": state, "mdp": dataclasses.asdict(self.mdp),
+                   "validation_set": self.validation_set, "student": spec.to_dict()}
+            if self.backend == "batched":
+                job.update(student_seeds=[derive_seed(self.config.seed, "student", e)
+                                          for e in episodes],
+                           episode_seeds=[self.episode_seed(e) for e in episodes])
+            else:
+                job.update(run_seed=self.episode_seed(episodes[0]))
+            jobs.append(job)
+        fn = lockstep_job if self.backend == "batched" else _one_episode
+        if len(jobs) == 1:
+            results = [fn(jobs[0])]
+        else:
+            results = [None] * len(jobs)
+            for i, res in executor.map(fn, jobs):
+                results[i] = res
+        flat = [(summary, m) for res, ms in zip(results, members) for summary, m in zip(res, ms)]
+        metrics = self.teacher.learn_from([summary.pop("episode_record") for summary, _ in flat])
+        episodes = [e for batch in batches for e in batch]
+        return episodes, [{**summary, "member": m, "teacher_metrics": metrics}
+                          for summary, m in flat]
+
+    def episode_seed(self, episode: int) -> int:
+        return derive_seed(self.config.seed, "episode", episode)
 
     def _lockstep_batches(self, start: int) -> list[list[int]]:
         """The next round of ``batch_students`` episodes, split into one lockstep batch per
@@ -276,37 +264,6 @@ class TeacherTrainer:
         episodes = list(range(start, min(self.config.episodes, start + self.config.batch_students)))
         size = -(-len(episodes) // min(self.workers, len(episodes)))
         return [episodes[i:i + size] for i in range(0, len(episodes), size)]
-
-    def _run_lockstep(self, executor, batches: list[list[int]]) -> list[dict[str, Any]]:
-        """A round of lockstep batches (one sampled spec's students each, trained together):
-        in this process with one worker, else one batch per worker process; the teacher then
-        learns from every episode of the round."""
-        from utsd.experiments.lockstep import collect_lockstep
-
-        self.teacher.build(len(self.validation_set))
-        state = self.teacher.policy_state()
-        jobs, members = [], []
-        for episodes in batches:
-            member, spec = self.population.sample(self.config.seed, episodes[0])
-            members.append(member)
-            jobs.append({**self._worker_job(state, spec),
-                         "student_seeds": [derive_seed(self.config.seed, "student", e)
-                                           for e in episodes],
-                         "episode_seeds": [derive_seed(self.config.seed, "episode", e)
-                                           for e in episodes]})
-        if len(jobs) == 1:
-            job = jobs[0]
-            results = [collect_lockstep(
-                self.family, self.config.teacher, self.config.teacher_options, state,
-                parse_spec(job["spec"]), job["student_seeds"], job["episode_seeds"], self.mdp,
-                self.validation_set)]
-        else:
-            results = [None] * len(jobs)
-            for i, res in executor.map(_collect_lockstep_job, jobs):
-                results[i] = res
-        flat = [(summary, rec, m) for res, m in zip(results, members) for summary, rec in res]
-        metrics = self.teacher.learn_from([rec for _, rec, _ in flat])
-        return [{**summary, "member": m, "teacher_metrics": metrics} for summary, _, m in flat]
 
     def _log(self, episode: int, summary: dict[str, Any], wall: float) -> dict[str, Any]:
         self.teacher_steps += summary["sequence_length"]
@@ -341,17 +298,7 @@ class TeacherTrainer:
         with bar, make_executor(self.workers) as executor:
             while self.episodes_done < total:
                 batch_start = time.perf_counter()
-                if self.backend == "batched":
-                    batches = self._lockstep_batches(self.episodes_done)
-                    eps = [e for batch in batches for e in batch]
-                    summaries = self._run_lockstep(executor, batches)
-                elif self.workers == 1:
-                    eps = [self.episodes_done]
-                    summaries = [self._run_serial(self.episodes_done)]
-                else:
-                    eps = list(range(self.episodes_done,
-                                     min(total, self.episodes_done + self.workers)))
-                    summaries = self._run_parallel(executor, eps)
+                eps, summaries = self.collect(executor)
                 wall = (time.perf_counter() - batch_start) / len(eps)
                 for ep, summary in zip(eps, summaries):
                     row = self._log(ep, summary, wall)
@@ -368,22 +315,24 @@ class TeacherTrainer:
                 "checkpoint": str(resolve_checkpoint(self.out))}
 
 
-def batchable(family, population: Population) -> Population:
-    """The members of ``population`` that the population-batched backend can train."""
-    from utsd.students.batched import check_batched_spec
-
+def batchable(family, population: Population, backend: str = "batched") -> Population:
+    """The members of ``population`` that the population backend ``backend`` can train."""
     keep = []
     for spec, weight in zip(population.members, population.weights):
         try:
-            check_batched_spec(family, spec)
+            check_student(family, spec, backend)
         except UTSDError:
             continue
         keep.append((spec, weight))
     if not keep:
-        raise UTSDError(f"population {population.name} has no member the batched backend can "
-                        "train (PPO and DQN only); use --student-backend sb3")
+        raise UTSDError(f"population {population.name} has no member the {backend} backend can "
+                        "train; use --student-backend sb3")
     return Population(population.name + "(batched)", tuple(s for s, _ in keep),
                       tuple(w for _, w in keep))
+
+
+def trainable_teachers() -> list[str]:
+    return [name for name in TEACHERS if is_trainable(name)]
 
 
 def compact_training(out: str | os.PathLike) -> Path | None:
@@ -404,12 +353,12 @@ def compact_training(out: str | os.PathLike) -> Path | None:
     if done < config.episodes:
         raise UTSDError(f"{out}: training stopped at episode {done} of {config.episodes}; "
                         "finish it (--resume) before compacting")
-    family = make_family(config.domain, **config.domain_options)
+    family = config.make_family()
     teacher = make_teacher(config.teacher, family, **config.teacher_options)
     if not teacher.policy_checkpoints:
         return None
     teacher.load(str(ckpt))
-    if getattr(teacher, "policy_only", False):
+    if teacher.policy_only:
         return None
     folder = out / CHECKPOINTS
     target = folder / f"{ckpt.name}-policy"
@@ -426,7 +375,7 @@ def load_train_config(out: str | os.PathLike) -> TrainConfig:
     path = Path(out) / "config.yaml"
     if not path.is_file():
         raise UTSDError(f"--resume: {out} holds no training run (no config.yaml)")
-    return TrainConfig.from_mapping(load_yaml_mapping(path), source=str(path))
+    return TrainConfig.from_yaml(str(path))
 
 
 def train_teacher(config: TrainConfig, out: str | os.PathLike, *, resume: bool = False,

@@ -24,34 +24,26 @@ from typing import Any
 import numpy as np
 from tqdm.auto import tqdm
 
-from utsd.domains import make_family
 from utsd.errors import UTSDError
-from utsd.experiments.run import run_sequence
-from utsd.runtime import (derive_seed, prepare_run_dir, setup_process, write_json_atomic,
-                          write_text_atomic)
+from utsd.experiments.jobs import sequence_job
+from utsd.experiments.protocol import ExperimentProtocol
+from utsd.runtime import derive_seed, prepare_run_dir, write_json_atomic, write_text_atomic
 from utsd.runtime.checkpoint import checkpoint_kind, resolve_checkpoint
 from utsd.runtime.executor import make_executor
-from utsd.students import make_student, parse_spec
 from utsd.students.population import load_population
-from utsd.teacher_mdp import TeacherMDPConfig
 from utsd.teachers import make_teacher
 
 
 @dataclasses.dataclass
-class TransferConfig:
-    """What ``utsd transfer`` runs."""
+class TransferConfig(ExperimentProtocol):
+    """What ``utsd transfer`` runs: the protocol plus a teacher, a population split and the
+    number of seeds per student."""
 
-    domain: str = "bitflip"
-    domain_options: dict[str, Any] = dataclasses.field(default_factory=dict)
     teacher: str | None = None
     teacher_checkpoint: str | None = None
     teacher_options: dict[str, Any] = dataclasses.field(default_factory=dict)
-    population: str | None = None
     students: str = "heldout"
     seeds: int = 5
-    seed: int = 0
-    mdp: dict[str, Any] = dataclasses.field(default_factory=dict)
-    validation_set: list[Any] | None = None
     workers: int | None = None
 
     def resolve_teacher(self) -> str:
@@ -75,22 +67,13 @@ def adaptation_curve(initial: float, scores: list[float], horizon: int) -> list[
 
 def _transfer_job(job: dict[str, Any]) -> dict[str, Any]:
     """One (student, seed) run with a fresh copy of the teacher; module-level for workers."""
-    setup_process()
-    family = make_family(job["domain"], **job["domain_options"])
-    teacher = make_teacher(job["teacher"], family, **job["teacher_options"])
-    if job["checkpoint"] is not None:
-        teacher.load(job["checkpoint"])
-    spec = parse_spec(job["spec"])
-    mdp = TeacherMDPConfig.from_dict(job["mdp"])
-    summary = run_sequence(family, teacher, make_student(family, spec), mdp, job["run_seed"],
-                           validation_set=job["validation_set"],
-                           make_student_fn=lambda s: make_student(family, spec.with_seed(s)))
+    summary = sequence_job(job)
     return {"student": job["label"], "member": job["member"], "seed_index": job["seed_index"],
-            "spec": spec.to_string(), "sequence": summary["sequence"],
+            "spec": summary["student"], "sequence": summary["sequence"],
             "sequence_length": summary["sequence_length"], "terminated": summary["terminated"],
             "validation_scores": summary["validation_scores"],
             "curve": adaptation_curve(summary["initial_test_score"], summary["test_scores"],
-                                      mdp.horizon),
+                                      summary["horizon"]),
             "final_test_score": summary["final_test_score"],
             "wall_seconds": summary["wall_seconds"]}
 
@@ -128,7 +111,8 @@ def run_transfer(config: TransferConfig, out: str | os.PathLike, *, overwrite: b
     if not isinstance(config.seeds, int) or config.seeds < 1:
         raise UTSDError(f"--seeds {config.seeds!r} must be a positive integer")
     teacher_name = config.resolve_teacher()
-    family = make_family(config.domain, **config.domain_options)
+    family = config.make_family()
+    config.check(family)
     probe = make_teacher(teacher_name, family, **config.teacher_options)
     checkpoint = None
     if config.teacher_checkpoint is not None:
@@ -137,9 +121,8 @@ def run_transfer(config: TransferConfig, out: str | os.PathLike, *, overwrite: b
     elif probe.trainable:
         raise UTSDError(f"teacher {teacher_name!r} is trainable: give --teacher-checkpoint")
     population = load_population(family, config.students, config.population)
-    mdp = TeacherMDPConfig.from_dict(config.mdp)
-    validation = [family.validate(t, bounds="any") for t in
-                  (config.validation_set or family.default_validation_set())]
+    mdp = config.mdp_config(family)
+    validation = config.validation_set(family, progress=progress)
     out_dir = prepare_run_dir(out, overwrite)
     jobs = []
     for i, spec in enumerate(population.members):
@@ -148,7 +131,7 @@ def run_transfer(config: TransferConfig, out: str | os.PathLike, *, overwrite: b
                          "teacher": teacher_name, "teacher_options": config.teacher_options,
                          "checkpoint": checkpoint, "member": i, "label": spec.label,
                          "seed_index": s,
-                         "spec": spec.with_seed(derive_seed(config.seed, "transfer", i, s))
+                         "student": spec.with_seed(derive_seed(config.seed, "transfer", i, s))
                          .to_dict(),
                          "run_seed": derive_seed(config.seed, "transfer-run", i, s),
                          "mdp": dataclasses.asdict(mdp), "validation_set": validation})

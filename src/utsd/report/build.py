@@ -14,12 +14,17 @@ from utsd.report import figures
 from utsd.report.aggregate import aggregate, load_runs, rliable_intervals
 from utsd.runtime.rundir import write_json_atomic, write_text_atomic
 
-#: The paper's Bit-Flipping numbers, printed beside ours.
-PAPER = {
-    "bitflip": {"meta": "9.08 ± 0.13", "human": "12", "dr": "12 (never shorter)",
-                "minimax": "12 (never shorter)", "paired": "12 (never shorter)",
-                "plr": "12 (never shorter)", "accel": "12 (never shorter)"},
-}
+def paper_numbers(config: dict[str, Any]) -> dict[str, str]:
+    """The paper's sequence length per teacher for the comparison's domain, printed beside
+    ours (``paper`` in the domain's ``family.yaml``); none for a domain that cannot be built."""
+    from utsd.domains import make_family
+    from utsd.errors import UTSDError
+
+    try:
+        family = make_family(config.get("domain") or "", **(config.get("domain_options") or {}))
+    except UTSDError:
+        return {}
+    return dict(family.defaults().paper)
 
 
 def machine_description() -> dict[str, Any]:
@@ -114,7 +119,7 @@ def build_report(root: str, reps: int = 2000) -> dict[str, Any]:
 
 def render_markdown(results: dict[str, Any]) -> str:
     domain, horizon = results["domain"], results["horizon"]
-    paper = PAPER.get(domain, {})
+    paper = paper_numbers(results.get("config") or {})
     lines = [f"# utsd comparison — {domain}", "",
              f"{results['runs']} runs; horizon H = {horizon}. Per seed the held-out students are "
              "averaged; ± is the sd over seeds. Sequence length = environments until the student "

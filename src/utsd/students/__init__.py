@@ -1,8 +1,19 @@
-"""Students: the Student protocol, specs, and the stable-baselines3 backend."""
+"""Students: the Student protocol, specs, populations and the student backends.
 
+The backends' registry lines are here: ``sb3`` (stable-baselines3, any algorithm) and
+``batched`` (utsd's population-batched PPO and DQN).
+"""
+
+from utsd.students.backends import (STUDENT_BACKENDS, StudentBackend, check_student,
+                                    get_backend, make_student, register_backend)
 from utsd.students.base import Student
-from utsd.students.sb3 import SB3Student, make_student
-from utsd.students.spec import ALGORITHMS, StudentSpec, parse_spec, resolve_algorithm
+from utsd.students.batched import BATCHED_BACKEND
+from utsd.students.sb3 import ALGORITHMS, SB3_BACKEND, SB3Student, resolve_algorithm
+from utsd.students.spec import StudentSpec, parse_spec
 
-__all__ = ["Student", "SB3Student", "make_student", "ALGORITHMS", "StudentSpec", "parse_spec",
-           "resolve_algorithm"]
+register_backend(SB3_BACKEND)
+register_backend(BATCHED_BACKEND)
+
+__all__ = ["Student", "StudentBackend", "STUDENT_BACKENDS", "SB3Student", "check_student",
+           "get_backend", "make_student", "register_backend", "ALGORITHMS", "StudentSpec",
+           "parse_spec", "resolve_algorithm"]

@@ -14,6 +14,7 @@ from typing import Sequence
 
 from utsd.domains.base import EnvFamily
 from utsd.errors import UTSDError
+from utsd.students.backends import StudentBackend
 from utsd.students.batched_core import (BatchedPopulation, BatchedStudent, batched_adam_step,
                                         clip_coefficients)
 from utsd.students.batched_dqn import DQNPopulation, check_dqn_spec
@@ -25,7 +26,7 @@ from utsd.students.spec import StudentSpec
 BATCHED_ALGORITHMS = {"ppo": (PPOPopulation, check_ppo_spec),
                       "dqn": (DQNPopulation, check_dqn_spec)}
 
-__all__ = ["BATCHED_ALGORITHMS", "BatchedPopulation", "BatchedStudent", "DQNPopulation",
+__all__ = ["BATCHED_ALGORITHMS", "BATCHED_BACKEND", "make_batched_student", "BatchedPopulation", "BatchedStudent", "DQNPopulation",
            "PPOPopulation", "batched_adam_step", "check_batched_spec", "clip_coefficients",
            "clipped_surrogate_loss", "gae_advantages", "make_population", "normalize_advantages",
            "towers_forward"]
@@ -45,3 +46,15 @@ def make_population(family: EnvFamily, spec: StudentSpec,
     """A population of students of ``spec``, one per seed."""
     check_batched_spec(family, spec)
     return BATCHED_ALGORITHMS[spec.algo.lower()][0](family, spec, seeds)
+
+
+def make_batched_student(family: EnvFamily, spec: StudentSpec) -> BatchedStudent:
+    """One student of the batched backend: a population of one."""
+    return make_population(family, spec, [spec.seed]).member(0)
+
+
+BATCHED_BACKEND = StudentBackend(
+    "batched", check=check_batched_spec, make_student=make_batched_student,
+    make_population=make_population,
+    description="utsd's population-batched PPO and DQN: learns like SB3's, many students at "
+                "once")

@@ -346,11 +346,16 @@ class BatchedStudent(Student):
         thetas[self.index] = theta
         return int(self.population.learn(thetas, steps)[self.index])
 
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        return self.population.policy(self.index)(obs)
+
     def policy(self) -> PolicyFn:
         return self.population.policy(self.index)
 
-    def value_fn(self):
-        return self.population.value_fn(self.index)
+    has_value = True
+
+    def value(self, obs: np.ndarray) -> np.ndarray:
+        return self.population.value_fn(self.index)(obs)
 
     @property
     def steps_trained(self) -> int:
@@ -358,6 +363,9 @@ class BatchedStudent(Student):
 
     def save(self, path: str) -> None:
         self.population.save_member(self.index, path)
+
+    def load(self, path: str) -> None:
+        self.population.load_member(self.index, path)
 
     def state_fingerprint(self) -> float:
         """Sum of this member's parameters (a cheap check that training changed the weights)."""

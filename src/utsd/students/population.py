@@ -1,7 +1,8 @@
 """Student populations: the training and held-out students of the meta-teacher.
 
-A population file (``configs/populations/<domain>.yaml``) has two lists, ``train`` and
-``heldout``; each entry is a student spec mapping (``algo``, ``net``, ``lr``, ``pretrain``, any
+A population (``configs/<domain>/populations/<name>.yaml``, ``default`` unless a name or YAML
+path is given, or a mapping of the family's :class:`~utsd.domains.defaults.FamilyDefaults`) has
+two lists, ``train`` and ``heldout``; each entry is a student spec mapping (``algo``, ``net``, ``lr``, ``pretrain``, any
 algorithm hyper-parameter) plus an optional sampling ``weight`` (default 1). Missing keys take
 the family's calibrated defaults. Students differ in learning properties (paper §"Meta-teacher
 Training"): algorithm, network size, learning rate and initial ability (pre-training).
@@ -12,12 +13,9 @@ Sampling is seeded: member i of episode e gets the seed ``derive_seed(seed, "stu
 from __future__ import annotations
 
 import dataclasses
-import os
-from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
-import yaml
 
 from utsd.domains.base import EnvFamily
 from utsd.errors import UTSDError
@@ -25,10 +23,8 @@ from utsd.runtime.seeding import derive_seed
 from utsd.students.spec import StudentSpec, spec_from_mapping
 
 SPLITS = ("train", "heldout")
-#: Where ``--population NAME`` is looked up: the working directory's and the source tree's
-#: ``configs/populations``.
-SEARCH_DIRS = (Path("configs/populations"),
-               Path(__file__).resolve().parents[3] / "configs" / "populations")
+#: The population of a domain used when none is named.
+DEFAULT_POPULATION = "default"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -53,20 +49,6 @@ class Population:
         return [m.label for m in self.members]
 
 
-def find_population_file(name_or_path: str, domain: str) -> Path:
-    """A YAML path as given, or ``NAME.yaml`` in the population search directories."""
-    target = name_or_path or domain
-    if target.endswith((".yaml", ".yml")):
-        if not os.path.isfile(target):
-            raise UTSDError(f"population file {target} does not exist")
-        return Path(target)
-    for d in SEARCH_DIRS:
-        if (d / f"{target}.yaml").is_file():
-            return d / f"{target}.yaml"
-    raise UTSDError(f"no population {target!r}: looked for {target}.yaml in "
-                    f"{', '.join(str(d) for d in SEARCH_DIRS)}; pass a YAML path")
-
-
 def _members(entries: Any, family: EnvFamily, where: str) -> tuple[list[StudentSpec], list[float]]:
     if not isinstance(entries, list) or not entries:
         raise UTSDError(f"{where} must be a non-empty list of student specs")
@@ -87,16 +69,14 @@ def _members(entries: Any, family: EnvFamily, where: str) -> tuple[list[StudentS
 
 
 def load_population(family: EnvFamily, split: str, source: str | None = None) -> Population:
-    """The ``split`` ("train" or "heldout") population of ``source`` (a name or YAML path;
-    default: the family's name)."""
+    """The ``split`` ("train" or "heldout") population of ``source`` (a population name of the
+    family's config folder or defaults, or a YAML path; default ``default``)."""
     if split not in SPLITS:
         raise UTSDError(f"unknown population split {split!r}; choose one of: {', '.join(SPLITS)}")
-    path = find_population_file(source or family.name, family.name)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise UTSDError(f"population file {path} is not valid YAML: {exc}") from None
+    name = source or DEFAULT_POPULATION
+    data, where = family.defaults().population(name)
     if not isinstance(data, Mapping) or split not in data:
-        raise UTSDError(f"population file {path} needs a {split!r} list")
-    specs, weights = _members(data[split], family, f"{path}: {split}")
-    return Population(f"{path.stem}:{split}", tuple(specs), tuple(weights))
+        raise UTSDError(f"{where} needs a {split!r} list")
+    specs, weights = _members(data[split], family, f"{where}: {split}")
+    stem = name.rsplit("/", 1)[-1].rsplit(".", 1)[0] if name.endswith((".yaml", ".yml")) else name
+    return Population(f"{stem}:{split}", tuple(specs), tuple(weights))

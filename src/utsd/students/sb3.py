@@ -1,4 +1,7 @@
-"""The stable-baselines3 student backend: any SB3 algorithm behind the Student protocol.
+"""The stable-baselines3 student backend (``sb3``): any SB3 algorithm behind the Student protocol.
+
+The algorithm is a name of :data:`ALGORITHMS` or any SB3-compatible class as ``module:Class``;
+the spec's hyper-parameters are checked against its constructor (:func:`check_sb3_spec`).
 
 One model and one vectorized env live for the whole training sequence. ``learn(θ, steps)`` moves
 every sub-env to θ in place (``set_thetas``), hands the fresh observations to the model and calls
@@ -8,15 +11,83 @@ schedules carry over from task to task, as they do for a student trained on a cu
 
 from __future__ import annotations
 
+import importlib
+import inspect
 from typing import Any
 
 import numpy as np
 import torch
 
-from utsd.domains.base import EnvFamily, PolicyFn, Theta
-from utsd.errors import UTSDError
+from utsd.domains.base import EnvFamily, Theta
+from utsd.errors import UTSDError, unknown_name
+from utsd.students.backends import StudentBackend
 from utsd.students.base import Student
-from utsd.students.spec import StudentSpec, resolve_algorithm
+from utsd.students.spec import OWN_KEYS, StudentSpec
+
+#: Algorithm names the SB3 backend knows; any SB3-compatible class also works as ``module:Class``.
+ALGORITHMS = {
+    "ppo": "stable_baselines3:PPO",
+    "a2c": "stable_baselines3:A2C",
+    "dqn": "stable_baselines3:DQN",
+    "sac": "stable_baselines3:SAC",
+    "td3": "stable_baselines3:TD3",
+    "ddpg": "stable_baselines3:DDPG",
+}
+#: SB3 constructor arguments a spec may not set (utsd owns them).
+RESERVED = {"policy", "env", "seed", "policy_kwargs", "verbose", "device", "tensorboard_log",
+            "_init_setup_model", "learning_rate"}
+
+
+def resolve_algorithm(algo: str) -> type:
+    """Return the SB3 algorithm class for a registry name or ``module:Class``."""
+    target = ALGORITHMS.get(algo.lower()) if ":" not in algo else algo
+    if target is None:
+        raise unknown_name("algorithm", algo, list(ALGORITHMS))
+    module, _, attr = target.partition(":")
+    try:
+        return getattr(importlib.import_module(module), attr)
+    except (ImportError, AttributeError) as exc:
+        raise UTSDError(f"cannot import algorithm {algo!r}: {exc}") from None
+
+
+def algorithm_params(cls: type) -> dict[str, inspect.Parameter]:
+    """The constructor arguments of an SB3 algorithm that a spec may set."""
+    return {k: p for k, p in inspect.signature(cls.__init__).parameters.items()
+            if k not in RESERVED and k != "self" and p.kind is p.POSITIONAL_OR_KEYWORD}
+
+
+def check_sb3_hyper(algo: str, hyper: dict[str, Any]) -> None:
+    """Every key is a constructor argument of ``algo`` of the right type, else
+    :class:`UTSDError` naming it."""
+    params = algorithm_params(resolve_algorithm(algo))
+    for key, val in hyper.items():
+        if key not in params:
+            raise UTSDError(
+                f"unknown student key {key!r} for {algo}; valid keys: "
+                f"{', '.join(sorted(set(OWN_KEYS) | set(params)))}")
+        default = params[key].default
+        # Trust a float annotation over an int default (SB3's DQN: max_grad_norm: float = 10).
+        if "float" in str(params[key].annotation) and isinstance(default, int) \
+                and not isinstance(default, bool):
+            default = float(default)
+        if isinstance(default, bool):
+            ok = isinstance(val, bool)
+        elif isinstance(default, int):
+            ok = isinstance(val, int) and not isinstance(val, bool)
+        elif isinstance(default, float):
+            ok = isinstance(val, (int, float)) and not isinstance(val, bool)
+        elif isinstance(default, str):
+            ok = isinstance(val, str)
+        else:
+            ok = True
+        if not ok:
+            raise UTSDError(f"student key {key}={val!r} for {algo}: expected a "
+                            f"{type(default).__name__} like {default!r}")
+
+
+def check_sb3_spec(family: EnvFamily, spec: StudentSpec) -> None:
+    """Raise :class:`UTSDError` unless the SB3 backend can build ``spec``."""
+    check_sb3_hyper(spec.algo, dict(spec.hyper))
 
 
 class AbsoluteLinearEpsilon:
@@ -40,6 +111,7 @@ class SB3Student(Student):
     def __init__(self, family: EnvFamily, spec: StudentSpec, device: str = "cpu"):
         self.family = family
         self.spec = spec
+        check_sb3_spec(family, spec)
         cls = resolve_algorithm(spec.algo)
         rng = np.random.default_rng(spec.seed)
         # Pre-training draws one Domain-Randomized task per sub-env.
@@ -83,68 +155,40 @@ class SB3Student(Student):
         return int(self.model.num_timesteps)
 
     # ----------------------------------------------------------------- acting
-    def policy(self) -> PolicyFn:
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            actions, _ = self.model.policy.predict(obs, deterministic=True)
+        return actions
+
+    @property
+    def has_value(self) -> bool:
         policy = self.model.policy
+        return hasattr(policy, "predict_values") or hasattr(policy, "q_net")
 
-        def act(obs: np.ndarray) -> np.ndarray:
-            with torch.no_grad():
-                actions, _ = policy.predict(obs, deterministic=True)
-            return actions
-
-        return act
-
-    def value_fn(self):
-        """V(s) (actor-critic) or max_a Q(s, a) (DQN-style) as a batched function, for regret
-        estimates; ``None`` where the algorithm has neither."""
+    def value(self, obs: np.ndarray) -> np.ndarray:
+        """V(s) (actor-critic) or max_a Q(s, a) (DQN-style), for regret estimates."""
         policy = self.model.policy
-        if hasattr(policy, "predict_values"):
-            def value(obs: np.ndarray) -> np.ndarray:
-                with torch.no_grad():
-                    t = policy.obs_to_tensor(obs)[0]
-                    return policy.predict_values(t).cpu().numpy().reshape(-1)
-            return value
-        if hasattr(policy, "q_net"):
-            def value(obs: np.ndarray) -> np.ndarray:
-                with torch.no_grad():
-                    t = policy.obs_to_tensor(obs)[0]
-                    return policy.q_net(t).max(dim=1).values.cpu().numpy().reshape(-1)
-            return value
-        return None
+        if not self.has_value:
+            return super().value(obs)
+        with torch.no_grad():
+            t = policy.obs_to_tensor(obs)[0]
+            out = policy.predict_values(t) if hasattr(policy, "predict_values") \
+                else policy.q_net(t).max(dim=1).values
+        return out.cpu().numpy().reshape(-1)
 
     # ----------------------------------------------------------------- persistence
     def save(self, path: str) -> None:
         self.model.save(path, exclude=["exploration_schedule"])
+
+    def load(self, path: str) -> None:
+        """Load the weights of a model saved by :meth:`save` into this student."""
+        self.model.set_parameters(path, exact_match=True, device=self.model.device)
 
     def state_fingerprint(self) -> float:
         """Sum of all policy parameters (a cheap check that training changed the weights)."""
         return float(sum(p.detach().double().sum() for p in self.model.policy.parameters()))
 
 
-STUDENT_BACKENDS = ("sb3", "batched")
-
-
-def check_student_backend(family: EnvFamily, spec: StudentSpec, backend: str) -> None:
-    """Raise :class:`UTSDError` unless ``backend`` can build ``spec`` for ``family``."""
-    if backend not in STUDENT_BACKENDS:
-        raise UTSDError(f"unknown student backend {backend!r}; choose one of: "
-                        f"{', '.join(STUDENT_BACKENDS)}")
-    if backend == "batched":
-        from utsd.students.batched import check_batched_spec
-
-        check_batched_spec(family, spec)
-
-
-def make_student(family: EnvFamily, spec: StudentSpec, backend: str = "sb3") -> Student:
-    """Build a student for ``family`` from ``spec``.
-
-    ``backend="batched"``: utsd's own population-batched PPO or DQN (students/batched.py),
-    here as a population of one; build one with :func:`~utsd.students.batched.make_population`
-    to train many.
-    """
-    check_student_backend(family, spec, backend)
-    if backend == "batched":
-        from utsd.students.batched import make_population
-
-        return make_population(family, spec, [spec.seed]).member(0)
-    return SB3Student(family, spec)
-
+SB3_BACKEND = StudentBackend(
+    "sb3", check=check_sb3_spec, make_student=SB3Student,
+    description="stable-baselines3: any algorithm (PPO, DQN, A2C, SAC, ...), one student each")

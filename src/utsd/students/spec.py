@@ -1,7 +1,8 @@
 """Student specs: which RL algorithm, network, hyper-parameters, pre-training and seed.
 
 A spec is written on the command line as ``ALGO[:key=value,...]``, e.g.
-``ppo:net=128x128,lr=3e-4,pretrain=5000``, or as a YAML mapping
+``ppo:net=128x128,lr=3e-4,pretrain=5000`` (ALGO may be ``package.module:Class`` of your own
+algorithm, the class name capitalized), or as a YAML mapping
 (``{algo: ppo, net: [128, 128], lr: 3.0e-4, pretrain: 5000}``), or as the path of a YAML file
 holding such a mapping. Our own keys are:
 
@@ -15,57 +16,25 @@ holding such a mapping. Our own keys are:
 ``seed``        the student's seed
 ==============  ==========================================================================
 
-Every other key is a constructor argument of the SB3 algorithm (``n_steps``, ``batch_size``,
-``n_epochs``, ``gamma``, ``train_freq``, ...; aliases ``batch`` and ``epochs``) and is checked
-against that algorithm's signature, so a typo is rejected with a message that names it.
+Every other key is a hyper-parameter of the algorithm (``n_steps``, ``batch_size``, ``n_epochs``,
+``gamma``, ``train_freq``, ...; aliases ``batch`` and ``epochs``). A spec knows no backend: the
+student backend that will train it checks the algorithm and its keys
+(:func:`utsd.students.check_student`; the SB3 backend against the algorithm's constructor), so a
+typo is rejected, by name, before anything is trained.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import importlib
-import inspect
 import os
 from typing import Any, Callable, Mapping
 
 import yaml
 
-from utsd.errors import UTSDError, unknown_name
-
-#: Algorithm names the CLI knows; any SB3-compatible class also works as ``module:Class``.
-ALGORITHMS = {
-    "ppo": "stable_baselines3:PPO",
-    "a2c": "stable_baselines3:A2C",
-    "dqn": "stable_baselines3:DQN",
-    "sac": "stable_baselines3:SAC",
-    "td3": "stable_baselines3:TD3",
-    "ddpg": "stable_baselines3:DDPG",
-}
+from utsd.errors import UTSDError
 
 OWN_KEYS = ("net", "lr", "pretrain", "n_envs", "explore_steps", "seed")
 ALIASES = {"batch": "batch_size", "epochs": "n_epochs", "learning_rate": "lr"}
-#: SB3 constructor arguments a spec may not set (utsd owns them).
-RESERVED = {"policy", "env", "seed", "policy_kwargs", "verbose", "device", "tensorboard_log",
-            "_init_setup_model", "learning_rate"}
-
-
-def resolve_algorithm(algo: str) -> type:
-    """Return the SB3 algorithm class for a registry name or ``module:Class``."""
-    target = ALGORITHMS.get(algo.lower()) if ":" not in algo else algo
-    if target is None:
-        raise unknown_name("algorithm", algo, list(ALGORITHMS))
-    module, _, attr = target.partition(":")
-    try:
-        return getattr(importlib.import_module(module), attr)
-    except (ImportError, AttributeError) as exc:
-        raise UTSDError(f"cannot import algorithm {algo!r}: {exc}") from None
-
-
-def _algorithm_params(cls: type) -> dict[str, inspect.Parameter]:
-    return {k: p for k, p in inspect.signature(cls.__init__).parameters.items()
-            if k not in RESERVED and k != "self" and p.kind is p.POSITIONAL_OR_KEYWORD}
-
-
 @dataclasses.dataclass(frozen=True)
 class StudentSpec:
     """Everything that defines a student before it sees its first task."""
@@ -80,7 +49,8 @@ class StudentSpec:
     hyper: Mapping[str, Any] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        resolve_algorithm(self.algo)
+        if not isinstance(self.algo, str) or not self.algo.strip():
+            raise UTSDError(f"student algo={self.algo!r} must be a name such as ppo, dqn, a2c")
         if not self.net or any((not isinstance(h, int)) or h < 1 for h in self.net):
             raise UTSDError(f"student net={self.net!r}: hidden sizes must be positive integers")
         if not (isinstance(self.lr, (int, float)) and self.lr > 0):
@@ -93,7 +63,6 @@ class StudentSpec:
         if self.explore_steps is not None and (not isinstance(self.explore_steps, int)
                                                or self.explore_steps < 1):
             raise UTSDError(f"student explore_steps={self.explore_steps!r} must be an integer ≥ 1")
-        _check_hyper(self.algo, dict(self.hyper))
 
     def with_seed(self, seed: int) -> "StudentSpec":
         return dataclasses.replace(self, seed=int(seed))
@@ -122,33 +91,6 @@ class StudentSpec:
         """A short human label, e.g. ``ppo-64x64-lr0.001``."""
         lab = f"{self.algo}-{'x'.join(map(str, self.net))}-lr{self.lr:g}"
         return lab + (f"-pre{self.pretrain}" if self.pretrain else "")
-
-
-def _check_hyper(algo: str, hyper: dict[str, Any]) -> None:
-    params = _algorithm_params(resolve_algorithm(algo))
-    for key, val in hyper.items():
-        if key not in params:
-            raise UTSDError(
-                f"unknown student key {key!r} for {algo}; valid keys: "
-                f"{', '.join(sorted(set(OWN_KEYS) | set(params)))}")
-        default = params[key].default
-        # Trust a float annotation over an int default (SB3's DQN: max_grad_norm: float = 10).
-        if "float" in str(params[key].annotation) and isinstance(default, int) \
-                and not isinstance(default, bool):
-            default = float(default)
-        if isinstance(default, bool):
-            ok = isinstance(val, bool)
-        elif isinstance(default, int):
-            ok = isinstance(val, int) and not isinstance(val, bool)
-        elif isinstance(default, float):
-            ok = isinstance(val, (int, float)) and not isinstance(val, bool)
-        elif isinstance(default, str):
-            ok = isinstance(val, str)
-        else:
-            ok = True
-        if not ok:
-            raise UTSDError(f"student key {key}={val!r} for {algo}: expected a "
-                            f"{type(default).__name__} like {default!r}")
 
 
 def _parse_value(key: str, raw: str) -> Any:
@@ -182,7 +124,6 @@ def spec_from_mapping(data: Mapping[str, Any], defaults: Defaults | None = None)
     if "algo" not in data:
         raise UTSDError("student spec needs an 'algo' key (e.g. ppo, dqn, a2c)")
     algo = str(data.pop("algo"))
-    resolve_algorithm(algo)
     if defaults is not None:
         data = {**{ALIASES.get(k, k): v for k, v in defaults(algo).items()},
                 **{ALIASES.get(k, k): v for k, v in data.items()}}
@@ -227,7 +168,7 @@ def parse_spec(text: str | Mapping[str, Any] | StudentSpec,
         return spec_from_mapping(data, defaults)
     algo, _, rest = text.partition(":")
     head = rest.split(":")[0].split(",")[0]
-    if head and "=" not in head and algo.lower() not in ALGORITHMS:  # "module:Class[:k=v]"
+    if head and "=" not in head and head[0].isupper():  # "module:Class[:k=v]"
         cls, _, rest = rest.partition(":")
         algo = f"{algo}:{cls}"
     fields: dict[str, Any] = {"algo": algo}

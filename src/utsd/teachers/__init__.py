@@ -1,13 +1,15 @@
-"""Teachers: one file per algorithm, all behind the :class:`Teacher` protocol."""
+"""Teachers: one file per algorithm, all behind the :class:`Teacher` protocol; their registry
+lines are here."""
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from typing import Any
 
 from utsd.domains.base import EnvFamily
-from utsd.errors import UTSDError, unknown_name
+from utsd.runtime.registry import Registry
 from utsd.teachers.accel import ACCELTeacher
-from utsd.teachers.base import Teacher, TeachingContext, Transition
+from utsd.teachers.base import (LearningTeacher, Teacher, TeachingContext, Transition,
+                                check_learning_teacher)
 from utsd.teachers.dr import DRTeacher
 from utsd.teachers.fixed import FixedTeacher
 from utsd.teachers.minimax import MinimaxTeacher
@@ -17,30 +19,37 @@ from utsd.teachers.plr import PLRTeacher
 from utsd.teachers.single_task import SingleTaskTeacher
 
 #: Teacher factories by name: ``factory(family, **options) -> Teacher``.
-TEACHERS: dict[str, Callable[..., Teacher]] = {
-    "human": FixedTeacher,
-    "fixed": FixedTeacher,
-    "dr": DRTeacher,
-    "minimax": MinimaxTeacher,
-    "paired": PAIREDTeacher,
-    "plr": PLRTeacher,
-    "accel": ACCELTeacher,
-    "meta": PEARLTeacher,
-    "single-task": SingleTaskTeacher,
-}
+TEACHERS: Registry[Teacher] = Registry("teacher")
+TEACHERS.register("human", FixedTeacher)
+TEACHERS.register("fixed", FixedTeacher)
+TEACHERS.register("dr", DRTeacher)
+TEACHERS.register("minimax", MinimaxTeacher)
+TEACHERS.register("paired", PAIREDTeacher)
+TEACHERS.register("plr", PLRTeacher)
+TEACHERS.register("accel", ACCELTeacher)
+TEACHERS.register("meta", PEARLTeacher)
+TEACHERS.register("single-task", SingleTaskTeacher)
+
+
+def register_teacher(name: str, factory: Any) -> None:
+    """Make a teacher available under ``name``; a trainable one is checked against the
+    :class:`LearningTeacher` protocol here, once."""
+    check_learning_teacher(name, factory)
+    TEACHERS.register(name, factory)
+
+
+def is_trainable(name: str) -> bool:
+    """True for teachers that learn across students (trained by ``utsd train-teacher``)."""
+    return bool(getattr(TEACHERS.get(name), "trainable", False))
 
 
 def make_teacher(name: str, family: EnvFamily, **options: Any) -> Teacher:
     """Build a teacher by name; unknown names and options raise :class:`UTSDError`."""
-    if name not in TEACHERS:
-        raise unknown_name("teacher", name, list(TEACHERS))
-    try:
-        teacher = TEACHERS[name](family, **options)
-    except TypeError as exc:
-        raise UTSDError(f"teacher {name!r}: bad option ({exc})") from None
+    check_learning_teacher(name, TEACHERS.get(name))
+    teacher = TEACHERS.make(name, family, **options)
     teacher.name = name
     return teacher
 
 
-__all__ = ["Teacher", "TeachingContext", "Transition", "FixedTeacher", "DRTeacher", "TEACHERS",
-           "make_teacher"]
+__all__ = ["Teacher", "LearningTeacher", "TeachingContext", "Transition", "FixedTeacher",
+           "DRTeacher", "TEACHERS", "is_trainable", "make_teacher", "register_teacher"]

@@ -35,7 +35,7 @@ from torch import nn
 from utsd.domains.base import EnvFamily, Theta
 from utsd.errors import UTSDError
 from utsd.runtime.checkpoint import load_checkpoint, save_checkpoint
-from utsd.teachers.base import Teacher, TeachingContext, Transition
+from utsd.teachers.base import LearningTeacher, TeachingContext, Transition
 
 ADVERSARY_FORMAT = 1
 
@@ -159,10 +159,8 @@ class RunningStd:
         return {"count": self.count, "mean": self.mean, "m2": self.m2}
 
 
-class AdversaryTeacher(Teacher):
+class AdversaryTeacher(LearningTeacher):
     """A teacher whose actions come from a learning adversary; subclasses define its reward."""
-
-    trainable = True
 
     def __init__(self, family: EnvFamily, hidden: Sequence[int] = (32, 32), lr: float = 1e-3,
                  entropy_coef: float = 0.01, eval_episodes: int = 16, seed: int = 0):
@@ -310,7 +308,9 @@ class AdversaryTeacher(Teacher):
                 "optimizer_steps": {str(k): float(v["step"]) for k, v in
                                     self.optimizer.state_dict()["state"].items()}}
 
-    def save(self, directory: str) -> None:
+    def save(self, directory: str, policy_only: bool = False) -> None:
+        """A checkpoint of the policy, its optimizer and the reward statistics; it is small, so
+        there is no separate policy-only form (``policy_only`` is ignored)."""
         if self.policy is None:
             raise UTSDError(f"{self.name}: nothing to save before the first sequence")
         tensors = {f"policy.{k}": v.detach().numpy() for k, v in self.policy.state_dict().items()}

@@ -2,7 +2,9 @@
 
 A teacher is ``begin`` (a new student), ``act`` (the next environment), ``observe`` (the
 resulting teacher-MDP transition) and ``end`` (the sequence is over: learn from it). Teachers that
-learn across students (meta, PAIRED, Minimax) also ``save``/``load``.
+learn across students (meta, single-task, PAIRED, Minimax) implement :class:`LearningTeacher`:
+what ``utsd train-teacher`` needs to collect episodes with copies of the acting policy in worker
+processes or lockstep batches, learn from them, and checkpoint the result.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from utsd.errors import UTSDError
 from utsd.domains.base import EnvFamily, Theta
 from utsd.students.base import Student
 from utsd.teacher_mdp import TeacherMDPConfig
@@ -94,3 +97,68 @@ class Teacher(abc.ABC):
     def extra_summary(self) -> dict[str, Any]:
         """Teacher-specific numbers for ``summary.json`` (e.g. evaluation-only rollouts)."""
         return {}
+
+
+class LearningTeacher(Teacher):
+    """A teacher that learns across students; ``utsd train-teacher`` trains it.
+
+    The training loop builds the networks for the validation-set size (:meth:`build`), ships
+    the acting policy to actors (:meth:`policy_state` → :meth:`load_policy_state` in a fresh
+    copy, each with its own exploration seed), lets each actor design one sequence and return it
+    as plain data (:meth:`episode_record`), and learns from the records in the main process
+    (:meth:`learn_from`). ``training`` is True while it is trained (it explores); a teacher
+    loaded from a policy-only checkpoint (``policy_only``) acts but cannot learn.
+    """
+
+    trainable = True
+    #: True while ``utsd train-teacher`` trains it (it explores and learns in ``end``).
+    training: bool = False
+    #: True once loaded from a policy-only checkpoint: it acts, but learning raises.
+    policy_only: bool = False
+
+    @abc.abstractmethod
+    def build(self, validation_size: int) -> None:
+        """Create the networks for a validation set of ``validation_size`` environments."""
+
+    @abc.abstractmethod
+    def policy_state(self) -> Any:
+        """What an actor needs to act like this teacher (picklable: weights, context)."""
+
+    @abc.abstractmethod
+    def load_policy_state(self, state: Any, seed: int) -> None:
+        """Become an actor with ``state`` and exploration seed ``seed``."""
+
+    @abc.abstractmethod
+    def episode_record(self) -> Any:
+        """The sequence just designed, as plain data for :meth:`learn_from`."""
+
+    @abc.abstractmethod
+    def learn_from(self, records: list[Any]) -> dict[str, float]:
+        """Store the actors' records and update; return the update's metrics."""
+
+    @abc.abstractmethod
+    def save(self, directory: str, policy_only: bool = False) -> None:
+        """Write a checkpoint (safetensors + JSON); ``policy_only`` only where
+        ``policy_checkpoints`` is True."""
+
+    @abc.abstractmethod
+    def load(self, directory: str) -> None:
+        """Restore a checkpoint written by :meth:`save`."""
+
+
+#: Members of :class:`LearningTeacher` a learning teacher must implement.
+LEARNING_API = tuple(sorted(LearningTeacher.__abstractmethods__))
+
+
+def check_learning_teacher(name: str, factory: Any) -> None:
+    """Raise :class:`UTSDError` unless a teacher that says it learns implements every member of
+    :class:`LearningTeacher`."""
+    if not getattr(factory, "trainable", False):
+        return
+    missing = sorted(getattr(factory, "__abstractmethods__", ()))
+    if not isinstance(factory, type) or not issubclass(factory, LearningTeacher):
+        missing = [m for m in LEARNING_API if not callable(getattr(factory, m, None))] or \
+            ["(it must subclass utsd.teachers.LearningTeacher)"]
+    if missing:
+        raise UTSDError(f"teacher {name!r} is trainable but does not implement the "
+                        f"LearningTeacher protocol: missing {', '.join(missing)}")

@@ -109,10 +109,10 @@ def collect_trajectories(student: Student, theta: Theta, episodes: int, seed: in
     its first episode ends (the auto-reset episodes after it are ignored). The student is not
     trained.
     """
-    value_fn = getattr(student, "value_fn", lambda: None)()
-    if value_fn is None:
+    if not student.has_value:
         raise UTSDError(f"student {student.spec.to_string()} has no value function; regret "
                         "estimates need V(s) or Q(s, a)")
+    value_fn = student.value
     if episodes < 1:
         raise UTSDError(f"regret episodes={episodes} must be ≥ 1")
     vec = student.family.make_vec([theta] * episodes, seed=seed)

@@ -25,7 +25,7 @@ import torch
 from utsd.domains.base import EnvFamily
 from utsd.errors import UTSDError
 from utsd.runtime.checkpoint import load_checkpoint, save_checkpoint
-from utsd.teachers.base import Teacher, TeachingContext, Transition
+from utsd.teachers.base import LearningTeacher, TeachingContext, Transition
 from utsd.teachers.replay import ReplayBuffer
 from utsd.teachers.sac_heads import (SAC, SACConfig, load_module_arrays, load_optimizer_arrays,
                                      module_arrays, optimizer_arrays)
@@ -52,7 +52,7 @@ def to_batch(rows: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
     return {k: torch.as_tensor(v) for k, v in rows.items()}
 
 
-class SingleTaskTeacher(Teacher):
+class SingleTaskTeacher(LearningTeacher):
     """SAC teacher without latent context (discrete head for Discrete θ actions, tanh-Gaussian
     head for Box)."""
 

@@ -29,7 +29,6 @@ if TYPE_CHECKING:
     from ribs.archives import GridArchive
 from utsd.errors import UTSDError
 from utsd.runtime.seeding import derive_seed
-from utsd.validation.references import DEFAULT_REFERENCES
 
 
 @dataclass(frozen=True)
@@ -42,7 +41,7 @@ class QDConfig:
     grid: tuple[int, ...] | None = None  # archive cells per measure (None: 10 per measure)
     sigma: float = 0.25                # Gaussian emitter step, as a fraction of each θ range
     episodes: int = 30                 # evaluation episodes per θ and reference policy
-    references: tuple[str, ...] = DEFAULT_REFERENCES  # SPEC@STEPS reference students
+    references: tuple[str, ...] = ()   # SPEC@STEPS reference students (): the domain's
     chunk: int = 1000                  # steps per Domain-Randomized task when training them
     eval_seed: int = 2024              # root of the per-θ evaluation seeds
 
@@ -59,6 +58,18 @@ class QDConfig:
         if self.grid is not None:
             object.__setattr__(self, "grid", tuple(int(g) for g in self.grid))
         object.__setattr__(self, "references", tuple(str(r) for r in self.references))
+
+    def for_family(self, family: EnvFamily) -> "QDConfig":
+        """This config with the domain's reference students (``family.defaults().references``)
+        where it names none."""
+        if self.references:
+            return self
+        refs = tuple(family.defaults().references)
+        if not refs:
+            raise UTSDError(f"{family.name}: no reference students for the QD validation set; "
+                            "give them (SPEC@STEPS) or list them under references in the "
+                            "domain's family.yaml")
+        return dataclasses.replace(self, references=refs)
 
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)

@@ -21,11 +21,6 @@ from utsd.errors import UTSDError
 from utsd.runtime.seeding import derive_seed
 from utsd.students import make_student, parse_spec
 
-#: Default reference population: novice to competent PPO and DQN students on Bit-Flipping
-#: scale (see docs/architecture.md, "QD validation set").
-DEFAULT_REFERENCES = ("ppo@0", "ppo@4000", "ppo@16000", "dqn@2000", "dqn@8000")
-
-
 @dataclass(frozen=True)
 class ReferenceSpec:
     """One reference policy: a student spec string and its training amount."""

@@ -197,7 +197,7 @@ def build_validation_set(family: EnvFamily, method: str = "qd", config: QDConfig
     """
     if method not in METHODS:
         raise unknown_name("validation method", method, METHODS)
-    config = config or QDConfig()
+    config = (config or QDConfig()).for_family(family)
     make_archive(family, config.grid, seed)  # a grid that does not fit the measures fails here
     # uniform and all are fixed by the family: fail on a bad family before training anything
     if method == "all":
@@ -280,7 +280,7 @@ def cached_validation_set(family: EnvFamily, method: str = "qd", config: QDConfi
     A cache file that does not load (corrupt, or written by an older format) is rebuilt: the
     cache holds derived data only.
     """
-    config = config or QDConfig()
+    config = (config or QDConfig()).for_family(family)
     folder = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     path = folder / f"{family.name}-{method}-{cache_key(family, method, config, seed)}.json"
     if path.exists():
@@ -299,21 +299,35 @@ def check_validation(family: EnvFamily, value: Any) -> None:
     Names are checked against the family (``all`` needs integer θ); a path is loaded and
     checked, so a corrupt or mismatched file fails here. ``qd`` is only built when used.
     """
+    if isinstance(value, (list, tuple)):
+        explicit_thetas(family, value)
+        return
     if not isinstance(value, str):
-        raise UTSDError(f"validation={value!r} must be default, qd, uniform, all or a path")
+        raise UTSDError(f"validation={value!r} must be default, qd, uniform, all, a path or a "
+                        "list of θ")
     if value == "all":
         all_thetas(family)
     elif value not in ("default", "qd", "uniform"):
         resolve_validation(family, value)
 
 
-def resolve_validation(family: EnvFamily, value: str, cache_dir: str | os.PathLike | None = None,
+def explicit_thetas(family: EnvFamily, thetas: Any) -> list[Theta]:
+    """A validation set given as a list of θ, each checked against the family."""
+    if not thetas:
+        raise UTSDError("the validation set is empty")
+    return [family.validate(t, bounds="any") for t in thetas]
+
+
+def resolve_validation(family: EnvFamily, value: Any, cache_dir: str | os.PathLike | None = None,
                        progress: bool = False) -> list[Theta]:
-    """θ of a run's ``validation`` setting: ``default``, ``qd``, ``uniform``, ``all`` or a path.
+    """θ of a run's ``validation`` setting: ``default``, ``qd``, ``uniform``, ``all``, a path
+    or a list of θ.
 
     ``qd`` uses the default builder config and seed 0, so every run of a family shares one
     cached set; ``uniform`` has the default size K; a path loads ``validation_set.json``.
     """
+    if isinstance(value, (list, tuple)):
+        return explicit_thetas(family, value)
     value = str(value)
     if value == "default":
         return family.default_validation_set()

@@ -1,9 +1,9 @@
-# The full Bit-Flipping protocol: configs/compare_bitflip.yaml's teachers plus the single-task
+# The full Bit-Flipping protocol: configs/bitflip/compare.yaml's teachers plus the single-task
 # ablation, with every learning teacher (Minimax, PAIRED, single-task, meta) trained here, per
 # seed, for 320 episodes on the training population (one lockstep batch of 16 students at a
 # time in one process, so two trainings run side by side on a 2-core machine):
 #
-#   utsd compare --config configs/compare_bitflip_full.yaml --workers 2 --out results/compare-bitflip-full
+#   utsd compare --config configs/bitflip/compare_full.yaml --workers 2 --out results/compare-bitflip-full
 #
 # and, after an interruption, the same command with --resume. A comparison may be built in
 # steps (`--teachers minimax,paired --seeds 3`, then more teachers or seeds with --resume):

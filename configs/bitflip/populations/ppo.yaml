@@ -1,6 +1,6 @@
-# The PPO members of configs/populations/bitflip.yaml, with the same held-out students.
+# The PPO members of configs/bitflip/populations/default.yaml, with the same held-out students.
 # The meta-teacher runs in docs/results.md were trained on these four students (the batched
-# backend then trained PPO only); `--population bitflip_ppo` reproduces them exactly.
+# backend then trained PPO only); `--population ppo` reproduces them exactly.
 train:
   - {algo: ppo}                          # 64x64, lr 1e-3
   - {algo: ppo, net: [32, 32]}

@@ -1,5 +1,5 @@
-# `utsd compare --config configs/compare_bitflip.yaml --out DIR`: the paper's Bit-Flipping
-# comparison. Every teacher meets the same held-out students (configs/populations/bitflip.yaml)
+# `utsd compare --config configs/bitflip/compare.yaml --out DIR`: the paper's Bit-Flipping
+# comparison. Every teacher meets the same held-out students (configs/bitflip/populations/default.yaml)
 # on the same protocol: H = 12 environments, 5,000 student steps each.
 domain: bitflip
 teachers: [human, dr, minimax, paired, plr, accel, single-task, meta]

@@ -1,0 +1,32 @@
+# Bit-Flipping's calibrated settings (docs/results.md, "Bit-Flipping calibration"); every
+# generic layer of utsd reads them through `BitFlipFamily().defaults()`, and a config or a
+# flag overrides them.
+
+# The teacher MDP: B = 5,000 student steps per environment and H = 12 environments (paper
+# §"Bit-Flipping Domain"); competent when every validation score is >= 1 - epsilon.
+mdp:
+  budget: 5000
+  horizon: 12
+  epsilon: 0.05
+  eval_episodes: 100
+
+# Student settings per algorithm; a student spec's own keys override them.
+students:
+  ppo: {net: [64, 64], lr: 1.0e-3, n_envs: 8, n_steps: 64, batch_size: 128, n_epochs: 10}
+  dqn: {net: [64, 64], lr: 1.0e-3, n_envs: 1, train_freq: 1, target_update_interval: 250,
+        learning_starts: 100, explore_steps: 6000, exploration_final_eps: 0.05}
+  a2c: {net: [64, 64], lr: 1.0e-3, n_envs: 8}
+
+# Reference policies of the QD validation set (SPEC@STEPS): novice to competent PPO and DQN
+# students (docs/architecture.md, "QD validation set").
+references: ["ppo@0", "ppo@4000", "ppo@16000", "dqn@2000", "dqn@8000"]
+
+# The paper's sequence lengths (Table/Figure 4), printed beside ours by `utsd report`.
+paper:
+  meta: "9.08 ± 0.13"
+  human: "12"
+  dr: "12 (never shorter)"
+  minimax: "12 (never shorter)"
+  paired: "12 (never shorter)"
+  plr: "12 (never shorter)"
+  accel: "12 (never shorter)"

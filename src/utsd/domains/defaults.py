@@ -1,0 +1,127 @@
+"""A domain's calibrated settings, kept with the domain and read by every generic layer.
+
+Everything that is calibrated for one domain — the teacher MDP's budget B, horizon H and ε, the
+student settings per algorithm, the reference students of the QD validation set, the training and
+held-out populations, the paper's numbers for the report — lives in the domain's config folder
+``configs/<domain>/`` (``family.yaml``, ``populations/*.yaml``, experiment configs) or in a
+:class:`FamilyDefaults` that the family builds in code. No generic layer has a default of its
+own for any of these: they ask ``family.defaults()``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from pathlib import Path
+from typing import Any, Mapping
+
+from utsd.errors import UTSDError
+
+#: Where a domain's config folder ``<root>/<domain>/`` is looked up: the working directory's
+#: ``configs`` first, then the source tree's.
+CONFIG_ROOTS = (Path("configs"), Path(__file__).resolve().parents[3] / "configs")
+FAMILY_FILE = "family.yaml"
+KEYS = ("mdp", "students", "references", "paper", "populations")
+
+
+def find_config_dir(domain: str) -> Path | None:
+    """The first ``<root>/<domain>/`` folder of :data:`CONFIG_ROOTS` that exists."""
+    for root in CONFIG_ROOTS:
+        if (root / domain).is_dir():
+            return root / domain
+    return None
+
+
+@dataclasses.dataclass(frozen=True)
+class FamilyDefaults:
+    """The calibrated settings of one domain.
+
+    - ``mdp``: teacher-MDP settings (``budget``, ``horizon``, ``epsilon``, ``eval_episodes``...);
+    - ``students``: per algorithm, the spec keys a student spec does not set;
+    - ``references``: ``SPEC@STEPS`` reference students of the QD validation set;
+    - ``paper``: per teacher, the paper's sequence length, printed beside ours;
+    - ``populations``: named populations (``{train: [...], heldout: [...]}``) given in code;
+      ``config_dir/populations/NAME.yaml`` holds the others;
+    - ``config_dir``: the domain's config folder, if it has one.
+    """
+
+    mdp: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    students: Mapping[str, Mapping[str, Any]] = dataclasses.field(default_factory=dict)
+    references: tuple[str, ...] = ()
+    paper: Mapping[str, str] = dataclasses.field(default_factory=dict)
+    populations: Mapping[str, Mapping[str, Any]] = dataclasses.field(default_factory=dict)
+    config_dir: Path | None = None
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any], source: str,
+                     config_dir: Path | None = None) -> "FamilyDefaults":
+        unknown = sorted(set(data) - set(KEYS))
+        if unknown:
+            raise UTSDError(f"{source}: unknown key(s) {', '.join(unknown)}; valid keys: "
+                            f"{', '.join(KEYS)}")
+        for key in ("mdp", "students", "paper", "populations"):
+            if not isinstance(data.get(key) or {}, Mapping):
+                raise UTSDError(f"{source}: {key} must be a mapping")
+        students = data.get("students") or {}
+        for algo, keys in students.items():
+            if not isinstance(keys, Mapping):
+                raise UTSDError(f"{source}: students.{algo} must be a mapping of spec keys")
+        refs = data.get("references") or ()
+        if isinstance(refs, str) or not all(isinstance(r, str) for r in refs):
+            raise UTSDError(f"{source}: references must be a list of SPEC@STEPS strings")
+        return cls(mdp=dict(data.get("mdp") or {}),
+                   students={str(k).lower(): dict(v) for k, v in students.items()},
+                   references=tuple(refs), paper=dict(data.get("paper") or {}),
+                   populations=dict(data.get("populations") or {}), config_dir=config_dir)
+
+    @classmethod
+    def from_folder(cls, config_dir: Path | None) -> "FamilyDefaults":
+        """The settings in ``config_dir/family.yaml`` (none if the folder or file is absent)."""
+        if config_dir is None or not (config_dir / FAMILY_FILE).is_file():
+            return cls(config_dir=config_dir)
+        from utsd.runtime.config import load_yaml_mapping
+
+        path = config_dir / FAMILY_FILE
+        return cls.from_mapping(load_yaml_mapping(path, "domain settings"), str(path), config_dir)
+
+    def student_defaults(self, algo: str) -> dict[str, Any]:
+        return dict(self.students.get(algo.lower(), {}))
+
+    def population(self, name: str) -> tuple[Mapping[str, Any], str]:
+        """(the population mapping, where it came from) of a population name or YAML path."""
+        if name.endswith((".yaml", ".yml")):
+            return _load_population_file(Path(name)), name
+        if name in self.populations:
+            return self.populations[name], f"population {name!r}"
+        looked = []
+        if self.config_dir is not None:
+            path = self.config_dir / "populations" / f"{name}.yaml"
+            if path.is_file():
+                return _load_population_file(path), str(path)
+            looked.append(str(path))
+        known = sorted(set(self.populations) | set(self.population_names_on_disk()))
+        raise UTSDError(f"no population {name!r}" + (f" (looked for {looked[0]})" if looked else "")
+                        + (f"; known: {', '.join(known)}" if known else "")
+                        + "; pass a YAML path")
+
+    def population_names_on_disk(self) -> list[str]:
+        folder = self.config_dir / "populations" if self.config_dir else None
+        if folder is None or not folder.is_dir():
+            return []
+        return sorted(p.stem for p in folder.glob("*.yaml"))
+
+    def config_file(self, name: str) -> Path:
+        """``config_dir/name`` (an experiment config kept with the domain), which must exist."""
+        path = self.config_dir / name if self.config_dir else None
+        if path is None or not path.is_file():
+            raise UTSDError(f"this domain has no {name} in its config folder "
+                            f"({self.config_dir or 'none'})")
+        return path
+
+
+def _load_population_file(path: Path) -> Mapping[str, Any]:
+    from utsd.runtime.config import load_yaml_mapping
+
+    if not os.path.isfile(path):
+        raise UTSDError(f"population file {path} does not exist")
+    return load_yaml_mapping(path, "population file")

@@ -1,0 +1,100 @@
+"""The one worker entry point: a job description in (plain data), a summary out.
+
+Every experiment runs its sequences through :func:`sequence_job`, in this process or in a worker
+of any executor: ``utsd compare``'s runs, ``utsd transfer``'s, and the episodes that
+``utsd train-teacher`` collects with a shipped policy. :func:`lockstep_job` is its lockstep form
+(one sampled spec's students trained together by a batched population).
+
+A job is a mapping with
+
+- ``domain``, ``domain_options``; ``mdp`` (teacher-MDP settings over the domain's), and
+  ``validation_set`` (a list of θ as JSON values);
+- ``teacher``, ``teacher_options``, and either ``checkpoint`` (a trained teacher's directory),
+  or ``policy_state`` (an actor of a teacher in training: it explores with its own seed and the
+  result carries its ``episode_record``), or neither (a teacher that does not learn);
+- ``student`` (a full spec mapping, seed included), ``student_backend`` (default ``sb3``);
+- ``run_seed``; optionally ``out``, a run directory that gets ``steps.jsonl`` (one row per
+  teacher step, as it happens) and ``summary.json`` (written atomically, last).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from typing import Any
+
+from utsd.domains import make_family
+from utsd.runtime import derive_seed, setup_process, write_json_atomic
+from utsd.students import make_student, parse_spec
+from utsd.teacher_mdp import TeacherMDPConfig
+from utsd.teachers import Teacher, make_teacher
+
+#: Keys of a job copied into nothing but the summary (bookkeeping of the caller).
+SUMMARY_EXTRAS = "summary_extras"
+
+
+def job_teacher(job: dict[str, Any], family) -> Teacher:
+    """The job's teacher: loaded from its checkpoint, an actor of a shipped policy, or new."""
+    teacher = make_teacher(job["teacher"], family, **job.get("teacher_options", {}))
+    if job.get("checkpoint"):
+        teacher.load(job["checkpoint"])
+    elif job.get("policy_state") is not None:
+        teacher.load_policy_state(job["policy_state"], derive_seed(job["run_seed"], "actions"))
+        teacher.training = True
+    return teacher
+
+
+def sequence_job(job: dict[str, Any]) -> dict[str, Any]:
+    """Run one training sequence as the job describes; return its summary (with
+    ``episode_record`` for an actor of a shipped policy). Module-level so that spawned workers
+    can import it."""
+    from utsd.experiments.run import run_sequence
+
+    setup_process()
+    family = make_family(job["domain"], **job.get("domain_options", {}))
+    teacher = job_teacher(job, family)
+    spec = parse_spec(job["student"], family.student_defaults)
+    backend = job.get("student_backend", "sb3")
+    mdp = TeacherMDPConfig.for_family(family, job.get("mdp"))
+    out = job.get("out")
+    log = None
+    if out:
+        os.makedirs(out, exist_ok=True)
+        log = open(os.path.join(out, "steps.jsonl"), "w")
+
+    def on_step(row: dict[str, Any]) -> None:
+        if log is not None:
+            log.write(json.dumps(row) + "\n")
+            log.flush()
+
+    try:
+        summary = run_sequence(
+            family, teacher, make_student(family, spec, backend), mdp, job["run_seed"],
+            validation_set=job["validation_set"],
+            make_student_fn=lambda s: make_student(family, spec.with_seed(s), backend),
+            on_step=on_step)
+    finally:
+        if log is not None:
+            log.close()
+    summary.update(job.get(SUMMARY_EXTRAS) or {})
+    if out:
+        write_json_atomic(os.path.join(out, "summary.json"), summary)
+    if job.get("policy_state") is not None:
+        summary["episode_record"] = teacher.episode_record()
+    return summary
+
+
+def lockstep_job(job: dict[str, Any]) -> list[dict[str, Any]]:
+    """One lockstep batch: a teacher episode per seed of ``student_seeds`` (with
+    ``episode_seeds``), all students of the job's spec trained together; each summary carries
+    its ``episode_record``."""
+    from utsd.experiments.lockstep import collect_lockstep
+
+    setup_process()
+    family = make_family(job["domain"], **job.get("domain_options", {}))
+    results = collect_lockstep(
+        family, job["teacher"], job.get("teacher_options", {}), job["policy_state"],
+        parse_spec(job["student"], family.student_defaults), job["student_seeds"],
+        job["episode_seeds"], TeacherMDPConfig.for_family(family, job.get("mdp")),
+        job["validation_set"])
+    return [{**summary, "episode_record": record} for summary, record in results]
