@@ -63,8 +63,10 @@ def parse_sequences(text: str, extra: list[str]) -> dict[str, list[int] | None]:
     out: dict[str, list[int] | None] = {}
     for name in filter(None, (s.strip() for s in text.split(","))):
         if name not in SEQUENCES:
-            sys.exit(f"error: unknown sequence {name!r}; known: {', '.join(SEQUENCES)} "
-                     "(or add one with --sequence NAME=m1-m2-...)")
+            sys.exit(
+                f"error: unknown sequence {name!r}; known: {', '.join(SEQUENCES)} "
+                "(or add one with --sequence NAME=m1-m2-...)"
+            )
         out[name] = SEQUENCES[name]
     for item in extra:
         name, _, ms = item.partition("=")
@@ -98,12 +100,19 @@ def run_one(job: dict[str, Any]) -> dict[str, Any]:
         res = student.rollout(tests, job["episodes"], EVAL_SEED)
         scores.append(family.score(res).tolist())
         successes.append(res.successes.mean(axis=1).tolist())
-    return {"name": job["name"], "seed": job["seed"], "sequence": seq, "spec": spec.to_string(),
-            "scores": scores, "successes": successes, "wall_s": time.perf_counter() - t0}
+    return {
+        "name": job["name"],
+        "seed": job["seed"],
+        "sequence": seq,
+        "spec": spec.to_string(),
+        "scores": scores,
+        "successes": successes,
+        "wall_s": time.perf_counter() - t0,
+    }
 
 
 def summarize(runs: list[dict[str, Any]], threshold: float) -> dict[str, Any]:
-    final = np.array([r["scores"][-1] for r in runs])      # seeds × m
+    final = np.array([r["scores"][-1] for r in runs])  # seeds × m
     final_succ = np.array([r["successes"][-1] for r in runs])
     first = []
     for r in runs:
@@ -122,38 +131,69 @@ def summarize(runs: list[dict[str, Any]], threshold: float) -> dict[str, Any]:
 
 
 def print_table(summary: dict[str, dict[str, Any]], threshold: float) -> None:
-    head = (f"| sequence | tasks | min over m, per seed | score m=12 | success m=12 | "
-            f"mean all m | mastered (≥{threshold:g}) | first mastered at task | s/run |")
+    head = (
+        f"| sequence | tasks | min over m, per seed | score m=12 | success m=12 | "
+        f"mean all m | mastered (≥{threshold:g}) | first mastered at task | s/run |"
+    )
     print(head)
     print("|" + "---|" * 9)
     for name, s in summary.items():
         mins = " ".join(f"{v:.2f}" for v in s["min_over_m"])
         first = " ".join("-" if f is None else str(f) for f in s["first_mastered_task"])
-        print(f"| {name} | {s['tasks']} | {mins} | {s['score_m12']:.2f} | "
-              f"{s['success_m12']:.2f} | {s['mean_all_m']:.2f} | {s['mastered']:.2f} | "
-              f"{first} | {s['wall_s_per_run']:.1f} |")
+        print(
+            f"| {name} | {s['tasks']} | {mins} | {s['score_m12']:.2f} | "
+            f"{s['success_m12']:.2f} | {s['mean_all_m']:.2f} | {s['mastered']:.2f} | "
+            f"{first} | {s['wall_s_per_run']:.1f} |"
+        )
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--seeds", type=parse_seeds, default=parse_seeds("5"),
-                    help="number of seeds (0..N-1) or a comma list such as 3,7 or 7, (default 5)")
-    ap.add_argument("--student", "--algo", dest="student", default="ppo",
-                    help="student spec, e.g. ppo or dqn or ppo:lr=3e-4 (default ppo; the "
-                         "family's calibrated defaults fill in the rest)")
-    ap.add_argument("--sequences", default=DEFAULT_SEQUENCES,
-                    help=f"comma list of named sequences (default {DEFAULT_SEQUENCES}); "
-                         f"known: {', '.join(SEQUENCES)}")
-    ap.add_argument("--sequence", action="append", default=[], metavar="NAME=m1-m2-...",
-                    help="add a custom sequence (repeatable)")
+    ap = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument(
+        "--seeds",
+        type=parse_seeds,
+        default=parse_seeds("5"),
+        help="number of seeds (0..N-1) or a comma list such as 3,7 or 7, (default 5)",
+    )
+    ap.add_argument(
+        "--student",
+        "--algo",
+        dest="student",
+        default="ppo",
+        help="student spec, e.g. ppo or dqn or ppo:lr=3e-4 (default ppo; the "
+        "family's calibrated defaults fill in the rest)",
+    )
+    ap.add_argument(
+        "--sequences",
+        default=DEFAULT_SEQUENCES,
+        help=f"comma list of named sequences (default {DEFAULT_SEQUENCES}); "
+        f"known: {', '.join(SEQUENCES)}",
+    )
+    ap.add_argument(
+        "--sequence",
+        action="append",
+        default=[],
+        metavar="NAME=m1-m2-...",
+        help="add a custom sequence (repeatable)",
+    )
     ap.add_argument("--episodes", type=int, default=100, help="test episodes per m (100)")
     ap.add_argument("--budget", type=int, default=5000, help="student steps per task (5000)")
     ap.add_argument("--horizon", type=int, default=12, help="tasks in the DR sequence (12)")
-    ap.add_argument("--threshold", type=float, default=0.95,
-                    help="'mastered' = normalized score ≥ this on every m (0.95)")
-    ap.add_argument("--family-opt", action="append", default=[], metavar="KEY=VALUE",
-                    help="BitFlipFamily option, e.g. rest_bits=random (repeatable)")
+    ap.add_argument(
+        "--threshold",
+        type=float,
+        default=0.95,
+        help="'mastered' = normalized score ≥ this on every m (0.95)",
+    )
+    ap.add_argument(
+        "--family-opt",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="BitFlipFamily option, e.g. rest_bits=random (repeatable)",
+    )
     ap.add_argument("--workers", type=int, default=1, help="parallel processes (1)")
     ap.add_argument("--out", help="write all per-task scores and the summary as JSON here")
     args = ap.parse_args(argv)
@@ -172,42 +212,72 @@ def main(argv: list[str] | None = None) -> int:
     from utsd.domains import make_family
     from utsd.errors import UTSDError
     from utsd.students import parse_spec
+
     try:
         fam = make_family("bitflip", **family_opts)
         spec_str = parse_spec(args.student, fam.student_defaults).to_string()
     except UTSDError as exc:
         sys.exit(f"error: {exc}")
-    print(f"student: {spec_str}\nfamily options: {family_opts or 'defaults'}; "
-          f"budget {args.budget}/task; {args.episodes} test episodes per m; "
-          f"seeds {args.seeds}", flush=True)
+    print(
+        f"student: {spec_str}\nfamily options: {family_opts or 'defaults'}; "
+        f"budget {args.budget}/task; {args.episodes} test episodes per m; "
+        f"seeds {args.seeds}",
+        flush=True,
+    )
 
-    jobs = [{"name": name, "sequence": seq, "seed": seed, "student": args.student,
-             "family_opts": family_opts, "budget": args.budget, "episodes": args.episodes,
-             "horizon": args.horizon}
-            for name, seq in sequences.items() for seed in args.seeds]
+    jobs = [
+        {
+            "name": name,
+            "sequence": seq,
+            "seed": seed,
+            "student": args.student,
+            "family_opts": family_opts,
+            "budget": args.budget,
+            "episodes": args.episodes,
+            "horizon": args.horizon,
+        }
+        for name, seq in sequences.items()
+        for seed in args.seeds
+    ]
     t0 = time.perf_counter()
     runs: list[dict[str, Any]] = []
     if args.workers > 1:
         with mp.get_context("spawn").Pool(args.workers) as pool:
             for r in pool.imap(run_one, jobs):
                 runs.append(r)
-                print(f"  {r['name']:>8} seed {r['seed']}: min over m "
-                      f"{min(r['scores'][-1]):.2f} ({r['wall_s']:.0f}s)", flush=True)
+                print(
+                    f"  {r['name']:>8} seed {r['seed']}: min over m "
+                    f"{min(r['scores'][-1]):.2f} ({r['wall_s']:.0f}s)",
+                    flush=True,
+                )
     else:
         for job in jobs:
             r = run_one(job)
             runs.append(r)
-            print(f"  {r['name']:>8} seed {r['seed']}: min over m "
-                  f"{min(r['scores'][-1]):.2f} ({r['wall_s']:.0f}s)", flush=True)
-    summary = {name: summarize([r for r in runs if r["name"] == name], args.threshold)
-               for name in sequences}
+            print(
+                f"  {r['name']:>8} seed {r['seed']}: min over m "
+                f"{min(r['scores'][-1]):.2f} ({r['wall_s']:.0f}s)",
+                flush=True,
+            )
+    summary = {
+        name: summarize([r for r in runs if r["name"] == name], args.threshold)
+        for name in sequences
+    }
     print()
     print_table(summary, args.threshold)
     print(f"\ntotal wall time {time.perf_counter() - t0:.0f}s")
     if args.out:
         with open(args.out, "w") as fh:
-            json.dump({"args": {k: v for k, v in vars(args).items()}, "student": spec_str,
-                       "summary": summary, "runs": runs}, fh, indent=1)
+            json.dump(
+                {
+                    "args": {k: v for k, v in vars(args).items()},
+                    "student": spec_str,
+                    "summary": summary,
+                    "runs": runs,
+                },
+                fh,
+                indent=1,
+            )
     return 0
 
 

@@ -18,8 +18,11 @@ import numpy as np
 
 
 def load_rows(directory: Path) -> list[dict]:
-    return [json.loads(line) for line in (directory / "metrics.jsonl").read_text().splitlines()
-            if line.strip()]
+    return [
+        json.loads(line)
+        for line in (directory / "metrics.jsonl").read_text().splitlines()
+        if line.strip()
+    ]
 
 
 def summarize(rows: list[dict]) -> str:
@@ -28,8 +31,10 @@ def summarize(rows: list[dict]) -> str:
     comp = np.mean([r["terminated"] for r in rows])
     test = np.mean([r["final_test_score"] for r in rows])
     ent = np.mean([r.get("entropy", np.nan) for r in rows])
-    return (f"return {ret:7.2f}  length {length:5.2f}  competent {comp:4.2f}  "
-            f"final test {test:5.3f}  entropy {ent:4.2f}")
+    return (
+        f"return {ret:7.2f}  length {length:5.2f}  competent {comp:4.2f}  "
+        f"final test {test:5.3f}  entropy {ent:4.2f}"
+    )
 
 
 def main() -> None:
@@ -40,7 +45,7 @@ def main() -> None:
     rows = sorted(load_rows(args.directory), key=lambda r: r["episode"])
     print(f"{len(rows)} episodes, {rows[-1]['teacher_steps'] if rows else 0} teacher steps")
     for start in range(0, len(rows), args.window):
-        chunk = rows[start:start + args.window]
+        chunk = rows[start : start + args.window]
         print(f"episodes {start:4d}-{start + len(chunk) - 1:4d}: {summarize(chunk)}")
     by_algo: dict[str, list[dict]] = defaultdict(list)
     for r in rows:
@@ -49,12 +54,14 @@ def main() -> None:
         print(f"{algo:>4} ({len(chunk):3d} episodes): {summarize(chunk)}")
     # wall_seconds is per episode (a parallel batch's wall time divided by its size).
     print(f"wall time of the episodes: {sum(r['wall_seconds'] for r in rows) / 60:.1f} min")
-    last = rows[-min(len(rows), args.window):]
+    last = rows[-min(len(rows), args.window) :]
     print("last sequences:")
     for r in last:
-        print(f"  {r['student']:<28} {r['sequence']} "
-              f"({'competent' if r['terminated'] else 'not competent'}, test "
-              f"{r['final_test_score']:.3f})")
+        print(
+            f"  {r['student']:<28} {r['sequence']} "
+            f"({'competent' if r['terminated'] else 'not competent'}, test "
+            f"{r['final_test_score']:.3f})"
+        )
 
 
 if __name__ == "__main__":

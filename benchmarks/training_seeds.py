@@ -27,16 +27,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("dirs", nargs="+", help="comparison directories, one per training seed")
     ap.add_argument("--teacher", default="meta")
     ap.add_argument("--only", default="", help="keep held-out students whose spec contains this")
-    ap.add_argument("--exclude", default="", help="drop held-out students whose spec contains "
-                    "this (e.g. dqn)")
+    ap.add_argument(
+        "--exclude", default="", help="drop held-out students whose spec contains this (e.g. dqn)"
+    )
     args = ap.parse_args(argv)
     per_dir, per_student = [], defaultdict(list)
     print(f"teacher {args.teacher}")
     print(f"{'comparison':40s} {'runs':>4s} {'length':>14s} {'final test':>16s} {'competent':>9s}")
     for d in args.dirs:
-        runs = [r for r in load_runs(d) if r["teacher"] == args.teacher
-                and args.only in r["student"]
-                and not (args.exclude and args.exclude in r["student"])]
+        runs = [
+            r
+            for r in load_runs(d)
+            if r["teacher"] == args.teacher
+            and args.only in r["student"]
+            and not (args.exclude and args.exclude in r["student"])
+        ]
         if not runs:
             print(f"{d}: no runs of {args.teacher}", file=sys.stderr)
             return 2
@@ -45,19 +50,27 @@ def main(argv: list[str] | None = None) -> int:
         competent = np.mean([bool(r.get("terminated")) for r in runs])
         per_dir.append((lengths.mean(), finals.mean()))
         for r in runs:
-            per_student[re.sub(r",seed=\d+", "", r["student"])].append((r["sequence_length"], r["final_test_score"]))
-        print(f"{d:40s} {len(runs):4d} {lengths.mean():6.2f} ± {lengths.std(ddof=1):5.2f} "
-              f"{finals.mean():7.3f} ± {finals.std(ddof=1):5.3f} {competent:9.0%}")
+            per_student[re.sub(r",seed=\d+", "", r["student"])].append(
+                (r["sequence_length"], r["final_test_score"])
+            )
+        print(
+            f"{d:40s} {len(runs):4d} {lengths.mean():6.2f} ± {lengths.std(ddof=1):5.2f} "
+            f"{finals.mean():7.3f} ± {finals.std(ddof=1):5.3f} {competent:9.0%}"
+        )
     means = np.array(per_dir)
     sd = means.std(axis=0, ddof=1) if len(means) > 1 else np.zeros(2)
-    print(f"\nover {len(means)} training seeds (mean ± sd of the per-seed means): "
-          f"length {means[:, 0].mean():.2f} ± {sd[0]:.2f}, "
-          f"final test {means[:, 1].mean():.3f} ± {sd[1]:.3f}")
+    print(
+        f"\nover {len(means)} training seeds (mean ± sd of the per-seed means): "
+        f"length {means[:, 0].mean():.2f} ± {sd[0]:.2f}, "
+        f"final test {means[:, 1].mean():.3f} ± {sd[1]:.3f}"
+    )
     print("\nper held-out student (all runs of all training seeds):")
     for student, rows in sorted(per_student.items()):
         arr = np.array(rows, dtype=float)
-        print(f"  {student}\n    n={len(arr):3d}  length {arr[:, 0].mean():5.2f}  "
-              f"final test {arr[:, 1].mean():.3f}")
+        print(
+            f"  {student}\n    n={len(arr):3d}  length {arr[:, 0].mean():5.2f}  "
+            f"final test {arr[:, 1].mean():.3f}"
+        )
     return 0
 
 

@@ -46,29 +46,42 @@ def parse_seeds(text: str) -> list[int]:
 
 def run_one(teacher_name: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
     family = make_family(args.domain)
-    spec = parse_spec(args.student, family.student_defaults).with_seed(
-        derive_seed(seed, "student"))
-    config = TeacherMDPConfig(budget=args.budget, horizon=args.horizon,
-                              eval_episodes=args.eval_episodes)
+    spec = parse_spec(args.student, family.student_defaults).with_seed(derive_seed(seed, "student"))
+    config = TeacherMDPConfig(
+        budget=args.budget, horizon=args.horizon, eval_episodes=args.eval_episodes
+    )
     teacher = make_teacher(teacher_name, family)
     if teacher_name in args.checkpoints:
         teacher.load(args.checkpoints[teacher_name])
     student = make_student(family, spec)
-    return run_sequence(family, teacher, student, config, seed,
-                        make_student_fn=lambda s: make_student(family, spec.with_seed(s)))
+    return run_sequence(
+        family,
+        teacher,
+        student,
+        config,
+        seed,
+        make_student_fn=lambda s: make_student(family, spec.with_seed(s)),
+    )
 
 
 def summarize(rows: list[dict[str, Any]]) -> dict[str, float]:
     lengths = np.array([r["sequence_length"] for r in rows], dtype=float)
     tests = np.array([r["final_test_score"] for r in rows], dtype=float)
-    sd = (lambda x: float(x.std(ddof=1)) if len(x) > 1 else 0.0)
-    return {"n": len(rows), "length_mean": float(lengths.mean()), "length_sd": sd(lengths),
-            "test_mean": float(tests.mean()), "test_sd": sd(tests),
-            "competent": int(sum(r["terminated"] for r in rows)),
-            "eval_rollouts": float(np.mean([r.get("evaluation_only_rollouts", 0) for r in rows])),
-            "antagonist_steps": float(np.mean([r.get("antagonist_sequence_steps", 0)
-                                               for r in rows])),
-            "wall": float(np.mean([r["wall_seconds"] for r in rows]))}
+
+    def sd(x):
+        return float(x.std(ddof=1)) if len(x) > 1 else 0.0
+
+    return {
+        "n": len(rows),
+        "length_mean": float(lengths.mean()),
+        "length_sd": sd(lengths),
+        "test_mean": float(tests.mean()),
+        "test_sd": sd(tests),
+        "competent": int(sum(r["terminated"] for r in rows)),
+        "eval_rollouts": float(np.mean([r.get("evaluation_only_rollouts", 0) for r in rows])),
+        "antagonist_steps": float(np.mean([r.get("antagonist_sequence_steps", 0) for r in rows])),
+        "wall": float(np.mean([r["wall_seconds"] for r in rows])),
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -80,8 +93,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--budget", type=int, default=5000)
     p.add_argument("--horizon", type=int, default=12)
     p.add_argument("--eval-episodes", type=int, default=100)
-    p.add_argument("--checkpoint", action="append", default=[], metavar="NAME=DIR",
-                   help="load a trained adversary for teacher NAME")
+    p.add_argument(
+        "--checkpoint",
+        action="append",
+        default=[],
+        metavar="NAME=DIR",
+        help="load a trained adversary for teacher NAME",
+    )
     p.add_argument("--out", required=True, help="directory for one JSON per (teacher, seed)")
     args = p.parse_args(argv)
     args.checkpoints = dict(c.split("=", 1) for c in args.checkpoint)
@@ -100,17 +118,24 @@ def main(argv: list[str] | None = None) -> int:
             summary = run_one(name, seed, args)
             write_json_atomic(path, summary)
             results[name].append(summary)
-            print(f"{name:>8} seed {seed}: length {summary['sequence_length']:>2}, test "
-                  f"{summary['final_test_score']:.3f}, sequence {summary['sequence']}, "
-                  f"{time.perf_counter() - start:.0f} s", flush=True)
+            print(
+                f"{name:>8} seed {seed}: length {summary['sequence_length']:>2}, test "
+                f"{summary['final_test_score']:.3f}, sequence {summary['sequence']}, "
+                f"{time.perf_counter() - start:.0f} s",
+                flush=True,
+            )
     print()
-    print(f"{'teacher':>8}  {'n':>2}  {'length':>12}  {'final test':>13}  {'competent':>9}  "
-          f"{'eval-only':>9}  {'antag. steps':>12}  {'s/run':>5}")
+    print(
+        f"{'teacher':>8}  {'n':>2}  {'length':>12}  {'final test':>13}  {'competent':>9}  "
+        f"{'eval-only':>9}  {'antag. steps':>12}  {'s/run':>5}"
+    )
     for name in teachers:
         s = summarize(results[name])
-        print(f"{name:>8}  {s['n']:>2}  {s['length_mean']:>5.2f} ± {s['length_sd']:<4.2f}  "
-              f"{s['test_mean']:>6.3f} ± {s['test_sd']:<5.3f}  {s['competent']:>4}/{s['n']:<4}  "
-              f"{s['eval_rollouts']:>9.1f}  {s['antagonist_steps']:>12.0f}  {s['wall']:>5.0f}")
+        print(
+            f"{name:>8}  {s['n']:>2}  {s['length_mean']:>5.2f} ± {s['length_sd']:<4.2f}  "
+            f"{s['test_mean']:>6.3f} ± {s['test_sd']:<5.3f}  {s['competent']:>4}/{s['n']:<4}  "
+            f"{s['eval_rollouts']:>9.1f}  {s['antagonist_steps']:>12.0f}  {s['wall']:>5.0f}"
+        )
     return 0
 
 

@@ -45,14 +45,21 @@ def snapshot_scores(family, specs, budget, stages, episodes, sets, log):
         for done in range(max(stages) + 1):
             if done in stages:
                 test = student.evaluate(family.test_set(), episodes, TEST_SEED)
-                row = {"student": f"{text}#{seed}", "tasks": done,
-                       "steps": student.steps_trained, "test": float(test.mean())}
+                row = {
+                    "student": f"{text}#{seed}",
+                    "tasks": done,
+                    "steps": student.steps_trained,
+                    "test": float(test.mean()),
+                }
                 for name, vset in sets.items():
-                    row[name] = float(student.evaluate(vset.thetas, episodes,
-                                                       VALIDATION_SEED).mean())
+                    row[name] = float(
+                        student.evaluate(vset.thetas, episodes, VALIDATION_SEED).mean()
+                    )
                 rows.append(row)
-                log(f"  {row['student']:>8} after {done:>2} tasks: test {row['test']:.3f}  "
-                    + "  ".join(f"{n} {row[n]:.3f}" for n in sets))
+                log(
+                    f"  {row['student']:>8} after {done:>2} tasks: test {row['test']:.3f}  "
+                    + "  ".join(f"{n} {row[n]:.3f}" for n in sets)
+                )
             if done < len(human) and done < max(stages):
                 student.learn(human[done], budget)
     return rows
@@ -61,55 +68,83 @@ def snapshot_scores(family, specs, budget, stages, episodes, sets, log):
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seed", type=int, default=0, help="seed of the validation-set build")
-    ap.add_argument("--students", default="ppo#0,ppo#1,dqn#0,dqn#1",
-                    help="comma-separated SPEC#SEED students (SPEC without commas)")
+    ap.add_argument(
+        "--students",
+        default="ppo#0,ppo#1,dqn#0,dqn#1",
+        help="comma-separated SPEC#SEED students (SPEC without commas)",
+    )
     ap.add_argument("--budget", type=int, default=1500, help="student steps per task")
-    ap.add_argument("--stages", default="0,2,4,6,9,12",
-                    help="snapshot after this many tasks of the human sequence")
+    ap.add_argument(
+        "--stages",
+        default="0,2,4,6,9,12",
+        help="snapshot after this many tasks of the human sequence",
+    )
     ap.add_argument("--episodes", type=int, default=100, help="evaluation episodes per θ")
     ap.add_argument("--size", type=int, default=QDConfig.size, help="K of the QD set")
-    ap.add_argument("--reference", action="append", metavar="SPEC@STEPS",
-                    help="reference student (repeatable; default: the builder's)")
+    ap.add_argument(
+        "--reference",
+        action="append",
+        metavar="SPEC@STEPS",
+        help="reference student (repeatable; default: the builder's)",
+    )
     ap.add_argument("--out", help="write the sets, snapshots and correlations as JSON")
     args = ap.parse_args(argv)
     sys.stdout.reconfigure(line_buffering=True)  # show progress when piped to a file
     setup_process()
     start = time.perf_counter()
     family = make_family("bitflip")
-    config = QDConfig(size=args.size, **({"references": tuple(args.reference)}
-                                         if args.reference else {}))
-    policies = train_references(family, parse_references(config.references), args.seed,
-                                config.chunk)
+    config = QDConfig(
+        size=args.size, **({"references": tuple(args.reference)} if args.reference else {})
+    )
+    policies = train_references(
+        family, parse_references(config.references), args.seed, config.chunk
+    )
     sets = {"qd": build_validation_set(family, "qd", config, args.seed, policies=policies)}
     uniform_config = QDConfig(size=len(sets["qd"].thetas), references=config.references)
-    sets["uniform"] = build_validation_set(family, "uniform", uniform_config, args.seed,
-                                           policies=policies)
+    sets["uniform"] = build_validation_set(
+        family, "uniform", uniform_config, args.seed, policies=policies
+    )
     sets["all"] = build_validation_set(family, "all", config, args.seed, policies=policies)
-    print(f"validation sets (bitflip, seed {args.seed}, references "
-          f"{' '.join(config.references)}, {time.perf_counter() - start:.0f} s):")
+    print(
+        f"validation sets (bitflip, seed {args.seed}, references "
+        f"{' '.join(config.references)}, {time.perf_counter() - start:.0f} s):"
+    )
     print(f"{'method':>8} {'size':>4} {'coverage':>8} {'QD-score':>8}  θ")
     for name, vset in sets.items():
-        print(f"{name:>8} {len(vset.thetas):>4} {vset.coverage:>8.3f} {vset.qd_score:>8.3f}  "
-              f"{[family.theta_to_json(t) for t in vset.thetas]}")
+        print(
+            f"{name:>8} {len(vset.thetas):>4} {vset.coverage:>8.3f} {vset.qd_score:>8.3f}  "
+            f"{[family.theta_to_json(t) for t in vset.thetas]}"
+        )
     arc = sets["qd"].archive
-    print(f"QD archive: {len(arc['thetas'])} elites {arc['thetas']}, coverage "
-          f"{arc['coverage']:.3f}, QD-score {arc['qd_score']:.3f}, "
-          f"{arc['unique_evaluations']} distinct θ evaluated")
-    print("per iteration (coverage / QD-score): " + ", ".join(
-        f"{h['iteration']}: {h['coverage']:.2f}/{h['qd_score']:.2f}" for h in arc["history"]
-        if h["iteration"] in (1, 2, 3, 5, 10, 20, len(arc["history"]))))
+    print(
+        f"QD archive: {len(arc['thetas'])} elites {arc['thetas']}, coverage "
+        f"{arc['coverage']:.3f}, QD-score {arc['qd_score']:.3f}, "
+        f"{arc['unique_evaluations']} distinct θ evaluated"
+    )
+    print(
+        "per iteration (coverage / QD-score): "
+        + ", ".join(
+            f"{h['iteration']}: {h['coverage']:.2f}/{h['qd_score']:.2f}"
+            for h in arc["history"]
+            if h["iteration"] in (1, 2, 3, 5, 10, 20, len(arc["history"]))
+        )
+    )
 
     specs = []
     for item in args.students.split(","):
         text, _, seed = item.partition("#")
         specs.append((text, int(seed or 0)))
     stages = sorted({int(s) for s in args.stages.split(",")})
-    print(f"\nsnapshots: {len(specs)} students × {len(stages)} stages {stages} along the human "
-          f"sequence, budget {args.budget}")
+    print(
+        f"\nsnapshots: {len(specs)} students × {len(stages)} stages {stages} along the human "
+        f"sequence, budget {args.budget}"
+    )
     rows = snapshot_scores(family, specs, args.budget, stages, args.episodes, sets, print)
     test = np.array([r["test"] for r in rows])
-    print(f"\npredicting the mean test score over {len(rows)} snapshots "
-          f"(test range {test.min():.3f}..{test.max():.3f}):")
+    print(
+        f"\npredicting the mean test score over {len(rows)} snapshots "
+        f"(test range {test.min():.3f}..{test.max():.3f}):"
+    )
     print(f"{'method':>8} {'size':>4} {'Pearson r':>9} {'Spearman ρ':>10} {'mean |val−test|':>15}")
     table = {}
     for name, vset in sets.items():
@@ -117,15 +152,26 @@ def main(argv: list[str] | None = None) -> int:
         pearson = float(stats.pearsonr(val, test)[0])
         spearman = float(stats.spearmanr(val, test)[0])
         gap = float(np.abs(val - test).mean())
-        table[name] = {"size": len(vset.thetas), "pearson": pearson, "spearman": spearman,
-                       "mean_abs_gap": gap}
+        table[name] = {
+            "size": len(vset.thetas),
+            "pearson": pearson,
+            "spearman": spearman,
+            "mean_abs_gap": gap,
+        }
         print(f"{name:>8} {len(vset.thetas):>4} {pearson:>9.3f} {spearman:>10.3f} {gap:>15.3f}")
     print(f"total {time.perf_counter() - start:.0f} s")
     if args.out:
         with open(args.out, "w") as fh:
-            json.dump({"sets": {n: v.to_json(family) for n, v in sets.items()},
-                       "snapshots": rows, "correlations": table, "args": vars(args)}, fh,
-                      indent=2)
+            json.dump(
+                {
+                    "sets": {n: v.to_json(family) for n, v in sets.items()},
+                    "snapshots": rows,
+                    "correlations": table,
+                    "args": vars(args),
+                },
+                fh,
+                indent=2,
+            )
     return 0
 
 

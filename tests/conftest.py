@@ -14,8 +14,10 @@ def bitflip():
 
 def perfect_policy(n_bits: int = 12):
     """Flip the first bit where current and target differ (obs = current ‖ target ‖ xor)."""
+
     def act(obs: np.ndarray) -> np.ndarray:
-        return np.argmax(obs[:, 2 * n_bits:3 * n_bits], axis=1)
+        return np.argmax(obs[:, 2 * n_bits : 3 * n_bits], axis=1)
+
     return act
 
 
@@ -24,11 +26,13 @@ def random_policy(n_bits: int = 12, seed: int = 0):
 
     def act(obs: np.ndarray) -> np.ndarray:
         return rng.integers(0, n_bits, size=obs.shape[0])
+
     return act
 
 
-def sb3_and_batched_final_scores(algo: str, seeds: int = 10, tasks: int = 4,
-                                 steps: int = 5000) -> tuple[list[float], list[float]]:
+def sb3_and_batched_final_scores(
+    algo: str, seeds: int = 10, tasks: int = 4, steps: int = 5000
+) -> tuple[list[float], list[float]]:
     """Mean final test scores of ``seeds`` students of the family's calibrated ``algo``
     trained on m = 1..``tasks`` (``steps`` each): SB3 students one by one, and one batched
     population of the same seeds."""

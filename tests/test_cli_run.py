@@ -5,8 +5,17 @@ from click.testing import CliRunner
 
 from utsd.cli import main
 
-FAST = ["--budget", "64", "--horizon", "3", "--eval-episodes", "5", "--no-progress",
-        "--student", "ppo:n_envs=2,n_steps=32,batch_size=32,n_epochs=1"]
+FAST = [
+    "--budget",
+    "64",
+    "--horizon",
+    "3",
+    "--eval-episodes",
+    "5",
+    "--no-progress",
+    "--student",
+    "ppo:n_envs=2,n_steps=32,batch_size=32,n_epochs=1",
+]
 
 
 def invoke(*args):
@@ -21,12 +30,23 @@ def test_every_command_has_help():
 
 def test_run_human_writes_summary_and_config(tmp_path):
     out = tmp_path / "run"
-    res = invoke("run", "--domain", "bitflip", "--teacher", "human", "--seed", "3",
-                 "--out", str(out), *FAST)
+    res = invoke(
+        "run", "--domain", "bitflip", "--teacher", "human", "--seed", "3", "--out", str(out), *FAST
+    )
     assert res.exit_code == 0, res.output
     summary = json.loads((out / "summary.json").read_text())
-    for key in ("domain", "teacher", "student", "seed", "sequence", "sequence_length",
-                "validation_scores", "test_scores", "final_test_score", "wall_seconds"):
+    for key in (
+        "domain",
+        "teacher",
+        "student",
+        "seed",
+        "sequence",
+        "sequence_length",
+        "validation_scores",
+        "test_scores",
+        "final_test_score",
+        "wall_seconds",
+    ):
         assert key in summary
     assert summary["teacher"] == "human" and summary["sequence"] == [1, 2, 3]
     assert summary["sequence_length"] == 3 and len(summary["test_scores"]) == 3
@@ -78,10 +98,26 @@ def test_errors_are_one_line(tmp_path):
 
 def test_config_file_and_bad_key(tmp_path):
     cfg = tmp_path / "c.yaml"
-    cfg.write_text(yaml.safe_dump({"domain": "bitflip", "teacher": "human", "seed": 1,
-                                   "mdp": {"budget": 64, "horizon": 2, "eval_episodes": 5}}))
-    res = invoke("run", "--config", str(cfg), "--out", str(tmp_path / "r"), "--no-progress",
-                 "--student", "ppo:n_envs=2,n_steps=32,batch_size=32,n_epochs=1")
+    cfg.write_text(
+        yaml.safe_dump(
+            {
+                "domain": "bitflip",
+                "teacher": "human",
+                "seed": 1,
+                "mdp": {"budget": 64, "horizon": 2, "eval_episodes": 5},
+            }
+        )
+    )
+    res = invoke(
+        "run",
+        "--config",
+        str(cfg),
+        "--out",
+        str(tmp_path / "r"),
+        "--no-progress",
+        "--student",
+        "ppo:n_envs=2,n_steps=32,batch_size=32,n_epochs=1",
+    )
     assert res.exit_code == 0, res.output
     assert json.loads((tmp_path / "r" / "summary.json").read_text())["sequence"] == [1, 2]
     cfg.write_text(yaml.safe_dump({"domian": "bitflip"}))

@@ -14,8 +14,23 @@ from utsd.cli import main
 from utsd.report.aggregate import adaptation_curve, aggregate, load_runs, rliable_intervals
 
 STUDENTS = "ppo:n_envs=2,n_steps=32,batch_size=32,n_epochs=1;a2c:n_envs=2"
-TINY = ["--teachers", "human,dr", "--seeds", "1", "--students", STUDENTS, "--budget", "64",
-        "--horizon", "2", "--eval-episodes", "5", "--workers", "1", "--no-progress"]
+TINY = [
+    "--teachers",
+    "human,dr",
+    "--seeds",
+    "1",
+    "--students",
+    STUDENTS,
+    "--budget",
+    "64",
+    "--horizon",
+    "2",
+    "--eval-episodes",
+    "5",
+    "--workers",
+    "1",
+    "--no-progress",
+]
 
 
 def summaries(root):
@@ -41,7 +56,8 @@ def test_compare_writes_results_report_and_figures(tmp_path):
     runs = load_runs(str(out))
     human = [r for r in runs if r["teacher"] == "human"]
     assert results["teachers"]["human"]["final_test_mean"] == pytest.approx(
-        np.mean([r["final_test_score"] for r in human]))
+        np.mean([r["final_test_score"] for r in human])
+    )
     assert results["teachers"]["human"]["typical_sequence"] == [1, 2]
     again = CliRunner().invoke(main, ["report", str(out)])
     assert again.exit_code == 0, again.output
@@ -70,8 +86,9 @@ def test_resume_after_kill_does_not_redo_finished_runs(tmp_path):
     assert len(after) == 4
     for path, mtime in done.items():
         assert after[path] == mtime  # finished runs were not redone
-    res = CliRunner().invoke(main, ["compare", *TINY[:-1], "--budget", "32", "--out", str(out),
-                                    "--resume"])
+    res = CliRunner().invoke(
+        main, ["compare", *TINY[:-1], "--budget", "32", "--out", str(out), "--resume"]
+    )
     assert res.exit_code == 2 and "different config" in res.output
     # a teacher can be added to a finished comparison; the earlier runs stay as they are
     added = list(TINY)
@@ -80,8 +97,11 @@ def test_resume_after_kill_does_not_redo_finished_runs(tmp_path):
     assert res.exit_code == 0, res.output
     final = summaries(out)
     assert len(final) == 6 and all(final[p] == m for p, m in after.items())
-    assert set(json.loads((out / "results.json").read_text())["teachers"]) == {"human", "dr",
-                                                                                "fixed"}
+    assert set(json.loads((out / "results.json").read_text())["teachers"]) == {
+        "human",
+        "dr",
+        "fixed",
+    }
     # a held-out student can be appended; a changed or reordered list is refused
     added[5] = STUDENTS + ";ppo:net=8x8,n_envs=2,n_steps=32,batch_size=32,n_epochs=1"
     res = CliRunner().invoke(main, ["compare", *added, "--out", str(out), "--resume"])
@@ -104,8 +124,18 @@ def test_resume_after_kill_does_not_redo_finished_runs(tmp_path):
     assert res.exit_code == 2 and "different config" in res.output
     # a teacher already compared keeps its options, even ones it was run without
     added[3] = "2"
-    res = CliRunner().invoke(main, ["compare", *added, "--teacher-option", "fixed.sequence=[2, 1]",
-                                    "--out", str(out), "--resume"])
+    res = CliRunner().invoke(
+        main,
+        [
+            "compare",
+            *added,
+            "--teacher-option",
+            "fixed.sequence=[2, 1]",
+            "--out",
+            str(out),
+            "--resume",
+        ],
+    )
     assert res.exit_code == 2 and "different config" in res.output
 
 
@@ -116,12 +146,26 @@ def test_adaptation_curve_holds_last_score_after_termination():
 
 def test_aggregate_means_over_students_then_seeds():
     def run(teacher, seed, idx, length, final):
-        return {"teacher": teacher, "teacher_seed": seed, "student_index": idx, "student": "s",
-                "sequence_length": length, "final_test_score": final, "terminated": length < 3,
-                "initial_test_score": 0.0, "test_scores": [final] * length, "sequence": [1] * length,
-                "run_dir": f"{teacher}{seed}{idx}"}
-    runs = [run("a", 0, 0, 2, 1.0), run("a", 0, 1, 3, 0.5), run("a", 1, 0, 3, 0.2),
-            run("a", 1, 1, 3, 0.4)]
+        return {
+            "teacher": teacher,
+            "teacher_seed": seed,
+            "student_index": idx,
+            "student": "s",
+            "sequence_length": length,
+            "final_test_score": final,
+            "terminated": length < 3,
+            "initial_test_score": 0.0,
+            "test_scores": [final] * length,
+            "sequence": [1] * length,
+            "run_dir": f"{teacher}{seed}{idx}",
+        }
+
+    runs = [
+        run("a", 0, 0, 2, 1.0),
+        run("a", 0, 1, 3, 0.5),
+        run("a", 1, 0, 3, 0.2),
+        run("a", 1, 1, 3, 0.4),
+    ]
     stats = aggregate(runs, horizon=3)["a"]
     assert stats["final_test_mean"] == pytest.approx(np.mean([0.75, 0.3]))
     assert stats["sequence_length_mean"] == pytest.approx(np.mean([2.5, 3.0]))
@@ -149,18 +193,38 @@ def test_bootstrap_intervals_are_reproducible_and_independent_of_other_teachers(
 
 def test_compare_trains_learning_teachers_and_uses_their_checkpoints(tmp_path):
     out = tmp_path / "cmp"
-    args = ["compare", "--teachers", "human,meta", "--seeds", "1", "--students",
-            "ppo:n_envs=2,n_steps=32,batch_size=32,n_epochs=1", "--budget", "64", "--horizon",
-            "2", "--eval-episodes", "5", "--train-episodes", "2", "--workers", "1",
-            "--no-progress", "--out", str(out)]
+    args = [
+        "compare",
+        "--teachers",
+        "human,meta",
+        "--seeds",
+        "1",
+        "--students",
+        "ppo:n_envs=2,n_steps=32,batch_size=32,n_epochs=1",
+        "--budget",
+        "64",
+        "--horizon",
+        "2",
+        "--eval-episodes",
+        "5",
+        "--train-episodes",
+        "2",
+        "--workers",
+        "1",
+        "--no-progress",
+        "--out",
+        str(out),
+    ]
     res = CliRunner().invoke(main, args)
     assert res.exit_code == 0, res.output
     assert len((out / "train" / "meta" / "seed0" / "metrics.jsonl").read_text().splitlines()) == 2
     meta_runs = [r for r in load_runs(str(out)) if r["teacher"] == "meta"]
     assert len(meta_runs) == 1 and "train/meta/seed0" in meta_runs[0]["checkpoint"]
     # the report sums the training's episodes and wall time from its metrics
-    rows = [json.loads(line) for line in
-            (out / "train" / "meta" / "seed0" / "metrics.jsonl").read_text().splitlines()]
+    rows = [
+        json.loads(line)
+        for line in (out / "train" / "meta" / "seed0" / "metrics.jsonl").read_text().splitlines()
+    ]
     training = json.loads((out / "results.json").read_text())["training"]
     assert training["meta"]["seeds"] == ["seed0"] and training["meta"]["episodes"] == 2
     assert training["meta"]["wall_seconds"] == pytest.approx(sum(r["wall_seconds"] for r in rows))
@@ -195,29 +259,76 @@ def test_compare_trains_learning_teachers_and_uses_their_checkpoints(tmp_path):
 
 def test_compare_uses_a_given_checkpoint_instead_of_training(tmp_path):
     train = tmp_path / "meta"
-    res = CliRunner().invoke(main, ["train-teacher", "--teacher", "meta", "--episodes", "1",
-                                    "--workers", "1", "--budget", "64", "--horizon", "2",
-                                    "--eval-episodes", "5", "--no-progress", "--out", str(train)])
+    res = CliRunner().invoke(
+        main,
+        [
+            "train-teacher",
+            "--teacher",
+            "meta",
+            "--episodes",
+            "1",
+            "--workers",
+            "1",
+            "--budget",
+            "64",
+            "--horizon",
+            "2",
+            "--eval-episodes",
+            "5",
+            "--no-progress",
+            "--out",
+            str(train),
+        ],
+    )
     assert res.exit_code == 0, res.output
     out = tmp_path / "cmp"
-    args = ["compare", "--teachers", "meta", "--seeds", "2", "--students",
-            "ppo:n_envs=2,n_steps=32,batch_size=32,n_epochs=1", "--budget", "64", "--horizon",
-            "2", "--eval-episodes", "5", "--workers", "1", "--no-progress",
-            "--teacher-checkpoint", f"meta={train}", "--out", str(out)]
+    args = [
+        "compare",
+        "--teachers",
+        "meta",
+        "--seeds",
+        "2",
+        "--students",
+        "ppo:n_envs=2,n_steps=32,batch_size=32,n_epochs=1",
+        "--budget",
+        "64",
+        "--horizon",
+        "2",
+        "--eval-episodes",
+        "5",
+        "--workers",
+        "1",
+        "--no-progress",
+        "--teacher-checkpoint",
+        f"meta={train}",
+        "--out",
+        str(out),
+    ]
     res = CliRunner().invoke(main, args)
     assert res.exit_code == 0, res.output
     assert not (out / "train").exists()
-    assert {r["checkpoint"] for r in load_runs(str(out))} == {str(train / "checkpoints" /
-                                                                  "ep000001")}
+    assert {r["checkpoint"] for r in load_runs(str(out))} == {
+        str(train / "checkpoints" / "ep000001")
+    }
     # a teacher's reward setting reaches its runs only
-    res = CliRunner().invoke(main, [*args[:-1], str(tmp_path / "cost"), "--teachers",
-                                    "meta,human", "--teacher-step-cost", "meta=0.5"])
+    res = CliRunner().invoke(
+        main,
+        [
+            *args[:-1],
+            str(tmp_path / "cost"),
+            "--teachers",
+            "meta,human",
+            "--teacher-step-cost",
+            "meta=0.5",
+        ],
+    )
     assert res.exit_code == 0, res.output
     for r in load_runs(str(tmp_path / "cost")):
         shift = 0.5 if r["teacher"] == "meta" else 0.2  # 0.2: the default
         assert np.allclose(r["rewards"], np.array(r["validation_scores"]) - 1.0 - shift)
-    res = CliRunner().invoke(main, args[:-4] + ["--teacher-checkpoint", "dr=x", "--out",
-                                                str(tmp_path / "bad")])
+    res = CliRunner().invoke(
+        main, args[:-4] + ["--teacher-checkpoint", "dr=x", "--out", str(tmp_path / "bad")]
+    )
     assert res.exit_code == 2 and "not a compared learning teacher" in res.output
     # {seed} in the path: every comparison seed uses its own trained teacher
     import shutil
@@ -229,7 +340,9 @@ def test_compare_uses_a_given_checkpoint_instead_of_training(tmp_path):
     assert res.exit_code == 0, res.output
     used = {r["teacher_seed"]: r["checkpoint"] for r in load_runs(str(tmp_path / "seeds"))}
     assert {k: v.split("/checkpoints/")[0] for k, v in used.items()} == {
-        0: str(tmp_path / "meta-s0"), 1: str(tmp_path / "meta-s1")}
+        0: str(tmp_path / "meta-s0"),
+        1: str(tmp_path / "meta-s1"),
+    }
     res = CliRunner().invoke(main, [*per_seed[:-1], str(tmp_path / "three"), "--seeds", "3"])
     assert res.exit_code == 2 and "meta-s2" in res.output
     assert not (tmp_path / "three" / "runs").exists()
@@ -243,10 +356,19 @@ def test_one_process_trainings_run_side_by_side_on_the_workers(tmp_path):
         "teachers: [human, minimax, meta]\nseeds: 1\n"
         "students: ['ppo:n_envs=2,n_steps=32,batch_size=32,n_epochs=1']\n"
         "mdp: {budget: 64, horizon: 2, eval_episodes: 5}\n"
-        "train: {episodes: 2, workers: 1, student_backend: sb3}\n")
+        "train: {episodes: 2, workers: 1, student_backend: sb3}\n"
+    )
     out = tmp_path / "cmp"
-    args = ["compare", "--config", str(config), "--workers", "2", "--no-progress", "--out",
-            str(out)]
+    args = [
+        "compare",
+        "--config",
+        str(config),
+        "--workers",
+        "2",
+        "--no-progress",
+        "--out",
+        str(out),
+    ]
     res = CliRunner().invoke(main, args)
     assert res.exit_code == 0, res.output
     for teacher in ("minimax", "meta"):

@@ -37,7 +37,8 @@ def _alive(pid: int) -> bool:
 
 def test_workers_exit_when_their_parent_is_killed(tmp_path):
     script = tmp_path / "parent.py"
-    script.write_text(textwrap.dedent(f"""
+    script.write_text(
+        textwrap.dedent(f"""
         import os, time
         from utsd.runtime.executor import ProcessExecutor
 
@@ -47,7 +48,8 @@ def test_workers_exit_when_their_parent_is_killed(tmp_path):
 
         if __name__ == "__main__":
             list(ProcessExecutor(2).map(job, [0, 1]))
-    """))
+    """)
+    )
     parent = subprocess.Popen([sys.executable, str(script)])
     try:
         pid_files = [tmp_path / f"worker{i}.pid" for i in range(2)]

@@ -20,9 +20,17 @@ def lockstep_batch(family, name):
     and the episodes."""
     teacher = make_teacher(name, family)
     teacher.build(12)
-    return teacher, collect_lockstep(family, name, {}, teacher.policy_state(),
-                                     parse_spec(SPEC, family.student_defaults), [1, 2, 3],
-                                     [10, 11, 12], TINY, family.test_set())
+    return teacher, collect_lockstep(
+        family,
+        name,
+        {},
+        teacher.policy_state(),
+        parse_spec(SPEC, family.student_defaults),
+        [1, 2, 3],
+        [10, 11, 12],
+        TINY,
+        family.test_set(),
+    )
 
 
 def test_lockstep_episodes_match_the_teacher_mdp_protocol(bitflip):
@@ -31,7 +39,9 @@ def test_lockstep_episodes_match_the_teacher_mdp_protocol(bitflip):
     for summary, record in results:
         assert summary["sequence_length"] == 3 and len(summary["test_scores"]) == 3
         assert summary["return"] == sum(summary["rewards"])
-        assert np.allclose(summary["rewards"], np.array(summary["validation_scores"]) - 1.0 - TINY.step_cost)
+        assert np.allclose(
+            summary["rewards"], np.array(summary["validation_scores"]) - 1.0 - TINY.step_cost
+        )
         assert record["obs"].shape == (3, 12) and record["rew"].shape[0] == 3
     # members are different students: their seeds give different sequences or scores
     assert len({json.dumps(s["validation_scores"]) for s, _ in results}) > 1
@@ -43,16 +53,34 @@ def test_lockstep_episodes_match_the_teacher_mdp_protocol(bitflip):
 
 def test_train_teacher_with_the_batched_backend(tmp_path):
     out = tmp_path / "t"
-    args = ["train-teacher", "--teacher", "meta", "--student-backend", "batched",
-            "--batch-students", "3", "--episodes", "6", "--budget", "64", "--horizon", "2",
-            "--eval-episodes", "5", "--no-progress", "--out", str(out)]
+    args = [
+        "train-teacher",
+        "--teacher",
+        "meta",
+        "--student-backend",
+        "batched",
+        "--batch-students",
+        "3",
+        "--episodes",
+        "6",
+        "--budget",
+        "64",
+        "--horizon",
+        "2",
+        "--eval-episodes",
+        "5",
+        "--no-progress",
+        "--out",
+        str(out),
+    ]
     res = CliRunner().invoke(main, args)
     assert res.exit_code == 0, res.output
     rows = [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
     assert [r["episode"] for r in rows] == list(range(6))
     assert all(r["student"].startswith("ppo") for r in rows)  # DQN members are left out
-    res = CliRunner().invoke(main, ["train-teacher", "--episodes", "9", "--resume", "--out",
-                                    str(out), "--no-progress"])
+    res = CliRunner().invoke(
+        main, ["train-teacher", "--episodes", "9", "--resume", "--out", str(out), "--no-progress"]
+    )
     assert res.exit_code == 0, res.output
     assert len((out / "metrics.jsonl").read_text().splitlines()) == 9
 

@@ -1,11 +1,11 @@
 """A family of a user's own, written against the public API only, with a 2-D continuous θ.
 
-"Reach": a point on a line starts at 0 and must reach a goal at distance θ₀ ∈ [1, 3] moving
-θ₁ ∈ [0.5, 1.5] per step (left, stay, right), within 8 steps; below −1 it crashes. Success is
-the env's own ``info["is_success"]``: a crash terminates the episode too, and is no success. The family
-has no config folder: its calibrated settings (a tiny protocol) come from ``defaults()`` in code.
-Every teacher runs on it, and every student backend that applies (SB3's PPO, DQN and A2C; the
-batched PPO through the default population env built from ``make_env``).
+"Reach": a point on a line starts at 0 and must reach a goal at distance θ₀ ∈ [1, 3] moving θ₁ ∈
+[0.5, 1.5] per step (left, stay, right), within 8 steps; below −1 it crashes. Success is the
+env's own ``info["is_success"]``: a crash terminates the episode too, and is no success. The
+family has no config folder: its calibrated settings (a tiny protocol) come from ``defaults()``
+in code. Every teacher runs on it, and every student backend that applies (SB3's PPO, DQN and
+A2C; the batched PPO through the default population env built from ``make_env``).
 """
 
 from __future__ import annotations
@@ -47,8 +47,7 @@ class ReachEnv(gym.Env):
             return self._obs(), -1.0, True, False, {}
         success = abs(self.x - self.goal) <= self.step_size / 2
         truncated = not success and self.t >= MAX_STEPS
-        return self._obs(), (1.0 if success else -0.1), success, truncated, \
-            {"is_success": success}
+        return self._obs(), (1.0 if success else -0.1), success, truncated, {"is_success": success}
 
 
 class ReachFamily(EnvFamily):
@@ -63,12 +62,19 @@ class ReachFamily(EnvFamily):
         small = {"net": [16], "n_envs": 2}
         return FamilyDefaults(
             mdp={"budget": 128, "horizon": 3, "eval_episodes": 4},
-            students={"ppo": {**small, "n_steps": 32, "batch_size": 32, "n_epochs": 1},
-                      "a2c": {**small, "n_steps": 8},
-                      "dqn": {"net": [16], "n_envs": 1, "learning_starts": 32}},
+            students={
+                "ppo": {**small, "n_steps": 32, "batch_size": 32, "n_epochs": 1},
+                "a2c": {**small, "n_steps": 8},
+                "dqn": {"net": [16], "n_envs": 1, "learning_starts": 32},
+            },
             references=("ppo@0", "ppo@128"),
-            populations={"default": {"train": [{"algo": "ppo"}, {"algo": "ppo", "lr": 1e-3}],
-                                     "heldout": [{"algo": "ppo", "net": [8]}]}})
+            populations={
+                "default": {
+                    "train": [{"algo": "ppo"}, {"algo": "ppo", "lr": 1e-3}],
+                    "heldout": [{"algo": "ppo", "net": [8]}],
+                }
+            },
+        )
 
     def decode(self, action):
         return self.validate(np.clip(np.asarray(action, dtype=float).reshape(-1), LOW, HIGH))
@@ -115,8 +121,9 @@ def test_theta_is_validated(family):
             family.validate(bad)
 
 
-@pytest.mark.parametrize("student, backend", [("ppo", "sb3"), ("a2c", "sb3"), ("dqn", "sb3"),
-                                              ("ppo", "batched")])
+@pytest.mark.parametrize(
+    "student, backend", [("ppo", "sb3"), ("a2c", "sb3"), ("dqn", "sb3"), ("ppo", "batched")]
+)
 def test_every_student_backend_learns_and_is_measured(family, student, backend):
     spec = parse_spec(student, family.student_defaults).with_seed(0)
     s = make_student(family, spec, backend)
@@ -130,8 +137,11 @@ def _run(tmp_path, teacher, **kwargs):
     summary = execute_run(cfg, str(tmp_path / teacher), progress=False)
     assert 1 <= summary["sequence_length"] <= 3
     for theta in summary["sequence"]:
-        assert len(theta) == 2 and np.all(np.asarray(theta) >= LOW - 1e-9) \
+        assert (
+            len(theta) == 2
+            and np.all(np.asarray(theta) >= LOW - 1e-9)
             and np.all(np.asarray(theta) <= HIGH + 1e-9)
+        )
     return summary
 
 
@@ -142,19 +152,35 @@ def test_non_learning_teachers_design_sequences_in_the_teacher_range(tmp_path, t
 
 def test_human_sequence_is_given_explicitly(tmp_path):
     summary = _run(tmp_path, "human", teacher_options={"sequence": HUMAN})
-    assert summary["sequence"] == HUMAN[:summary["sequence_length"]]
+    assert summary["sequence"] == HUMAN[: summary["sequence_length"]]
 
 
-@pytest.mark.parametrize("teacher, backend", [("meta", "sb3"), ("single-task", "sb3"),
-                                              ("paired", "sb3"), ("minimax", "sb3"),
-                                              ("meta", "batched")])
+@pytest.mark.parametrize(
+    "teacher, backend",
+    [
+        ("meta", "sb3"),
+        ("single-task", "sb3"),
+        ("paired", "sb3"),
+        ("minimax", "sb3"),
+        ("meta", "batched"),
+    ],
+)
 def test_learning_teachers_train_and_then_teach(tmp_path, teacher, backend):
     out = tmp_path / f"train-{teacher}-{backend}"
     options = {"updates_per_episode": 2} if teacher in ("meta", "single-task") else {}
-    result = train_teacher(TrainConfig(domain="reach", teacher=teacher, episodes=2, workers=1,
-                                       student_backend=backend, batch_students=2,
-                                       teacher_options=options),
-                           str(out), progress=False)
+    result = train_teacher(
+        TrainConfig(
+            domain="reach",
+            teacher=teacher,
+            episodes=2,
+            workers=1,
+            student_backend=backend,
+            batch_students=2,
+            teacher_options=options,
+        ),
+        str(out),
+        progress=False,
+    )
     assert result["episodes_done"] == 2
     summary = _run(tmp_path, teacher, teacher_checkpoint=str(out))
     assert summary["teacher"] == teacher

@@ -32,8 +32,9 @@ def test_product_of_gaussians_matches_closed_form():
     # One factor is its own posterior; two equal factors halve the variance.
     one_mu, one_var = product_of_gaussians(torch.tensor(mu[:1]), torch.tensor(var[:1]))
     np.testing.assert_allclose(one_mu.numpy(), mu[0])
-    two_mu, two_var = product_of_gaussians(torch.tensor(np.stack([mu[0], mu[0]])),
-                                           torch.tensor(np.stack([var[0], var[0]])))
+    two_mu, two_var = product_of_gaussians(
+        torch.tensor(np.stack([mu[0], mu[0]])), torch.tensor(np.stack([var[0], var[0]]))
+    )
     np.testing.assert_allclose(two_var.numpy(), var[0] / 2)
     np.testing.assert_allclose(two_mu.numpy(), mu[0])
 
@@ -45,8 +46,13 @@ def test_kl_is_zero_at_the_prior_and_positive_elsewhere():
     assert float(kl) == pytest.approx(expected)
 
 
-@pytest.mark.parametrize("space", [spaces.Discrete(12),
-                                   spaces.Box(np.array([10.0, 1.0], np.float32), np.array([18.0, 6.0], np.float32))])
+@pytest.mark.parametrize(
+    "space",
+    [
+        spaces.Discrete(12),
+        spaces.Box(np.array([10.0, 1.0], np.float32), np.array([18.0, 6.0], np.float32)),
+    ],
+)
 def test_heads_give_valid_actions_and_finite_losses(space):
     sac = SAC(obs_dim=4, cond_dim=3, space=space, cfg=SACConfig(hidden=(16,)))
     obs = np.random.default_rng(1).uniform(size=(64, 4)).astype(np.float32)
@@ -54,11 +60,15 @@ def test_heads_give_valid_actions_and_finite_losses(space):
     for deterministic in (True, False):
         actions = sac.act(obs, z, deterministic)
         assert len(actions) == 64
-        assert all(space.contains(a if isinstance(space, spaces.Box) else int(a))
-                   for a in actions)
+        assert all(space.contains(a if isinstance(space, spaces.Box) else int(a)) for a in actions)
     feats = sac.features(sac.act(obs, z, False))
-    batch = {"obs": torch.tensor(obs), "act": torch.tensor(feats), "rew": -torch.ones(64),
-             "next_obs": torch.tensor(obs), "done": torch.zeros(64)}
+    batch = {
+        "obs": torch.tensor(obs),
+        "act": torch.tensor(feats),
+        "rew": -torch.ones(64),
+        "next_obs": torch.tensor(obs),
+        "done": torch.zeros(64),
+    }
     loss = sac.critic_loss(batch, torch.tensor(z))
     assert torch.isfinite(loss)
     logs = sac.policy_step(batch["obs"], torch.tensor(z))
@@ -76,12 +86,21 @@ def trained_dir(tmp_path_factory):
 
     root = tmp_path_factory.mktemp("pearl")
     population = root / "tiny.yaml"  # small PPO students: the default population pre-trains DQN
-    population.write_text("train:\n  - {algo: ppo, n_envs: 2, n_steps: 32, batch_size: 32}\n"
-                          "  - {algo: ppo, net: [32, 32], n_envs: 2, n_steps: 32, batch_size: 32}\n"
-                          "heldout:\n  - {algo: a2c, n_envs: 2}\n")
+    population.write_text(
+        "train:\n  - {algo: ppo, n_envs: 2, n_steps: 32, batch_size: 32}\n"
+        "  - {algo: ppo, net: [32, 32], n_envs: 2, n_steps: 32, batch_size: 32}\n"
+        "heldout:\n  - {algo: a2c, n_envs: 2}\n"
+    )
     out = root / "train"
-    config = TrainConfig(episodes=2, workers=1, checkpoint_every=1, seed=3,
-                         population=str(population), teacher_options=TINY, mdp=TINY_MDP)
+    config = TrainConfig(
+        episodes=2,
+        workers=1,
+        checkpoint_every=1,
+        seed=3,
+        population=str(population),
+        teacher_options=TINY,
+        mdp=TINY_MDP,
+    )
     train_teacher(config, out, progress=False)
     return out
 
@@ -107,8 +126,9 @@ def test_save_load_gives_identical_actions_and_posterior(trained_dir, tmp_path):
     np.testing.assert_array_equal(mu_a, mu_c)
     np.testing.assert_array_equal(var_a, var_c)
     assert not np.allclose(var_a, 1.0)  # the stored context moved the posterior off the prior
-    np.testing.assert_array_equal(a.sac.act(obs, np.tile(mu_a, (32, 1)), True),
-                                  c.sac.act(obs, np.tile(mu_c, (32, 1)), True))
+    np.testing.assert_array_equal(
+        a.sac.act(obs, np.tile(mu_a, (32, 1)), True), c.sac.act(obs, np.tile(mu_c, (32, 1)), True)
+    )
     for key in a.buffers:
         np.testing.assert_array_equal(a.buffers[key].obs, c.buffers[key].obs)
 
@@ -149,9 +169,14 @@ def _designed(trained_dir, tmp_path, name, seed, **options):
     """The sequence the trained tiny meta-teacher designs for a held-out A2C student."""
     from utsd.experiments.run import RunConfig, execute_run
 
-    config = RunConfig(teacher="meta", teacher_checkpoint=str(trained_dir), seed=seed,
-                       teacher_options=options, student={"algo": "a2c", "n_envs": 2},
-                       mdp={"budget": 64, "horizon": 4, "eval_episodes": 5})
+    config = RunConfig(
+        teacher="meta",
+        teacher_checkpoint=str(trained_dir),
+        seed=seed,
+        teacher_options=options,
+        student={"algo": "a2c", "n_envs": 2},
+        mdp={"budget": 64, "horizon": 4, "eval_episodes": 5},
+    )
     return execute_run(config, str(tmp_path / name), progress=False)["sequence"]
 
 
@@ -184,8 +209,7 @@ def test_eval_latent_is_an_acting_option_that_overrides_the_checkpoint(trained_d
 
 
 def test_posterior_sampling_at_test_time_is_reproducible_per_run_seed(trained_dir, tmp_path):
-    assert (_designed(trained_dir, tmp_path, "a", 4)
-            == _designed(trained_dir, tmp_path, "b", 4))
+    assert _designed(trained_dir, tmp_path, "a", 4) == _designed(trained_dir, tmp_path, "b", 4)
 
 
 def test_teacher_option_flag_reaches_a_loaded_teacher(trained_dir, tmp_path):
@@ -194,19 +218,47 @@ def test_teacher_option_flag_reaches_a_loaded_teacher(trained_dir, tmp_path):
 
     from utsd.cli import main
 
-    base = ["run", "--teacher", "meta", "--teacher-checkpoint", str(trained_dir), "--student",
-            "a2c:n_envs=2", "--budget", "64", "--horizon", "2", "--eval-episodes", "5",
-            "--no-progress"]
-    res = CliRunner().invoke(main, [*base, "--teacher-option", "eval_latent=mean",
-                                    "--out", str(tmp_path / "mean")])
+    base = [
+        "run",
+        "--teacher",
+        "meta",
+        "--teacher-checkpoint",
+        str(trained_dir),
+        "--student",
+        "a2c:n_envs=2",
+        "--budget",
+        "64",
+        "--horizon",
+        "2",
+        "--eval-episodes",
+        "5",
+        "--no-progress",
+    ]
+    res = CliRunner().invoke(
+        main, [*base, "--teacher-option", "eval_latent=mean", "--out", str(tmp_path / "mean")]
+    )
     assert res.exit_code == 0, res.output
     saved = yaml.safe_load((tmp_path / "mean" / "config.yaml").read_text())
     assert saved["teacher_options"] == {"eval_latent": "mean"}
-    for bad, message in (("eval_latent=mode", "eval_latent"), ("eval_latent", "KEY=VALUE"),
-                         ("latent=3", "bad option")):
-        res = CliRunner().invoke(main, [*base, "--teacher-option", bad,
-                                        "--out", str(tmp_path / "bad")])
+    for bad, message in (
+        ("eval_latent=mode", "eval_latent"),
+        ("eval_latent", "KEY=VALUE"),
+        ("latent=3", "bad option"),
+    ):
+        res = CliRunner().invoke(
+            main, [*base, "--teacher-option", bad, "--out", str(tmp_path / "bad")]
+        )
         assert res.exit_code == 2 and message in res.output, res.output
-    res = CliRunner().invoke(main, ["compare", "--teachers", "meta", "--teacher-option",
-                                    "eval_latent=mean", "--out", str(tmp_path / "cmp")])
+    res = CliRunner().invoke(
+        main,
+        [
+            "compare",
+            "--teachers",
+            "meta",
+            "--teacher-option",
+            "eval_latent=mean",
+            "--out",
+            str(tmp_path / "cmp"),
+        ],
+    )
     assert res.exit_code == 2 and "NAME.KEY=VALUE" in res.output

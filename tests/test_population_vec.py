@@ -48,8 +48,15 @@ def test_population_steps_return_fresh_float32_arrays():
             res = env.step(members, rng.integers(0, 6, (2, 2)))
             for name in ("obs", "rewards", "dones"):
                 assert getattr(res, name).dtype == np.float32, name
-            kept.append((res, {n: getattr(res, n).copy() for n in ("obs", "rewards", "dones",
-                                                                  "truncated", "terminal_obs")}))
+            kept.append(
+                (
+                    res,
+                    {
+                        n: getattr(res, n).copy()
+                        for n in ("obs", "rewards", "dones", "truncated", "terminal_obs")
+                    },
+                )
+            )
         for res, copies in kept:
             for name, value in copies.items():
                 assert np.array_equal(getattr(res, name), value), (type(env).__name__, name)

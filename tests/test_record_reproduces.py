@@ -22,8 +22,13 @@ from typing import Any
 import pytest
 
 from utsd.domains import make_family
-from utsd.experiments.compare import (CompareConfig, checkpoint_for, plan_runs, run_comparison,
-                                      run_job)
+from utsd.experiments.compare import (
+    CompareConfig,
+    checkpoint_for,
+    plan_runs,
+    run_comparison,
+    run_job,
+)
 from utsd.teachers import is_trainable
 
 REPO = Path(__file__).resolve().parents[1]
@@ -35,8 +40,11 @@ UNSTABLE = {"wall_seconds", "checkpoint"}
 
 @pytest.fixture
 def record(monkeypatch) -> Path:
-    if not (RECORD / "config.yaml").is_file() or not (RECORD / "runs").is_dir() \
-            or not (RECORD / "train").is_dir():
+    if (
+        not (RECORD / "config.yaml").is_file()
+        or not (RECORD / "runs").is_dir()
+        or not (RECORD / "train").is_dir()
+    ):
         pytest.skip("the record results/compare-bitflip-full is absent")
     # The record was made from the repository root, and a domain's configs (its populations)
     # are looked up relative to the working directory first.
@@ -69,14 +77,23 @@ def _numbers(value: Any) -> list[float] | None:
 def _describe(key: str, old: Any, new: Any) -> str:
     """One line on how ``new`` differs from the recorded ``old``."""
     a, b = _numbers(old), _numbers(new)
-    if a is not None and b is not None and len(a) == len(b) and \
-            (not isinstance(old, dict) or sorted(old) == sorted(new)):
+    if (
+        a is not None
+        and b is not None
+        and len(a) == len(b)
+        and (not isinstance(old, dict) or sorted(old) == sorted(new))
+    ):
         diffs = [abs(x - y) for x, y in zip(a, b) if not (math.isnan(x) and math.isnan(y))]
-        rel = [abs(x - y) / max(abs(x), abs(y)) for x, y in zip(a, b)
-               if x != y and not (math.isnan(x) or math.isnan(y))]
-        return (f"{key}: {sum(d != 0 for d in diffs)}/{len(a)} numbers differ, max abs diff "
-                f"{max(diffs, default=0.0):.3g}, max rel diff {max(rel, default=0.0):.3g}"
-                f" (recorded {_canon(old)[:120]}, now {_canon(new)[:120]})")
+        rel = [
+            abs(x - y) / max(abs(x), abs(y))
+            for x, y in zip(a, b)
+            if x != y and not (math.isnan(x) or math.isnan(y))
+        ]
+        return (
+            f"{key}: {sum(d != 0 for d in diffs)}/{len(a)} numbers differ, max abs diff "
+            f"{max(diffs, default=0.0):.3g}, max rel diff {max(rel, default=0.0):.3g}"
+            f" (recorded {_canon(old)[:120]}, now {_canon(new)[:120]})"
+        )
     return f"{key}: recorded {_canon(old)[:200]}, now {_canon(new)[:200]}"
 
 
@@ -130,9 +147,11 @@ def test_one_run_per_teacher_reproduces(record, tmp_path):
     config = _config()
     family = make_family(config.domain, **config.domain_options)
     validation_set = [family.theta_to_json(t) for t in config.validation_set(family)]
-    checkpoints = {(teacher, k): checkpoint_for(str(record / "train" / teacher / f"seed{k}"), k)
-                   for teacher in filter(is_trainable, config.teachers)
-                   for k in config.seed_range}
+    checkpoints = {
+        (teacher, k): checkpoint_for(str(record / "train" / teacher / f"seed{k}"), k)
+        for teacher in filter(is_trainable, config.teachers)
+        for k in config.seed_range
+    }
     jobs = plan_runs(config, str(tmp_path), checkpoints, validation_set)
     # the plan is the record's: one recorded run directory per job, and nothing else
     planned = {Path(j["out"]).relative_to(tmp_path) for j in jobs}
@@ -153,21 +172,26 @@ def test_one_run_per_teacher_reproduces(record, tmp_path):
             assert (REPO / stored["checkpoint"]).resolve() == Path(job["checkpoint"]).resolve()
         run_job(job)
         new = json.loads((Path(job["out"]) / "summary.json").read_text())
-        diffs = _summary_diffs(stored, new) + _step_diffs(record / rel / "steps.jsonl",
-                                                          Path(job["out"]) / "steps.jsonl")
-        print(f"{rel}: recorded {stored['wall_seconds']:.1f} s, now {new['wall_seconds']:.1f} s, "
-              f"{'reproduced exactly' if not diffs else f'{len(diffs)} difference(s)'}")
+        diffs = _summary_diffs(stored, new) + _step_diffs(
+            record / rel / "steps.jsonl", Path(job["out"]) / "steps.jsonl"
+        )
+        print(
+            f"{rel}: recorded {stored['wall_seconds']:.1f} s, now {new['wall_seconds']:.1f} s, "
+            f"{'reproduced exactly' if not diffs else f'{len(diffs)} difference(s)'}"
+        )
         if diffs:
             problems[str(rel)] = diffs
     assert not problems, "runs that did not reproduce exactly:\n" + "\n".join(
-        f"{rel}:\n  " + "\n  ".join(d) for rel, d in problems.items())
+        f"{rel}:\n  " + "\n  ".join(d) for rel, d in problems.items()
+    )
 
 
 def _tree(root: Path) -> dict[str, str | None]:
     """Every file (its SHA-256) and directory (None) under runs/ and train/ of ``root``, and
     its config.yaml."""
     out: dict[str, str | None] = {
-        "config.yaml": hashlib.sha256((root / "config.yaml").read_bytes()).hexdigest()}
+        "config.yaml": hashlib.sha256((root / "config.yaml").read_bytes()).hexdigest()
+    }
     for sub in ("runs", "train"):
         for path in sorted((root / sub).rglob("*")):
             rel = str(path.relative_to(root))
@@ -181,7 +205,8 @@ def test_compare_resume_is_a_noop(record, tmp_path):
     shutil.copytree(record, copy)
     before = _tree(copy)
     assert sum(p.endswith("summary.json") for p in before) == len(
-        list((record / "runs").glob("*/*/*/summary.json")))
+        list((record / "runs").glob("*/*/*/summary.json"))
+    )
     run_comparison(_config(), str(copy), workers=1, resume=True, progress=False)
     after = _tree(copy)
     assert sorted(set(after) - set(before)) == [], "new files or run directories appeared"

@@ -25,17 +25,20 @@ def test_parse_yaml_file_and_mapping(tmp_path, bitflip):
     assert parse_spec({"algo": "a2c", "n_steps": 8}).hyper["n_steps"] == 8
 
 
-@pytest.mark.parametrize("text, needle", [
-    ("ppo:nett=64", "nett"),
-    ("ppo:n_steps=1.5", "n_steps"),
-    ("ppo:net=abc", "net"),
-    ("ppo:lr=-1", "lr"),
-    ("qlearn", "algorithm"),
-    ("ppo:pretrain=-5", "pretrain"),
-    ("ppo:gamma", "key=value"),
-    ("missing.yaml", "does not exist"),
-    ("dqn:n_epochs=3", "n_epochs"),
-])
+@pytest.mark.parametrize(
+    "text, needle",
+    [
+        ("ppo:nett=64", "nett"),
+        ("ppo:n_steps=1.5", "n_steps"),
+        ("ppo:net=abc", "net"),
+        ("ppo:lr=-1", "lr"),
+        ("qlearn", "algorithm"),
+        ("ppo:pretrain=-5", "pretrain"),
+        ("ppo:gamma", "key=value"),
+        ("missing.yaml", "does not exist"),
+        ("dqn:n_epochs=3", "n_epochs"),
+    ],
+)
 def test_bad_specs_name_the_problem(text, needle, bitflip):
     # the spec parser checks our own keys, the backend that trains it the algorithm's keys
     with pytest.raises(UTSDError, match=needle):
@@ -79,15 +82,17 @@ def test_dqn_absolute_exploration_schedule(bitflip):
 
 
 def test_pretraining_counts_steps(bitflip):
-    spec = parse_spec("ppo:n_envs=2,n_steps=32,batch_size=32,n_epochs=1,pretrain=64",
-                      bitflip.student_defaults)
+    spec = parse_spec(
+        "ppo:n_envs=2,n_steps=32,batch_size=32,n_epochs=1,pretrain=64", bitflip.student_defaults
+    )
     student = SB3Student(bitflip, spec)
     assert student.steps_trained >= 64
 
 
 def test_negative_steps_rejected(bitflip):
-    student = make_student(bitflip, parse_spec("ppo:n_envs=2,n_steps=32,batch_size=32",
-                                               bitflip.student_defaults))
+    student = make_student(
+        bitflip, parse_spec("ppo:n_envs=2,n_steps=32,batch_size=32", bitflip.student_defaults)
+    )
     with pytest.raises(UTSDError, match="steps"):
         student.learn(np.array([1.0]), -1)
 

@@ -9,14 +9,18 @@ import torch
 from scipy import stats
 
 from conftest import sb3_and_batched_final_scores
-
 from utsd.domains import make_family
 from utsd.errors import UTSDError
 from utsd.experiments.run import run_sequence
 from utsd.runtime import setup_process
 from utsd.students import make_student, parse_spec
-from utsd.students.batched import (PPOPopulation, batched_adam_step, clip_coefficients,
-                                   gae_advantages, make_population)
+from utsd.students.batched import (
+    PPOPopulation,
+    batched_adam_step,
+    clip_coefficients,
+    gae_advantages,
+    make_population,
+)
 from utsd.students.batched_core import foreach_adam_step
 from utsd.teacher_mdp import TeacherMDPConfig
 from utsd.teachers import make_teacher
@@ -74,10 +78,12 @@ def test_members_do_not_depend_on_each_others_data(family):
     b = PPOPopulation(family, small_spec(family), [7, 8])
     a.learn([m(2), m(5)], 256)
     b.learn([m(6), m(5)], 256)
-    assert all(torch.allclose(x, y, atol=1e-6) for x, y in zip(member_params(a, 1),
-                                                               member_params(b, 1)))
-    assert not all(torch.allclose(x, y, atol=1e-6) for x, y in zip(member_params(a, 0),
-                                                                   member_params(b, 0)))
+    assert all(
+        torch.allclose(x, y, atol=1e-6) for x, y in zip(member_params(a, 1), member_params(b, 1))
+    )
+    assert not all(
+        torch.allclose(x, y, atol=1e-6) for x, y in zip(member_params(a, 0), member_params(b, 0))
+    )
 
 
 def test_a_member_matches_the_same_seed_trained_alone(family):
@@ -85,8 +91,10 @@ def test_a_member_matches_the_same_seed_trained_alone(family):
     alone = PPOPopulation(family, small_spec(family), [5])
     pop.learn([m(3)] * 3, 256)
     alone.learn([m(3)], 256)
-    assert all(torch.allclose(x, y, atol=1e-6) for x, y in zip(member_params(pop, 1),
-                                                               member_params(alone, 0)))
+    assert all(
+        torch.allclose(x, y, atol=1e-6)
+        for x, y in zip(member_params(pop, 1), member_params(alone, 0))
+    )
 
 
 def test_seeds_make_training_deterministic_and_distinct(family):
@@ -96,8 +104,9 @@ def test_seeds_make_training_deterministic_and_distinct(family):
         pop.learn([m(4), m(4)], 128)
         runs.append(pop)
     assert all(torch.equal(x, y) for x, y in zip(runs[0].params, runs[1].params))
-    assert not all(torch.equal(x, y) for x, y in zip(member_params(runs[0], 0),
-                                                     member_params(runs[0], 1)))
+    assert not all(
+        torch.equal(x, y) for x, y in zip(member_params(runs[0], 0), member_params(runs[0], 1))
+    )
 
 
 def test_save_load_round_trip(family, tmp_path):
@@ -128,8 +137,9 @@ def test_gae_matches_the_recursion():
     rewards = torch.tensor([[1.0], [0.0], [2.0]])
     values = torch.tensor([[0.5], [0.2], [0.1]])
     starts = torch.tensor([[1.0], [0.0], [1.0]])  # an episode ends after step 1
-    adv, ret = gae_advantages(rewards, values, starts, torch.tensor([0.3]), torch.tensor([0.0]),
-                              gamma=0.9, gae_lambda=0.8)
+    adv, ret = gae_advantages(
+        rewards, values, starts, torch.tensor([0.3]), torch.tensor([0.0]), gamma=0.9, gae_lambda=0.8
+    )
     a2 = 2.0 + 0.9 * 0.3 - 0.1
     a1 = 0.0 - 0.2  # next state starts a new episode: no bootstrap
     a0 = (1.0 + 0.9 * 0.2 - 0.5) + 0.9 * 0.8 * a1
@@ -228,40 +238,50 @@ def test_one_ppo_update_matches_sb3_exactly(family):
     normalization, gradient clipping and Adam agree."""
     from stable_baselines3 import PPO
 
-    spec = small_spec(family, "ppo:net=16x16,n_envs=4,n_steps=32,batch_size=128,n_epochs=3,"
-                              "lr=3e-3,ent_coef=0.01")
-    model = PPO("MlpPolicy", family.make_vec([m(3)] * 4, seed=0), n_steps=32, batch_size=128,
-                n_epochs=3, learning_rate=3e-3, ent_coef=0.01, seed=0,
-                policy_kwargs={"net_arch": [16, 16]})
+    spec = small_spec(
+        family, "ppo:net=16x16,n_envs=4,n_steps=32,batch_size=128,n_epochs=3,lr=3e-3,ent_coef=0.01"
+    )
+    model = PPO(
+        "MlpPolicy",
+        family.make_vec([m(3)] * 4, seed=0),
+        n_steps=32,
+        batch_size=128,
+        n_epochs=3,
+        learning_rate=3e-3,
+        ent_coef=0.01,
+        seed=0,
+        policy_kwargs={"net_arch": [16, 16]},
+    )
     pop = PPOPopulation(family, spec, [0])
     pol = model.policy
     towers = (pol.mlp_extractor.policy_net, pol.mlp_extractor.value_net)
 
     def sb3_layers():
         hidden = [[t[0], t[2]] for t in towers]
-        return [(hidden[0][j], hidden[1][j]) for j in range(2)] + [(pol.action_net,
-                                                                    pol.value_net)]
+        return [(hidden[0][j], hidden[1][j]) for j in range(2)] + [(pol.action_net, pol.value_net)]
 
     with torch.no_grad():
         for j, (lin_pi, lin_vf) in enumerate(sb3_layers()):
             w, b = pop.params[2 * j], pop.params[2 * j + 1]
             w.zero_(), b.zero_()
             for k, lin in enumerate((lin_pi, lin_vf)):
-                w[0, k, :, :lin.out_features] = lin.weight.T
-                b[0, k, 0, :lin.out_features] = lin.bias
+                w[0, k, :, : lin.out_features] = lin.weight.T
+                b[0, k, 0, : lin.out_features] = lin.bias
     model.learn(128)
     rb = model.rollout_buffer  # flattened by SB3's get(): (n_steps · n_envs, ...)
-    buf = {"obs": torch.as_tensor(rb.observations)[None],
-           "actions": torch.as_tensor(rb.actions).long().reshape(1, -1),
-           "log_probs": torch.as_tensor(rb.log_probs).reshape(1, -1),
-           "advantages": torch.as_tensor(rb.advantages).reshape(1, -1),
-           "returns": torch.as_tensor(rb.returns).reshape(1, -1)}
+    buf = {
+        "obs": torch.as_tensor(rb.observations)[None],
+        "actions": torch.as_tensor(rb.actions).long().reshape(1, -1),
+        "log_probs": torch.as_tensor(rb.log_probs).reshape(1, -1),
+        "advantages": torch.as_tensor(rb.advantages).reshape(1, -1),
+        "returns": torch.as_tensor(rb.returns).reshape(1, -1),
+    }
     pop._update(np.array([0]), buf)
     for j, (lin_pi, lin_vf) in enumerate(sb3_layers()):
         for k, lin in enumerate((lin_pi, lin_vf)):
-            ours_w = pop.params[2 * j][0, k, :, :lin.out_features].detach()
+            ours_w = pop.params[2 * j][0, k, :, : lin.out_features].detach()
             assert torch.allclose(ours_w, lin.weight.detach().T, atol=1e-5), (j, k)
-            ours_b = pop.params[2 * j + 1][0, k, 0, :lin.out_features].detach()
+            ours_b = pop.params[2 * j + 1][0, k, 0, : lin.out_features].detach()
             assert torch.allclose(ours_b, lin.bias.detach(), atol=1e-5), (j, k)
 
 
@@ -269,13 +289,18 @@ def test_one_ppo_update_matches_sb3_exactly(family):
 def test_hand_derived_gradients_equal_autograd_on_the_ppo_loss(family, ent_coef):
     """ppo_gradients against autograd on the loss written with the pure functions, for
     several members, ratios on both sides of the clip range and advantages of both signs."""
-    from utsd.students.batched_ppo import (clipped_surrogate_loss, init_member_params,
-                                           ppo_gradients, towers_forward)
+    from utsd.students.batched_ppo import (
+        clipped_surrogate_loss,
+        init_member_params,
+        ppo_gradients,
+        towers_forward,
+    )
 
     k, b, d, a = 3, 20, 7, 5
     gen = torch.Generator().manual_seed(0)
-    weights = [torch.stack(ws) for ws in
-               zip(*[init_member_params(d, [8, 6], a, gen) for _ in range(k)])]
+    weights = [
+        torch.stack(ws) for ws in zip(*[init_member_params(d, [8, 6], a, gen) for _ in range(k)])
+    ]
     weights = [w + 0.3 * torch.randn(w.shape, generator=gen) for w in weights]
     x = torch.randn(k, b, d, generator=gen)
     actions = torch.randint(0, a, (k, b), generator=gen)
@@ -291,8 +316,11 @@ def test_hand_derived_gradients_equal_autograd_on_the_ppo_loss(family, ent_coef)
     log_probs = torch.log_softmax(logits, -1)
     ratio = torch.exp(log_probs.gather(-1, actions.unsqueeze(-1)).squeeze(-1) - old)
     entropy = -(log_probs.exp() * log_probs).sum(-1)
-    loss = (clipped_surrogate_loss(adv, ratio, 0.2) - ent_coef * entropy.mean(-1)
-            + 0.5 * (returns - values).pow(2).mean(-1))
+    loss = (
+        clipped_surrogate_loss(adv, ratio, 0.2)
+        - ent_coef * entropy.mean(-1)
+        + 0.5 * (returns - values).pow(2).mean(-1)
+    )
     loss.sum().backward()
     assert ((ratio < 0.8) | (ratio > 1.2)).any() and ((ratio > 0.8) & (ratio < 1.2)).any()
     ours = ppo_gradients(x, actions, old, adv, returns, weights, 0.2, ent_coef, 0.5)
@@ -318,8 +346,9 @@ def test_values_after_rollout_bootstraps_each_truncation_with_its_own_terminal_v
 
     gen = torch.Generator().manual_seed(3)
     k, e, d, steps = 3, 4, 5, 6
-    weights = [torch.stack(ws) for ws in
-               zip(*[init_member_params(d, [8], 3, gen) for _ in range(k)])]
+    weights = [
+        torch.stack(ws) for ws in zip(*[init_member_params(d, [8], 3, gen) for _ in range(k)])
+    ]
     last = torch.randn(k, e, d, generator=gen)
     rng = np.random.default_rng(0)
     truncations = []

@@ -11,15 +11,13 @@ import torch.nn.functional as F
 from scipy import stats
 
 from conftest import sb3_and_batched_final_scores
-
 from utsd.domains import make_family
 from utsd.errors import UTSDError
 from utsd.experiments.run import run_sequence
 from utsd.runtime import setup_process
 from utsd.students import make_student, parse_spec
 from utsd.students.batched import DQNPopulation, make_population
-from utsd.students.batched_dqn import (PopulationReplay, dqn_targets, huber_loss,
-                                       linear_epsilon)
+from utsd.students.batched_dqn import PopulationReplay, dqn_targets, huber_loss, linear_epsilon
 from utsd.teacher_mdp import TeacherMDPConfig
 from utsd.teachers import make_teacher
 
@@ -133,7 +131,11 @@ def test_pure_functions_match_their_formulas():
     ours = huber_loss(pred, target)
     ref = torch.stack([F.smooth_l1_loss(p, t) for p, t in zip(pred, target)])
     assert torch.allclose(ours, ref)
-    r, d, q = torch.tensor([1.0, 0.0]), torch.tensor([0.0, 1.0]), torch.tensor([[1., 3.], [5., 2.]])
+    r, d, q = (
+        torch.tensor([1.0, 0.0]),
+        torch.tensor([0.0, 1.0]),
+        torch.tensor([[1.0, 3.0], [5.0, 2.0]]),
+    )
     assert torch.allclose(dqn_targets(r, d, q, 0.9), torch.tensor([1.0 + 0.9 * 3.0, 0.0]))
     from stable_baselines3.common.utils import LinearSchedule
 
@@ -146,8 +148,14 @@ def test_replay_grows_then_wraps():
     rep = PopulationReplay(2, 3, capacity=5)
     for t in range(4):
         obs = torch.full((2, 2, 3), float(t))
-        rep.add(np.array([0, 1]), obs, obs, torch.full((2, 2), t, dtype=torch.long),
-                torch.full((2, 2), float(t)), torch.zeros(2, 2))
+        rep.add(
+            np.array([0, 1]),
+            obs,
+            obs,
+            torch.full((2, 2), t, dtype=torch.long),
+            torch.full((2, 2), float(t)),
+            torch.zeros(2, 2),
+        )
     assert rep.count.tolist() == [5, 5] and rep.rows == 5
     # 8 transitions into 5 slots: the oldest three (t = 0, 0, 1) were overwritten
     everything = rep.sample(np.array([0, 1]), (torch.arange(5.0) / 5).expand(2, 5))
@@ -165,12 +173,17 @@ def test_one_dqn_update_matches_sb3_exactly(family):
     from stable_baselines3.common.type_aliases import ReplayBufferSamples
 
     spec = small_spec(family, "dqn:net=16x16,lr=3e-3,max_grad_norm=0.5")
-    model = DQN("MlpPolicy", family.make_vec([m(3)], seed=0), learning_rate=3e-3,
-                max_grad_norm=0.5, seed=0, policy_kwargs={"net_arch": [16, 16]})
+    model = DQN(
+        "MlpPolicy",
+        family.make_vec([m(3)], seed=0),
+        learning_rate=3e-3,
+        max_grad_norm=0.5,
+        seed=0,
+        policy_kwargs={"net_arch": [16, 16]},
+    )
     pop = DQNPopulation(family, spec, [0])
     q_layers = [mod for mod in model.q_net.q_net if isinstance(mod, torch.nn.Linear)]
-    target_layers = [mod for mod in model.q_net_target.q_net
-                     if isinstance(mod, torch.nn.Linear)]
+    target_layers = [mod for mod in model.q_net_target.q_net if isinstance(mod, torch.nn.Linear)]
     with torch.no_grad():
         for j, lin in enumerate(q_layers):
             pop.params[2 * j][0] = lin.weight.T
@@ -186,16 +199,18 @@ def test_one_dqn_update_matches_sb3_exactly(family):
     actions = torch.randint(0, 6, (n,), generator=gen)
     rewards = torch.randn(n, generator=gen) * 3
     dones = (torch.rand(n, generator=gen) < 0.3).float()
-    samples = ReplayBufferSamples(obs, actions.view(-1, 1), next_obs, dones.view(-1, 1),
-                                  rewards.view(-1, 1), None)
+    samples = ReplayBufferSamples(
+        obs, actions.view(-1, 1), next_obs, dones.view(-1, 1), rewards.view(-1, 1), None
+    )
     model.replay_buffer.sample = lambda *args, **kwargs: samples
     from stable_baselines3.common.logger import configure
 
     model.set_logger(configure(None, []))
     for _ in range(3):
         model.train(gradient_steps=1, batch_size=n)
-        pop._gradient_step(np.array([0]), (obs[None], actions[None], rewards[None],
-                                           next_obs[None], dones[None]))
+        pop._gradient_step(
+            np.array([0]), (obs[None], actions[None], rewards[None], next_obs[None], dones[None])
+        )
     for j, lin in enumerate(q_layers):
         assert torch.allclose(pop.params[2 * j][0].detach(), lin.weight.detach().T, atol=1e-5)
         assert torch.allclose(pop.params[2 * j + 1][0, 0].detach(), lin.bias.detach(), atol=1e-5)
@@ -226,8 +241,7 @@ def test_hand_derived_gradients_equal_autograd_on_the_huber_loss():
 
     k, b, d, a = 3, 24, 6, 4
     gen = torch.Generator().manual_seed(0)
-    weights = [torch.stack(ws) for ws in
-               zip(*[init_q_params(d, [8, 5], a, gen) for _ in range(k)])]
+    weights = [torch.stack(ws) for ws in zip(*[init_q_params(d, [8, 5], a, gen) for _ in range(k)])]
     x = torch.randn(k, b, d, generator=gen)
     actions = torch.randint(0, a, (k, b), generator=gen)
     with torch.no_grad():

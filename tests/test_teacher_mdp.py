@@ -13,8 +13,12 @@ TINY = "ppo:n_envs=2,n_steps=32,batch_size=32,n_epochs=1"
 def tiny_mdp(bitflip, **cfg):
     spec = parse_spec(TINY, bitflip.student_defaults)
     config = TeacherMDPConfig(**{"budget": 64, "horizon": 3, "eval_episodes": 5, **cfg})
-    return TeacherMDP(bitflip, lambda s: make_student(bitflip, spec.with_seed(s)),
-                      bitflip.default_validation_set(), config)
+    return TeacherMDP(
+        bitflip,
+        lambda s: make_student(bitflip, spec.with_seed(s)),
+        bitflip.default_validation_set(),
+        config,
+    )
 
 
 def test_teacher_mdp_passes_env_checker(bitflip):
@@ -40,11 +44,14 @@ def test_step_trains_reencodes_and_truncates_at_horizon(bitflip):
 def test_terminates_when_competent(bitflip):
     # validation set {m = 1}: a couple of thousand steps make the student optimal on it
     spec = parse_spec(TINY, bitflip.student_defaults)
-    mdp = TeacherMDP(bitflip, lambda s: make_student(bitflip, spec.with_seed(s)),
-                     [np.array([1.0])], TeacherMDPConfig(budget=512, horizon=12,
-                                                         eval_episodes=10, track_test=False))
+    mdp = TeacherMDP(
+        bitflip,
+        lambda s: make_student(bitflip, spec.with_seed(s)),
+        [np.array([1.0])],
+        TeacherMDPConfig(budget=512, horizon=12, eval_episodes=10, track_test=False),
+    )
     mdp.reset(seed=0)
-    for t in range(12):
+    for _ in range(12):
         obs, reward, term, trunc, info = mdp.step(0)
         if term:
             break
@@ -61,8 +68,10 @@ def test_encoding_reward_and_competence_formulas():
     assert not is_competent(np.array([0.94, 1.0]), 0.05)
 
 
-@pytest.mark.parametrize("cfg, needle", [({"budget": -1}, "budget"), ({"horizon": 0}, "horizon"),
-                                         ({"epsilon": 1.5}, "epsilon")])
+@pytest.mark.parametrize(
+    "cfg, needle",
+    [({"budget": -1}, "budget"), ({"horizon": 0}, "horizon"), ({"epsilon": 1.5}, "epsilon")],
+)
 def test_bad_config_rejected(cfg, needle):
     with pytest.raises(UTSDError, match=needle):
         TeacherMDPConfig(**{"budget": 10, "horizon": 2, **cfg})

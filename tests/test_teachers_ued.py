@@ -7,7 +7,6 @@ from click.testing import CliRunner
 from gymnasium import spaces
 
 from utsd.cli import main
-
 from utsd.errors import UTSDError
 from utsd.experiments.run import run_sequence
 from utsd.students import make_student, parse_spec
@@ -15,12 +14,23 @@ from utsd.teacher_mdp import TeacherMDPConfig
 from utsd.teachers import TEACHERS, TeachingContext, Transition, make_teacher
 from utsd.teachers.accel import edit_level
 from utsd.teachers.adversary import AdversaryPolicy, AdversaryTeacher, action_spec
-from utsd.teachers.level_sampler import (LevelBuffer, LevelBufferConfig, rank_weights,
-                                         replay_weights, staleness_weights)
+from utsd.teachers.level_sampler import (
+    LevelBuffer,
+    LevelBufferConfig,
+    rank_weights,
+    replay_weights,
+    staleness_weights,
+)
 from utsd.teachers.minimax import minimax_reward
 from utsd.teachers.paired import paired_regret
-from utsd.teachers.regret import (collect_trajectories, estimate_regret, gae, max_mc,
-                                  positive_value_loss, trajectories_from_steps)
+from utsd.teachers.regret import (
+    collect_trajectories,
+    estimate_regret,
+    gae,
+    max_mc,
+    positive_value_loss,
+    trajectories_from_steps,
+)
 
 TINY = "ppo:n_envs=2,n_steps=32,batch_size=32,n_epochs=1"
 TINY_MDP = TeacherMDPConfig(budget=256, horizon=3, eval_episodes=10)
@@ -89,15 +99,17 @@ def test_gae_and_positive_value_loss_match_hand_computed():
     tr = _hand_trajectories()
     adv = gae(tr.rewards, tr.values, tr.next_values, tr.mask, gamma=0.9, gae_lambda=0.5)
     # δ = r + γ V' − V; A_t = δ_t + γλ A_{t+1}, γλ = 0.45
-    assert adv[0] == pytest.approx([-1.32 + 0.45 * (-1.11 + 0.45 * -0.1), -1.11 + 0.45 * -0.1,
-                                    -0.1])
+    assert adv[0] == pytest.approx(
+        [-1.32 + 0.45 * (-1.11 + 0.45 * -0.1), -1.11 + 0.45 * -0.1, -0.1]
+    )
     assert adv[1, :2] == pytest.approx([2.45 + 0.45 * -0.5, -0.5]) and adv[1, 2] == 0.0
     assert positive_value_loss(adv, tr.mask) == pytest.approx((0.0 + 2.225 / 2) / 2)
 
 
 def test_truncated_episode_is_bootstrapped_with_terminal_value():
-    tr = trajectories_from_steps(np.array([[-1.0, -1.0]]), np.array([[0.0, 0.0]]),
-                                 np.array([2]), np.array([-4.0]))
+    tr = trajectories_from_steps(
+        np.array([[-1.0, -1.0]]), np.array([[0.0, 0.0]]), np.array([2]), np.array([-4.0])
+    )
     assert tr.next_values[0] == pytest.approx([0.0, -4.0])
     adv = gae(tr.rewards, tr.values, tr.next_values, tr.mask, gamma=0.5, gae_lambda=1.0)
     assert adv[0] == pytest.approx([-1.0 + 0.5 * (-3.0), -3.0])
@@ -151,8 +163,13 @@ class _TargetReward(AdversaryTeacher):
 
 
 def _ctx(bitflip, seed=0):
-    return TeachingContext(bitflip, None, TeacherMDPConfig(budget=5000, horizon=4),
-                           bitflip.default_validation_set(), np.random.default_rng(seed))
+    return TeachingContext(
+        bitflip,
+        None,
+        TeacherMDPConfig(budget=5000, horizon=4),
+        bitflip.default_validation_set(),
+        np.random.default_rng(seed),
+    )
 
 
 def test_adversary_learns_towards_its_reward(bitflip):
@@ -180,8 +197,14 @@ def _run(bitflip, name, seed=0, teacher=None, **options):
     spec = parse_spec(TINY, bitflip.student_defaults)
     teacher = teacher or make_teacher(name, bitflip, **options)
     student = make_student(bitflip, spec.with_seed(seed + 1))
-    return teacher, run_sequence(bitflip, teacher, student, TINY_MDP, seed,
-                                 make_student_fn=lambda s: make_student(bitflip, spec.with_seed(s)))
+    return teacher, run_sequence(
+        bitflip,
+        teacher,
+        student,
+        TINY_MDP,
+        seed,
+        make_student_fn=lambda s: make_student(bitflip, spec.with_seed(s)),
+    )
 
 
 @pytest.mark.parametrize("name", ["plr", "accel"])
@@ -224,8 +247,13 @@ def test_paired_runs_a_sequence_and_counts_the_antagonist(bitflip):
 def test_paired_needs_a_second_student(bitflip):
     spec = parse_spec(TINY, bitflip.student_defaults)
     with pytest.raises(UTSDError, match="antagonist"):
-        run_sequence(bitflip, make_teacher("paired", bitflip),
-                     make_student(bitflip, spec.with_seed(0)), TINY_MDP, 0)
+        run_sequence(
+            bitflip,
+            make_teacher("paired", bitflip),
+            make_student(bitflip, spec.with_seed(0)),
+            TINY_MDP,
+            0,
+        )
 
 
 def test_minimax_saves_and_loads_identical_actions(bitflip, tmp_path):
@@ -289,8 +317,10 @@ def test_adversary_acts_in_a_worker_and_learns_in_the_main_process(bitflip):
 
 
 def test_regret_of_a_dqn_student_uses_max_q(bitflip):
-    student = make_student(bitflip, parse_spec("dqn:learning_starts=10,buffer_size=500",
-                                               bitflip.student_defaults).with_seed(0))
+    student = make_student(
+        bitflip,
+        parse_spec("dqn:learning_starts=10,buffer_size=500", bitflip.student_defaults).with_seed(0),
+    )
     est = estimate_regret(student, np.array([3.0]), 4, 0, "max_mc")
     tr = collect_trajectories(student, np.array([3.0]), 4, 0)
     assert est.score == pytest.approx(max_mc(tr.values, tr.mask, tr.returns.max()))
@@ -299,9 +329,25 @@ def test_regret_of_a_dqn_student_uses_max_q(bitflip):
 @pytest.mark.parametrize("name", ["accel", "paired"])
 def test_utsd_run_with_a_ued_teacher_reports_its_costs(tmp_path, name):
     out = tmp_path / name
-    res = CliRunner().invoke(main, ["run", "--teacher", name, "--out", str(out), "--budget", "64",
-                                    "--horizon", "2", "--eval-episodes", "5", "--no-progress",
-                                    "--student", TINY])
+    res = CliRunner().invoke(
+        main,
+        [
+            "run",
+            "--teacher",
+            name,
+            "--out",
+            str(out),
+            "--budget",
+            "64",
+            "--horizon",
+            "2",
+            "--eval-episodes",
+            "5",
+            "--no-progress",
+            "--student",
+            TINY,
+        ],
+    )
     assert res.exit_code == 0, res.output
     summary = json.loads((out / "summary.json").read_text())
     assert summary["teacher"] == name and summary["evaluation_only_rollouts"] > 0

@@ -44,8 +44,15 @@ def population(tmp_path_factory):
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory, population):
     out = tmp_path_factory.mktemp("train") / "meta"
-    config = TrainConfig(episodes=2, workers=1, checkpoint_every=1, seed=5, population=population,
-                         teacher_options=TINY, mdp=TINY_MDP)
+    config = TrainConfig(
+        episodes=2,
+        workers=1,
+        checkpoint_every=1,
+        seed=5,
+        population=population,
+        teacher_options=TINY,
+        mdp=TINY_MDP,
+    )
     result = train_teacher(config, out, progress=False)
     return out, config, result
 
@@ -73,8 +80,9 @@ def test_tiny_train_changes_weights_and_logs_every_episode(trained):
     before = fresh.sac.head.actor[0].weight.detach().numpy()
     after = loaded.sac.head.actor[0].weight.detach().numpy()
     assert before.shape == after.shape and not np.allclose(before, after)
-    assert not np.allclose(fresh.encoder.net[0].weight.detach().numpy(),
-                           loaded.encoder.net[0].weight.detach().numpy())
+    assert not np.allclose(
+        fresh.encoder.net[0].weight.detach().numpy(), loaded.encoder.net[0].weight.detach().numpy()
+    )
     assert loaded.updates == 2 * TINY["updates_per_episode"]
     assert len(loaded.buffers) >= 1
 
@@ -86,7 +94,7 @@ def test_resume_continues_the_counters_and_drops_rows_after_the_checkpoint(train
     # An interruption after the checkpoint: a row of an episode that was never checkpointed and a
     # half-written line.
     with open(copy / "metrics.jsonl", "a") as fh:
-        fh.write(json.dumps({"episode": 2, "return": 99.0}) + "\n{\"episode\": 3, \"ret")
+        fh.write(json.dumps({"episode": 2, "return": 99.0}) + '\n{"episode": 3, "ret')
     config.episodes = 3
     resumed = train_teacher(config, copy, resume=True, progress=False)
     rows = _rows(copy)
@@ -109,7 +117,7 @@ def test_resume_before_the_first_checkpoint_starts_from_episode_zero(trained, tm
     copy = tmp_path / "meta"
     copy.mkdir()
     shutil.copy(out / "config.yaml", copy / "config.yaml")
-    (copy / "metrics.jsonl").write_text(json.dumps({"episode": 0, "return": 99.0}) + "\n{\"ep")
+    (copy / "metrics.jsonl").write_text(json.dumps({"episode": 0, "return": 99.0}) + '\n{"ep')
     config = copy_module.deepcopy(config)
     config.episodes = 2  # the fixture's config object is shared (another test raises it)
     resumed = train_teacher(config, copy, resume=True, progress=False)
@@ -124,8 +132,9 @@ def test_train_refuses_a_used_directory_and_untrainable_teachers(trained, tmp_pa
     with pytest.raises(UTSDError, match="earlier run"):
         train_teacher(config, out, progress=False)
     with pytest.raises(UTSDError, match="does not learn"):
-        train_teacher(TrainConfig(teacher="dr", population=population), tmp_path / "dr",
-                      progress=False)
+        train_teacher(
+            TrainConfig(teacher="dr", population=population), tmp_path / "dr", progress=False
+        )
     with pytest.raises(UTSDError, match="no teacher checkpoint"):
         train_teacher(config, tmp_path / "empty", resume=True, progress=False)
 
@@ -154,10 +163,18 @@ def test_auto_backend_is_batched_where_the_family_steps_a_population_natively(po
 
 def test_batched_training_teaches_dqn_students_in_lockstep(tmp_path):
     pop = tmp_path / "dqn.yaml"
-    pop.write_text("train:\n  - {algo: dqn, net: [16, 16], learning_starts: 32}\n"
-                   "heldout:\n  - {algo: a2c}\n")
-    config = TrainConfig(episodes=3, checkpoint_every=3, seed=2, population=str(pop),
-                         teacher_options=TINY, mdp=TINY_MDP, batch_students=3)
+    pop.write_text(
+        "train:\n  - {algo: dqn, net: [16, 16], learning_starts: 32}\nheldout:\n  - {algo: a2c}\n"
+    )
+    config = TrainConfig(
+        episodes=3,
+        checkpoint_every=3,
+        seed=2,
+        population=str(pop),
+        teacher_options=TINY,
+        mdp=TINY_MDP,
+        batch_students=3,
+    )
     result = train_teacher(config, tmp_path / "dqn", progress=False)
     rows = _rows(tmp_path / "dqn")
     assert result["episodes_done"] == 3 and len(rows) == 3
@@ -165,9 +182,15 @@ def test_batched_training_teaches_dqn_students_in_lockstep(tmp_path):
 
 
 def test_single_task_teacher_trains_through_the_same_loop(tmp_path, population):
-    config = TrainConfig(teacher="single-task", episodes=1, workers=1, population=population,
-                         teacher_options={"hidden": [16], "updates_per_episode": 3}, mdp=TINY_MDP,
-                         student_backend="sb3")  # the serial SB3 path (the default is batched)
+    config = TrainConfig(
+        teacher="single-task",
+        episodes=1,
+        workers=1,
+        population=population,
+        teacher_options={"hidden": [16], "updates_per_episode": 3},
+        mdp=TINY_MDP,
+        student_backend="sb3",
+    )  # the serial SB3 path (the default is batched)
     result = train_teacher(config, tmp_path / "st", progress=False)
     assert result["episodes_done"] == 1
     teacher = make_teacher("single-task", make_family("bitflip"))
@@ -184,19 +207,64 @@ def test_single_task_teacher_trains_through_the_same_loop(tmp_path, population):
 def test_cli_run_with_checkpoint_and_transfer(trained, tmp_path, population):
     out, _, _ = trained
     runner = CliRunner()
-    res = runner.invoke(main, ["run", "--teacher", "meta", "--teacher-checkpoint", str(out),
-                               "--budget", "128", "--horizon", "2", "--eval-episodes", "5",
-                               "--out", str(tmp_path / "run"), "--no-progress"])
+    res = runner.invoke(
+        main,
+        [
+            "run",
+            "--teacher",
+            "meta",
+            "--teacher-checkpoint",
+            str(out),
+            "--budget",
+            "128",
+            "--horizon",
+            "2",
+            "--eval-episodes",
+            "5",
+            "--out",
+            str(tmp_path / "run"),
+            "--no-progress",
+        ],
+    )
     assert res.exit_code == 0, res.output
     summary = read_json(tmp_path / "run" / "summary.json")
     assert 1 <= summary["sequence_length"] <= 2
-    res = runner.invoke(main, ["run", "--teacher", "human", "--teacher-checkpoint", str(out),
-                               "--out", str(tmp_path / "bad")])
+    res = runner.invoke(
+        main,
+        [
+            "run",
+            "--teacher",
+            "human",
+            "--teacher-checkpoint",
+            str(out),
+            "--out",
+            str(tmp_path / "bad"),
+        ],
+    )
     assert res.exit_code == 2 and "takes no checkpoint" in res.output
-    res = runner.invoke(main, ["transfer", "--teacher-checkpoint", str(out), "--population",
-                               population, "--seeds", "2", "--workers", "1", "--budget", "128",
-                               "--horizon", "2", "--eval-episodes", "5",
-                               "--out", str(tmp_path / "tr"), "--no-progress"])
+    res = runner.invoke(
+        main,
+        [
+            "transfer",
+            "--teacher-checkpoint",
+            str(out),
+            "--population",
+            population,
+            "--seeds",
+            "2",
+            "--workers",
+            "1",
+            "--budget",
+            "128",
+            "--horizon",
+            "2",
+            "--eval-episodes",
+            "5",
+            "--out",
+            str(tmp_path / "tr"),
+            "--no-progress",
+        ],
+    )
     assert res.exit_code == 0, res.output
     results = read_json(tmp_path / "tr" / "results.json")
     assert results["teacher"] == "meta" and len(results["runs"]) == 2
@@ -208,7 +276,8 @@ def test_cli_run_with_checkpoint_and_transfer(trained, tmp_path, population):
 
 
 def test_compact_keeps_one_policy_only_checkpoint_that_acts_exactly_like_the_full_one(
-        trained, tmp_path):
+    trained, tmp_path
+):
     out, config, _ = trained
     full, small = tmp_path / "full", tmp_path / "small"
     shutil.copytree(out, full)
@@ -231,10 +300,27 @@ def test_compact_keeps_one_policy_only_checkpoint_that_acts_exactly_like_the_ful
     shutil.copytree(out, full)
     summaries = []
     for src in (full, small):
-        res = runner.invoke(main, ["run", "--teacher", "meta", "--teacher-checkpoint", str(src),
-                                   "--budget", "128", "--horizon", "2", "--eval-episodes", "5",
-                                   "--seed", "3", "--out", str(tmp_path / f"run-{src.name}"),
-                                   "--no-progress"])
+        res = runner.invoke(
+            main,
+            [
+                "run",
+                "--teacher",
+                "meta",
+                "--teacher-checkpoint",
+                str(src),
+                "--budget",
+                "128",
+                "--horizon",
+                "2",
+                "--eval-episodes",
+                "5",
+                "--seed",
+                "3",
+                "--out",
+                str(tmp_path / f"run-{src.name}"),
+                "--no-progress",
+            ],
+        )
         assert res.exit_code == 0, res.output
         summaries.append(read_json(tmp_path / f"run-{src.name}" / "summary.json"))
     for key in ("sequence", "validation_scores", "final_test_score"):
@@ -269,8 +355,16 @@ def test_compact_refuses_an_unfinished_training(trained, tmp_path):
 
 @pytest.mark.slow
 def test_two_workers_collect_a_batch_and_the_teacher_learns_from_it(tmp_path, population):
-    config = TrainConfig(episodes=2, workers=2, checkpoint_every=2, seed=1, population=population,
-                         teacher_options=TINY, mdp=TINY_MDP, student_backend="sb3")
+    config = TrainConfig(
+        episodes=2,
+        workers=2,
+        checkpoint_every=2,
+        seed=1,
+        population=population,
+        teacher_options=TINY,
+        mdp=TINY_MDP,
+        student_backend="sb3",
+    )
     result = train_teacher(config, tmp_path / "par", progress=False)
     rows = _rows(tmp_path / "par")
     assert sorted(r["episode"] for r in rows) == [0, 1]
@@ -283,8 +377,16 @@ def test_two_workers_collect_a_batch_and_the_teacher_learns_from_it(tmp_path, po
 @pytest.mark.slow
 def test_two_workers_collect_one_lockstep_batch_each(tmp_path, population):
     # a round of four episodes split into two lockstep batches of two, one per worker
-    config = TrainConfig(episodes=4, workers=2, checkpoint_every=4, seed=3, population=population,
-                         teacher_options=TINY, mdp=TINY_MDP, batch_students=4)
+    config = TrainConfig(
+        episodes=4,
+        workers=2,
+        checkpoint_every=4,
+        seed=3,
+        population=population,
+        teacher_options=TINY,
+        mdp=TINY_MDP,
+        batch_students=4,
+    )
     result = train_teacher(config, tmp_path / "lock2", progress=False)
     rows = _rows(tmp_path / "lock2")
     assert [r["episode"] for r in rows] == [0, 1, 2, 3] and result["episodes_done"] == 4

@@ -15,13 +15,26 @@ from utsd.students import make_student, parse_spec
 from utsd.teacher_mdp import TeacherMDP, TeacherMDPConfig
 from utsd.validation.qd import QDConfig, informativeness, select_elites, solutions_to_thetas
 from utsd.validation.references import ReferenceSpec, parse_references
-from utsd.validation.sets import (all_thetas, build_validation_set, cached_validation_set,
-                                  load_validation_set, plot_archive, resolve_validation,
-                                  save_validation_set, uniform_thetas)
+from utsd.validation.sets import (
+    all_thetas,
+    build_validation_set,
+    cached_validation_set,
+    load_validation_set,
+    plot_archive,
+    resolve_validation,
+    save_validation_set,
+    uniform_thetas,
+)
 
 #: Small real reference students: an untrained PPO, a briefly trained PPO and DQN.
-SMALL = QDConfig(size=5, iterations=12, batch_size=6, episodes=10, chunk=512,
-                 references=("ppo@0", "ppo@2048", "dqn@1500"))
+SMALL = QDConfig(
+    size=5,
+    iterations=12,
+    batch_size=6,
+    episodes=10,
+    chunk=512,
+    references=("ppo@0", "ppo@2048", "dqn@1500"),
+)
 TINY_STUDENT = "ppo:n_envs=2,n_steps=32,batch_size=32,n_epochs=1"
 
 
@@ -49,8 +62,7 @@ def test_solutions_are_clipped_and_rounded_for_integer_families(family):
 def test_select_elites_deduplicates_keeps_extremes_and_sorts_by_theta():
     thetas = np.array([[5.0], [1.0], [5.0], [12.0], [3.0], [8.0]])
     objective = np.array([0.1, 0.2, 0.4, 0.0, 0.3, 0.35])
-    measures = np.array([[0.5, 0.5], [0.1, 0.1], [0.5, 0.5], [0.95, 0.3], [0.3, 0.2],
-                         [0.7, 0.25]])
+    measures = np.array([[0.5, 0.5], [0.1, 0.1], [0.5, 0.5], [0.95, 0.3], [0.3, 0.2], [0.7, 0.25]])
     bounds = [(0.0, 1.0), (0.0, 1.0)]
     every = select_elites(thetas, objective, measures, 10, bounds)
     assert thetas[every].ravel().tolist() == [1.0, 3.0, 5.0, 8.0, 12.0]
@@ -118,8 +130,12 @@ def test_set_is_deterministic_for_a_seed(family, qd_set):
 
 def test_encoding_has_the_sets_length_and_lies_in_unit_interval(family, qd_set):
     spec = parse_spec(TINY_STUDENT, family.student_defaults)
-    mdp = TeacherMDP(family, lambda s: make_student(family, spec.with_seed(s)), qd_set.thetas,
-                     TeacherMDPConfig(budget=64, horizon=1, eval_episodes=5, track_test=False))
+    mdp = TeacherMDP(
+        family,
+        lambda s: make_student(family, spec.with_seed(s)),
+        qd_set.thetas,
+        TeacherMDPConfig(budget=64, horizon=1, eval_episodes=5, track_test=False),
+    )
     obs, _ = mdp.reset(seed=0)
     obs2, reward, *_ = mdp.step(family.encode(qd_set.thetas[0]))
     for enc in (obs, obs2):
@@ -183,8 +199,9 @@ def test_corrupt_or_mismatched_files_raise_clear_errors(tmp_path, family, qd_set
 
 
 def test_cache_is_keyed_by_config_and_rebuilds_a_corrupt_entry(tmp_path, family):
-    config = QDConfig(size=3, iterations=3, batch_size=4, episodes=5,
-                      references=("ppo@0", "ppo@512"))
+    config = QDConfig(
+        size=3, iterations=3, batch_size=4, episodes=5, references=("ppo@0", "ppo@512")
+    )
     first = cached_validation_set(family, "qd", config, seed=1, cache_dir=tmp_path)
     files = list(tmp_path.glob("bitflip-qd-*.json"))
     assert len(files) == 1
@@ -218,8 +235,9 @@ class LengthOnlyBitFlip(BitFlipFamily):
 @pytest.mark.parametrize("cls", [GenericMeasuresBitFlip, LengthOnlyBitFlip])
 def test_other_measure_sets_build_and_plot(tmp_path, cls):
     fam = cls()
-    config = QDConfig(size=4, iterations=4, batch_size=4, episodes=5,
-                      references=("ppo@0", "ppo@512"))
+    config = QDConfig(
+        size=4, iterations=4, batch_size=4, episodes=5, references=("ppo@0", "ppo@512")
+    )
     vset = build_validation_set(fam, "qd", config, seed=0)
     assert np.asarray(vset.measures).shape == (len(vset.thetas), len(fam.measure_names))
     assert np.all((vset.measures >= 0.0) & (vset.measures <= 1.0))
@@ -231,9 +249,30 @@ def test_other_measure_sets_build_and_plot(tmp_path, cls):
 # ----------------------------------------------------------------- CLI and the run switch
 def test_cli_writes_json_and_png_and_refuses_to_overwrite(tmp_path):
     out = tmp_path / "vs"
-    args = ["validation-set", "--domain", "bitflip", "--out", str(out), "--method", "qd",
-            "--size", "4", "--iterations", "4", "--batch-size", "4", "--episodes", "5",
-            "--reference", "ppo@0", "--reference", "ppo@512", "--seed", "5", "--no-progress"]
+    args = [
+        "validation-set",
+        "--domain",
+        "bitflip",
+        "--out",
+        str(out),
+        "--method",
+        "qd",
+        "--size",
+        "4",
+        "--iterations",
+        "4",
+        "--batch-size",
+        "4",
+        "--episodes",
+        "5",
+        "--reference",
+        "ppo@0",
+        "--reference",
+        "ppo@512",
+        "--seed",
+        "5",
+        "--no-progress",
+    ]
     result = CliRunner().invoke(main, args)
     assert result.exit_code == 0, result.output
     data = json.loads((out / "validation_set.json").read_text())
@@ -249,9 +288,25 @@ def test_cli_writes_json_and_png_and_refuses_to_overwrite(tmp_path):
 
 def test_cli_uniform_set_is_described_in_the_same_grid(tmp_path):
     out = tmp_path / "uni"
-    result = CliRunner().invoke(main, [
-        "validation-set", "--out", str(out), "--method", "uniform", "--size", "4",
-        "--episodes", "5", "--reference", "ppo@0", "--reference", "ppo@512", "--no-progress"])
+    result = CliRunner().invoke(
+        main,
+        [
+            "validation-set",
+            "--out",
+            str(out),
+            "--method",
+            "uniform",
+            "--size",
+            "4",
+            "--episodes",
+            "5",
+            "--reference",
+            "ppo@0",
+            "--reference",
+            "ppo@512",
+            "--no-progress",
+        ],
+    )
     assert result.exit_code == 0, result.output
     data = json.loads((out / "validation_set.json").read_text())
     assert data["thetas"] == [1, 5, 8, 12] and data["archive"] is None
@@ -261,11 +316,15 @@ def test_cli_uniform_set_is_described_in_the_same_grid(tmp_path):
 
 def test_run_uses_a_validation_set_file_and_rejects_bad_values(tmp_path, family, qd_set):
     save_validation_set(qd_set, tmp_path / "validation_set.json", family)
-    assert [t.tolist() for t in resolve_validation(family, str(tmp_path))] == \
-        [t.tolist() for t in qd_set.thetas]
+    assert [t.tolist() for t in resolve_validation(family, str(tmp_path))] == [
+        t.tolist() for t in qd_set.thetas
+    ]
     assert len(resolve_validation(family, "all")) == 12
-    config = RunConfig(student=TINY_STUDENT, validation=str(tmp_path / "validation_set.json"),
-                       mdp={"budget": 64, "horizon": 2, "eval_episodes": 5})
+    config = RunConfig(
+        student=TINY_STUDENT,
+        validation=str(tmp_path / "validation_set.json"),
+        mdp={"budget": 64, "horizon": 2, "eval_episodes": 5},
+    )
     summary = execute_run(config, str(tmp_path / "run"), progress=False)
     assert summary["validation_set"] == [int(t[0]) for t in qd_set.thetas]
     assert len(summary["validation_encoding"]) == len(qd_set.thetas)

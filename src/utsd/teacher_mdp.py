@@ -13,7 +13,8 @@ episodes at every step (``eval_seed``), so the state changes only when the stude
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -55,16 +56,19 @@ class TeacherMDPConfig:
             raise UTSDError(f"step_cost={self.step_cost!r} must be a non-negative number")
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> "TeacherMDPConfig":
+    def from_dict(cls, data: dict[str, Any]) -> TeacherMDPConfig:
         missing = [k for k in ("budget", "horizon") if k not in data]
         if missing:
-            raise UTSDError(f"teacher MDP: {' and '.join(missing)} not set (the domain's "
-                            "defaults give them: configs/<domain>/family.yaml, mdp)")
+            raise UTSDError(
+                f"teacher MDP: {' and '.join(missing)} not set (the domain's "
+                "defaults give them: configs/<domain>/family.yaml, mdp)"
+            )
         return dataclass_from_mapping(cls, data, "teacher MDP")
 
     @classmethod
-    def for_family(cls, family: EnvFamily, overrides: Mapping[str, Any] | None = None
-                   ) -> "TeacherMDPConfig":
+    def for_family(
+        cls, family: EnvFamily, overrides: Mapping[str, Any] | None = None
+    ) -> TeacherMDPConfig:
         """The family's calibrated settings (``family.defaults().mdp``) with ``overrides``."""
         return cls.from_dict({**family.defaults().mdp, **(overrides or {})})
 
@@ -78,17 +82,24 @@ class TeacherMDP(gym.Env):
 
     metadata = {"render_modes": []}
 
-    def __init__(self, family: EnvFamily, student_factory: Callable[[int], Student] | None,
-                 validation_set: Sequence[Theta], config: TeacherMDPConfig | None = None,
-                 test_set: Sequence[Theta] | None = None):
+    def __init__(
+        self,
+        family: EnvFamily,
+        student_factory: Callable[[int], Student] | None,
+        validation_set: Sequence[Theta],
+        config: TeacherMDPConfig | None = None,
+        test_set: Sequence[Theta] | None = None,
+    ):
         self.family = family
         self.student_factory = student_factory
         self.config = config or TeacherMDPConfig.for_family(family)
         if len(validation_set) == 0:
             raise UTSDError("the validation set is empty")
         self.validation_set = [family.validate(t, bounds="any") for t in validation_set]
-        self.test_set = [family.validate(t, bounds="any")
-                         for t in (test_set if test_set is not None else family.test_set())]
+        self.test_set = [
+            family.validate(t, bounds="any")
+            for t in (test_set if test_set is not None else family.test_set())
+        ]
         k = len(self.validation_set)
         self.observation_space = spaces.Box(0.0, 1.0, (k,), dtype=np.float32)
         self.action_space = family.teacher_action_space

@@ -11,7 +11,8 @@ entries keep their last values until :meth:`reset`.
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -25,9 +26,14 @@ from utsd.validation.encoding import is_competent, teacher_reward
 class VecTeacherMDP:
     """``population.size`` teacher MDPs sharing one validation set and configuration."""
 
-    def __init__(self, family: EnvFamily, population: BatchedPopulation,
-                 validation_set: Sequence[Theta], config: TeacherMDPConfig | None = None,
-                 test_set: Sequence[Theta] | None = None):
+    def __init__(
+        self,
+        family: EnvFamily,
+        population: BatchedPopulation,
+        validation_set: Sequence[Theta],
+        config: TeacherMDPConfig | None = None,
+        test_set: Sequence[Theta] | None = None,
+    ):
         self.family = family
         self.population = population
         self.num_envs = population.size
@@ -49,9 +55,12 @@ class VecTeacherMDP:
     def _measure(self, i: int) -> tuple[np.ndarray, dict[str, Any]]:
         student = self.population.member(i)
         enc, test = self._mdp.measure(student, self.config.track_test)
-        info: dict[str, Any] = {"t": int(self.t[i]), "sequence": list(self.sequences[i]),
-                                "validation_scores": enc.copy(),
-                                "student_steps": student.steps_trained}
+        info: dict[str, Any] = {
+            "t": int(self.t[i]),
+            "sequence": list(self.sequences[i]),
+            "validation_scores": enc.copy(),
+            "student_steps": student.steps_trained,
+        }
         if self.sequences[i]:
             info["theta"] = self.sequences[i][-1].copy()
         if test is not None:
@@ -70,8 +79,9 @@ class VecTeacherMDP:
             infos.append(info)
         return self._obs.copy(), infos
 
-    def step(self, actions: Sequence[Any]
-             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
+    def step(
+        self, actions: Sequence[Any]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
         """One teacher action per MDP (ignored for finished MDPs); returns
         (obs, rewards, terminated, truncated, infos), each with one entry per MDP."""
         if len(actions) != self.num_envs:

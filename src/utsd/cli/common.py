@@ -14,24 +14,33 @@ from utsd.students import STUDENT_BACKENDS
 from utsd.teachers import TEACHERS, is_trainable
 
 #: ``--help`` texts built from the registries, so they list what is registered.
-DOMAIN_HELP = (f"Environment family: {', '.join(FAMILIES.names())}, or package.module:Class "
-               f"[default: {DEFAULT_DOMAIN}].")
+DOMAIN_HELP = (
+    f"Environment family: {', '.join(FAMILIES.names())}, or package.module:Class "
+    f"[default: {DEFAULT_DOMAIN}]."
+)
 TEACHER_NAMES = ", ".join(TEACHERS.names())
 TRAINABLE_NAMES = ", ".join(n for n in TEACHERS.names() if is_trainable(n))
 BACKEND_NAMES = STUDENT_BACKENDS.names()
 
-TEACHER_OPTION_HELP = ("Teacher option KEY=VALUE (repeatable; VALUE as YAML), e.g. "
-                       "eval_latent=mean or kl_weight=0.2.")
+TEACHER_OPTION_HELP = (
+    "Teacher option KEY=VALUE (repeatable; VALUE as YAML), e.g. eval_latent=mean or kl_weight=0.2."
+)
 
 
 def teacher_option_flag(f):
     """``--teacher-option KEY=VALUE`` (repeatable) on a command with one teacher."""
-    return click.option("--teacher-option", "teacher_option_items", multiple=True,
-                        metavar="KEY=VALUE", help=TEACHER_OPTION_HELP)(f)
+    return click.option(
+        "--teacher-option",
+        "teacher_option_items",
+        multiple=True,
+        metavar="KEY=VALUE",
+        help=TEACHER_OPTION_HELP,
+    )(f)
 
 
-def parse_option(item: str, flag: str = "--teacher-option",
-                 example: str = "eval_latent=mean") -> tuple[str, Any]:
+def parse_option(
+    item: str, flag: str = "--teacher-option", example: str = "eval_latent=mean"
+) -> tuple[str, Any]:
     """``KEY=VALUE`` with VALUE read as YAML (numbers, lists, strings)."""
     key, sep, raw = item.partition("=")
     if not sep or not key.strip():
@@ -55,8 +64,9 @@ def per_teacher_options_from(items: tuple[str, ...]) -> dict[str, dict[str, Any]
         key, value = parse_option(item, example="meta.eval_latent=mean")
         name, dot, option = key.partition(".")
         if not dot or not name or not option:
-            raise UTSDError(f"--teacher-option {item!r}: write NAME.KEY=VALUE, e.g. "
-                            "meta.eval_latent=mean")
+            raise UTSDError(
+                f"--teacher-option {item!r}: write NAME.KEY=VALUE, e.g. meta.eval_latent=mean"
+            )
         out.setdefault(name, {})[option] = value
     return out
 
@@ -79,9 +89,13 @@ def print_sequence_table(summary: dict[str, Any]) -> None:
     """Print step, θ, mean validation score and test score of a run."""
     click.echo(f"{'step':>4}  {'theta':>10}  {'validation':>10}  {'test':>6}")
     init_test = summary.get("initial_test_score")
-    click.echo(f"{0:>4}  {'-':>10}  {summary['initial_validation_score']:>10.3f}  "
-               f"{(init_test if init_test is not None else float('nan')):>6.3f}")
+    click.echo(
+        f"{0:>4}  {'-':>10}  {summary['initial_validation_score']:>10.3f}  "
+        f"{(init_test if init_test is not None else float('nan')):>6.3f}"
+    )
     for i, theta in enumerate(summary["sequence"]):
         test = summary["test_scores"][i]
-        click.echo(f"{i + 1:>4}  {str(theta):>10}  {summary['validation_scores'][i]:>10.3f}  "
-                   f"{(test if test is not None else float('nan')):>6.3f}")
+        click.echo(
+            f"{i + 1:>4}  {str(theta):>10}  {summary['validation_scores'][i]:>10.3f}  "
+            f"{(test if test is not None else float('nan')):>6.3f}"
+        )

@@ -14,20 +14,28 @@ from utsd.experiments.compare import CompareConfig, run_comparison
 def _table(results: dict) -> None:
     click.echo(f"{'teacher':<12} {'seeds':>5} {'length':>13} {'final test':>14} {'IQM':>6}")
     for name, s in results["teachers"].items():
-        click.echo(f"{name:<12} {len(s['seeds']):>5} {s['sequence_length_mean']:>6.2f} ± "
-                   f"{s['sequence_length_sd']:<4.2f} {s['final_test_mean']:>7.3f} ± "
-                   f"{s['final_test_sd']:<5.3f} {results['rliable'][name]['iqm']:>6.3f}")
+        click.echo(
+            f"{name:<12} {len(s['seeds']):>5} {s['sequence_length_mean']:>6.2f} ± "
+            f"{s['sequence_length_sd']:<4.2f} {s['final_test_mean']:>7.3f} ± "
+            f"{s['final_test_sd']:<5.3f} {results['rliable'][name]['iqm']:>6.3f}"
+        )
 
 
 @click.command("compare")
-@click.option("--config", "config_path", type=click.Path(dir_okay=False),
-              help="YAML comparison config (e.g. configs/bitflip/compare.yaml); flags override.")
+@click.option(
+    "--config",
+    "config_path",
+    type=click.Path(dir_okay=False),
+    help="YAML comparison config (e.g. configs/bitflip/compare.yaml); flags override.",
+)
 @click.option("--domain", help="Environment family.")
 @click.option("--teachers", help="Comma-separated teachers (default: all).")
-@click.option("--students", help="Held-out students: a population split (heldout) or specs "
-                                 "separated by ';'.")
-@click.option("--population", help="Population file (name or YAML) for training and held-out "
-                                   "students.")
+@click.option(
+    "--students", help="Held-out students: a population split (heldout) or specs separated by ';'."
+)
+@click.option(
+    "--population", help="Population file (name or YAML) for training and held-out students."
+)
 @click.option("--validation", help="Validation set: default, qd, uniform, all, or a file.")
 @click.option("--seeds", type=int, help="Independent seeds per teacher.")
 @click.option("--budget", type=int, help="Student steps per environment (B).")
@@ -35,24 +43,57 @@ def _table(results: dict) -> None:
 @click.option("--eval-episodes", type=int, help="Evaluation episodes per env.")
 @click.option("--train-episodes", type=int, help="Teacher-training episodes for learning teachers.")
 @click.option("--workers", type=int, help="Parallel worker processes (default: one per core).")
-@click.option("--teacher-checkpoint", "teacher_checkpoints", multiple=True, metavar="NAME=DIR",
-              help="Use an already trained learning teacher instead of training it "
-                   "(repeatable): meta=runs/meta-s0 serves every seed; {seed} in the path gives "
-                   "each seed its own, e.g. meta=runs/meta-s{seed}.")
-@click.option("--teacher-option", "teacher_option_items", multiple=True,
-              metavar="NAME.KEY=VALUE",
-              help="Option of one teacher (repeatable; VALUE as YAML), e.g. "
-                   "meta.eval_latent=mean.")
-@click.option("--teacher-step-cost", "teacher_step_costs", multiple=True, metavar="NAME=C",
-              help="Reward step cost of one teacher's runs and training (repeatable), e.g. "
-                   "meta=0.2; the protocol stays the same for every teacher.")
-@click.option("--out", required=True, type=click.Path(file_okay=False), help="Comparison directory.")
+@click.option(
+    "--teacher-checkpoint",
+    "teacher_checkpoints",
+    multiple=True,
+    metavar="NAME=DIR",
+    help="Use an already trained learning teacher instead of training it "
+    "(repeatable): meta=runs/meta-s0 serves every seed; {seed} in the path gives "
+    "each seed its own, e.g. meta=runs/meta-s{seed}.",
+)
+@click.option(
+    "--teacher-option",
+    "teacher_option_items",
+    multiple=True,
+    metavar="NAME.KEY=VALUE",
+    help="Option of one teacher (repeatable; VALUE as YAML), e.g. meta.eval_latent=mean.",
+)
+@click.option(
+    "--teacher-step-cost",
+    "teacher_step_costs",
+    multiple=True,
+    metavar="NAME=C",
+    help="Reward step cost of one teacher's runs and training (repeatable), e.g. "
+    "meta=0.2; the protocol stays the same for every teacher.",
+)
+@click.option(
+    "--out", required=True, type=click.Path(file_okay=False), help="Comparison directory."
+)
 @click.option("--resume", is_flag=True, help="Skip finished runs in --out and continue.")
 @click.option("--overwrite", is_flag=True, help="Replace an earlier comparison in --out.")
 @click.option("--progress/--no-progress", default=True, help="Show progress bars.")
-def compare(config_path, domain, teachers, students, population, validation, seeds, budget,
-            horizon, eval_episodes, train_episodes, workers, teacher_checkpoints,
-            teacher_option_items, teacher_step_costs, out, resume, overwrite, progress):
+def compare(
+    config_path,
+    domain,
+    teachers,
+    students,
+    population,
+    validation,
+    seeds,
+    budget,
+    horizon,
+    eval_episodes,
+    train_episodes,
+    workers,
+    teacher_checkpoints,
+    teacher_option_items,
+    teacher_step_costs,
+    out,
+    resume,
+    overwrite,
+    progress,
+):
     """Run every teacher on the same held-out students and seeds; write results and a report."""
     config = CompareConfig.from_yaml(config_path) if config_path else CompareConfig()
     if domain:
@@ -60,8 +101,11 @@ def compare(config_path, domain, teachers, students, population, validation, see
     if teachers:
         config.teachers = [t.strip() for t in teachers.split(",") if t.strip()]
     if students:
-        config.students = (students.strip() if students.strip() in ("heldout", "train")
-                           else [s.strip() for s in students.split(";") if s.strip()])
+        config.students = (
+            students.strip()
+            if students.strip() in ("heldout", "train")
+            else [s.strip() for s in students.split(";") if s.strip()]
+        )
     if population:
         config.population = population
     if validation:
@@ -94,17 +138,25 @@ def compare(config_path, domain, teachers, students, population, validation, see
             raise UTSDError(f"--teacher-step-cost {item!r}: write NAME=C, e.g. meta=0.2")
     if workers is not None:
         config.train.setdefault("workers", workers)
-    results = run_comparison(config, out, workers=workers, resume=resume, overwrite=overwrite,
-                             progress=progress)
+    results = run_comparison(
+        config, out, workers=workers, resume=resume, overwrite=overwrite, progress=progress
+    )
     _table(results)
-    click.echo(f"wrote {os.path.join(out, 'results.json')}, {os.path.join(out, 'report.md')} "
-               f"and {os.path.join(out, 'figures')}/")
+    click.echo(
+        f"wrote {os.path.join(out, 'results.json')}, {os.path.join(out, 'report.md')} "
+        f"and {os.path.join(out, 'figures')}/"
+    )
 
 
 @click.command("report")
 @click.argument("directory", type=click.Path(exists=True, file_okay=False))
-@click.option("--reps", type=int, default=2000, show_default=True,
-              help="Bootstrap resamples for the rliable confidence intervals.")
+@click.option(
+    "--reps",
+    type=int,
+    default=2000,
+    show_default=True,
+    help="Bootstrap resamples for the rliable confidence intervals.",
+)
 def report(directory, reps):
     """Rebuild results.json, report.md and figures/ from the run directories in DIRECTORY."""
     from utsd.report.build import build_report

@@ -33,42 +33,67 @@ def verdict(results: dict) -> str:
     shorter = meta["sequence_length_mean"] < human["sequence_length_mean"] - 0.5
     as_good = meta["final_test_mean"] >= human["final_test_mean"] - 0.02
     if shorter and as_good:
-        return (f"The meta-teacher designed shorter sequences ({meta['sequence_length_mean']:.1f} "
-                f"vs {human['sequence_length_mean']:.1f} environments) with test score "
-                f"{meta['final_test_mean']:.3f} vs {human['final_test_mean']:.3f}.")
+        return (
+            f"The meta-teacher designed shorter sequences ({meta['sequence_length_mean']:.1f} "
+            f"vs {human['sequence_length_mean']:.1f} environments) with test score "
+            f"{meta['final_test_mean']:.3f} vs {human['final_test_mean']:.3f}."
+        )
     if shorter:
-        return (f"The meta-teacher's sequences are shorter ({meta['sequence_length_mean']:.1f} vs "
-                f"{human['sequence_length_mean']:.1f}) but generalize worse "
-                f"({meta['final_test_mean']:.3f} vs {human['final_test_mean']:.3f}): with this "
-                "small training budget it has not learned a good policy yet.")
-    return (f"With this small training budget the meta-teacher did not shorten the sequence "
-            f"({meta['sequence_length_mean']:.1f} vs {human['sequence_length_mean']:.1f} "
-            f"environments; test score {meta['final_test_mean']:.3f} vs "
-            f"{human['final_test_mean']:.3f}). Train longer with `utsd train-teacher`.")
+        return (
+            f"The meta-teacher's sequences are shorter ({meta['sequence_length_mean']:.1f} vs "
+            f"{human['sequence_length_mean']:.1f}) but generalize worse "
+            f"({meta['final_test_mean']:.3f} vs {human['final_test_mean']:.3f}): with this "
+            "small training budget it has not learned a good policy yet."
+        )
+    return (
+        f"With this small training budget the meta-teacher did not shorten the sequence "
+        f"({meta['sequence_length_mean']:.1f} vs {human['sequence_length_mean']:.1f} "
+        f"environments; test score {meta['final_test_mean']:.3f} vs "
+        f"{human['final_test_mean']:.3f}). Train longer with `utsd train-teacher`."
+    )
 
 
 @click.command("demo")
-@click.option("--domain", default=DEFAULT_DOMAIN, show_default=True,
-              help="Domain whose demo to run (its config folder's demo.yaml).")
-@click.option("--out", default="runs/demo", show_default=True, type=click.Path(file_okay=False),
-              help="Directory for the demo's runs, report and figures.")
-@click.option("--train-episodes", type=int,
-              help="Teacher episodes (one student's whole sequence each) to train the "
-                   "meta-teacher [default: the demo config's, 96 on bitflip].")
+@click.option(
+    "--domain",
+    default=DEFAULT_DOMAIN,
+    show_default=True,
+    help="Domain whose demo to run (its config folder's demo.yaml).",
+)
+@click.option(
+    "--out",
+    default="runs/demo",
+    show_default=True,
+    type=click.Path(file_okay=False),
+    help="Directory for the demo's runs, report and figures.",
+)
+@click.option(
+    "--train-episodes",
+    type=int,
+    help="Teacher episodes (one student's whole sequence each) to train the "
+    "meta-teacher [default: the demo config's, 96 on bitflip].",
+)
 @click.option("--seeds", type=int, help="Independent seeds [default: the demo config's, 1].")
-@click.option("--workers", type=int,
-              help="Worker processes for the runs (default: one per core); training uses one.")
+@click.option(
+    "--workers",
+    type=int,
+    help="Worker processes for the runs (default: one per core); training uses one.",
+)
 @click.option("--resume", is_flag=True, help="Continue an interrupted demo in --out.")
 @click.option("--overwrite", is_flag=True, help="Replace an earlier demo in --out.")
 def demo(domain, out, train_episodes, seeds, workers, resume, overwrite):
     """Train a small meta-teacher and compare it with the human sequence and DR."""
     config = demo_config(domain, train_episodes, seeds)
-    students = ", ".join(parse_spec(s).label if not isinstance(s, str) else s
-                         for s in config.students) if isinstance(config.students, list) \
+    students = (
+        ", ".join(parse_spec(s).label if not isinstance(s, str) else s for s in config.students)
+        if isinstance(config.students, list)
         else config.students
-    click.echo(f"Training a meta-teacher for {config.train.get('episodes')} teacher episodes on "
-               f"the training students of {config.domain}, then letting "
-               f"{', '.join(config.teachers)} teach held-out students ({students}).")
+    )
+    click.echo(
+        f"Training a meta-teacher for {config.train.get('episodes')} teacher episodes on "
+        f"the training students of {config.domain}, then letting "
+        f"{', '.join(config.teachers)} teach held-out students ({students})."
+    )
     results = run_comparison(config, out, workers=workers, resume=resume, overwrite=overwrite)
     _table(results)
     for name, stats in results["teachers"].items():

@@ -4,49 +4,104 @@ from __future__ import annotations
 
 import click
 
-from utsd.cli.common import (BACKEND_NAMES, DOMAIN_HELP, TEACHER_NAMES, apply_overrides,
-                              print_sequence_table, teacher_option_flag, teacher_options_from)
+from utsd.cli.common import (
+    BACKEND_NAMES,
+    DOMAIN_HELP,
+    TEACHER_NAMES,
+    apply_overrides,
+    print_sequence_table,
+    teacher_option_flag,
+    teacher_options_from,
+)
 from utsd.errors import UTSDError
 from utsd.experiments.run import RunConfig, execute_run
 
 
 @click.command("run")
-@click.option("--config", "config_path", type=click.Path(dir_okay=False),
-              help="YAML run config (e.g. configs/bitflip/run.yaml); flags override it.")
+@click.option(
+    "--config",
+    "config_path",
+    type=click.Path(dir_okay=False),
+    help="YAML run config (e.g. configs/bitflip/run.yaml); flags override it.",
+)
 @click.option("--domain", help=DOMAIN_HELP)
-@click.option("--teacher", help=f"Teacher: {TEACHER_NAMES} (human = fixed; learning teachers "
-                                 "take --teacher-checkpoint) [default: human].")
-@click.option("--student", help="Student spec, e.g. 'ppo:net=128x128,lr=3e-4,pretrain=5000', "
-                                "or a YAML file.")
-@click.option("--student-backend", type=click.Choice(BACKEND_NAMES),
-              help="sb3 (any SB3 algorithm) or batched (utsd's own PPO and DQN: same learning, "
-                   "faster) [default: sb3].")
+@click.option(
+    "--teacher",
+    help=f"Teacher: {TEACHER_NAMES} (human = fixed; learning teachers "
+    "take --teacher-checkpoint) [default: human].",
+)
+@click.option(
+    "--student", help="Student spec, e.g. 'ppo:net=128x128,lr=3e-4,pretrain=5000', or a YAML file."
+)
+@click.option(
+    "--student-backend",
+    type=click.Choice(BACKEND_NAMES),
+    help="sb3 (any SB3 algorithm) or batched (utsd's own PPO and DQN: same learning, "
+    "faster) [default: sb3].",
+)
 @click.option("--seed", type=int, help="Seed of the student, the teacher and the run.")
-@click.option("--sequence", help="Fixed teacher only: the θ in order, e.g. 1,2,4,8,12 (one value "
-                                 "each), or 13,0.6;14,1 for θ of several values (';' between "
-                                 "θ).")
+@click.option(
+    "--sequence",
+    help="Fixed teacher only: the θ in order, e.g. 1,2,4,8,12 (one value "
+    "each), or 13,0.6;14,1 for θ of several values (';' between "
+    "θ).",
+)
 @click.option("--budget", type=int, help="Student steps per environment (B).")
 @click.option("--horizon", type=int, help="Maximum sequence length (H).")
 @click.option("--epsilon", type=float, help="Competence threshold: every validation score ≥ 1−ε.")
 @click.option("--eval-episodes", type=int, help="Evaluation episodes per validation/test env.")
-@click.option("--validation", help="Validation set: default, qd (MAP-Elites, built once and "
-                                   "cached), uniform, all, or a validation_set.json path.")
-@click.option("--teacher-checkpoint", type=click.Path(),
-              help="Trainable teachers (meta, single-task): load this checkpoint or the newest "
-                   "one of a train-teacher directory.")
+@click.option(
+    "--validation",
+    help="Validation set: default, qd (MAP-Elites, built once and "
+    "cached), uniform, all, or a validation_set.json path.",
+)
+@click.option(
+    "--teacher-checkpoint",
+    type=click.Path(),
+    help="Trainable teachers (meta, single-task): load this checkpoint or the newest "
+    "one of a train-teacher directory.",
+)
 @teacher_option_flag
-@click.option("--out", required=True, type=click.Path(file_okay=False),
-              help="Run directory for config.yaml and summary.json.")
+@click.option(
+    "--out",
+    required=True,
+    type=click.Path(file_okay=False),
+    help="Run directory for config.yaml and summary.json.",
+)
 @click.option("--overwrite", is_flag=True, help="Replace an earlier run in --out.")
 @click.option("--progress/--no-progress", default=True, help="Show a progress bar.")
-def run(config_path, domain, teacher, student, student_backend, seed, sequence, budget, horizon, epsilon,
-        eval_episodes, validation, teacher_checkpoint, teacher_option_items, out, overwrite,
-        progress):
+def run(
+    config_path,
+    domain,
+    teacher,
+    student,
+    student_backend,
+    seed,
+    sequence,
+    budget,
+    horizon,
+    epsilon,
+    eval_episodes,
+    validation,
+    teacher_checkpoint,
+    teacher_option_items,
+    out,
+    overwrite,
+    progress,
+):
     """Run one training sequence for one student and write OUT/summary.json."""
     config = RunConfig.from_yaml(config_path) if config_path else RunConfig()
-    apply_overrides(config, domain=domain, teacher=teacher, student=student, seed=seed,
-                    budget=budget, horizon=horizon, epsilon=epsilon,
-                    eval_episodes=eval_episodes)
+    apply_overrides(
+        config,
+        domain=domain,
+        teacher=teacher,
+        student=student,
+        seed=seed,
+        budget=budget,
+        horizon=horizon,
+        epsilon=epsilon,
+        eval_episodes=eval_episodes,
+    )
     if validation is not None:
         config.validation = validation
     if student_backend is not None:
@@ -60,10 +115,12 @@ def run(config_path, domain, teacher, student, student_backend, seed, sequence, 
         config.teacher_options["sequence"] = parse_sequence(sequence)
     summary = execute_run(config, out, overwrite=overwrite, progress=progress)
     print_sequence_table(summary)
-    click.echo(f"sequence length {summary['sequence_length']} "
-               f"({'competent' if summary['terminated'] else 'not competent'} on the validation "
-               f"set), final test score {summary['final_test_score']:.3f}, "
-               f"{summary['wall_seconds']:.1f} s")
+    click.echo(
+        f"sequence length {summary['sequence_length']} "
+        f"({'competent' if summary['terminated'] else 'not competent'} on the validation "
+        f"set), final test score {summary['final_test_score']:.3f}, "
+        f"{summary['wall_seconds']:.1f} s"
+    )
     click.echo(f"wrote {out}/summary.json")
 
 
@@ -74,5 +131,7 @@ def parse_sequence(text: str) -> list:
             return [[float(x) for x in item.split(",")] for item in text.split(";") if item]
         return [float(x) for x in text.split(",") if x]
     except ValueError:
-        raise UTSDError(f"--sequence {text!r}: write numbers like 1,2,4,8,12, or 13,0.6;14,1 "
-                        "for θ of several values") from None
+        raise UTSDError(
+            f"--sequence {text!r}: write numbers like 1,2,4,8,12, or 13,0.6;14,1 "
+            "for θ of several values"
+        ) from None

@@ -4,78 +4,139 @@ from __future__ import annotations
 
 import click
 
-from utsd.errors import UTSDError
-from utsd.cli.common import (DOMAIN_HELP, TRAINABLE_NAMES, teacher_option_flag,
-                              teacher_options_from)
+from utsd.cli.common import DOMAIN_HELP, TRAINABLE_NAMES, teacher_option_flag, teacher_options_from
 from utsd.domains import DEFAULT_DOMAIN
+from utsd.errors import UTSDError
 from utsd.experiments.train import TrainConfig, load_train_config, train_teacher
 
 
 @click.command("train-teacher")
 @click.option("--domain", default=None, help=DOMAIN_HELP)
-@click.option("--teacher", default=None,
-              help=f"Trainable teacher: {TRAINABLE_NAMES} [default: meta].")
-@click.option("--population", default=None,
-              help="Population: a name in the domain's config folder "
-                   "(configs/<domain>/populations/NAME.yaml) or a YAML path [default: default].")
-@click.option("--out", required=True, type=click.Path(file_okay=False),
-              help="Training directory: config.yaml, metrics.jsonl, checkpoints/.")
+@click.option(
+    "--teacher", default=None, help=f"Trainable teacher: {TRAINABLE_NAMES} [default: meta]."
+)
+@click.option(
+    "--population",
+    default=None,
+    help="Population: a name in the domain's config folder "
+    "(configs/<domain>/populations/NAME.yaml) or a YAML path [default: default].",
+)
+@click.option(
+    "--out",
+    required=True,
+    type=click.Path(file_okay=False),
+    help="Training directory: config.yaml, metrics.jsonl, checkpoints/.",
+)
 @click.option("--episodes", type=int, default=None, help="Total teacher episodes (default 320).")
-@click.option("--workers", type=int, default=None,
-              help="Worker processes collecting episodes (default: one per core).")
+@click.option(
+    "--workers",
+    type=int,
+    default=None,
+    help="Worker processes collecting episodes (default: one per core).",
+)
 @click.option("--checkpoint-every", type=int, default=None, help="Episodes between checkpoints.")
 @click.option("--resume", is_flag=True, help="Continue the run in --out from its last checkpoint.")
 @click.option("--budget", type=int, help="Student steps per environment (B).")
 @click.option("--horizon", type=int, help="Maximum sequence length (H).")
 @click.option("--epsilon", type=float, help="Competence threshold: every validation score ≥ 1−ε.")
 @click.option("--eval-episodes", type=int, help="Evaluation episodes per validation/test env.")
-@click.option("--step-cost", type=float, help="Constant reward cost per environment [default: 0.2].")
+@click.option(
+    "--step-cost", type=float, help="Constant reward cost per environment [default: 0.2]."
+)
 @click.option("--seed", type=int, default=None, help="Seed of the whole training run.")
-@click.option("--student-backend", type=click.Choice(["auto", "sb3", "batched"]), default=None,
-              help="sb3: one SB3 student per episode; batched: --batch-students students of one "
-                   "spec taught in lockstep and trained together (much faster; PPO and DQN "
-                   "members only); auto (default): batched where the domain steps a population "
-                   "natively, else sb3.")
-@click.option("--batch-students", type=int, default=None,
-              help="Episodes per training round with the batched backend, split into one "
-                   "lockstep batch per worker (default 16).")
+@click.option(
+    "--student-backend",
+    type=click.Choice(["auto", "sb3", "batched"]),
+    default=None,
+    help="sb3: one SB3 student per episode; batched: --batch-students students of one "
+    "spec taught in lockstep and trained together (much faster; PPO and DQN "
+    "members only); auto (default): batched where the domain steps a population "
+    "natively, else sb3.",
+)
+@click.option(
+    "--batch-students",
+    type=int,
+    default=None,
+    help="Episodes per training round with the batched backend, split into one "
+    "lockstep batch per worker (default 16).",
+)
 @teacher_option_flag
 @click.option("--progress/--no-progress", default=True, help="Show a progress bar.")
-def train_teacher_cmd(domain, teacher, population, out, episodes, workers, checkpoint_every,
-                      resume, budget, horizon, epsilon, eval_episodes, step_cost, seed,
-                      student_backend,
-                      batch_students, teacher_option_items, progress):
+def train_teacher_cmd(
+    domain,
+    teacher,
+    population,
+    out,
+    episodes,
+    workers,
+    checkpoint_every,
+    resume,
+    budget,
+    horizon,
+    epsilon,
+    eval_episodes,
+    step_cost,
+    seed,
+    student_backend,
+    batch_students,
+    teacher_option_items,
+    progress,
+):
     """Train a teacher (e.g. the PEARL meta-teacher) and write checkpoints into OUT."""
-    mdp_flags = {"budget": budget, "horizon": horizon, "epsilon": epsilon,
-                 "eval_episodes": eval_episodes, "step_cost": step_cost}
+    mdp_flags = {
+        "budget": budget,
+        "horizon": horizon,
+        "epsilon": epsilon,
+        "eval_episodes": eval_episodes,
+        "step_cost": step_cost,
+    }
     if resume:
-        given = {k: v for k, v in {"domain": domain, "teacher": teacher, "population": population,
-                                   "seed": seed, "student_backend": student_backend,
-                                   "batch_students": batch_students,
-                                   "teacher_option": teacher_option_items or None,
-                                   **mdp_flags}.items()
-                 if v is not None}
+        given = {
+            k: v
+            for k, v in {
+                "domain": domain,
+                "teacher": teacher,
+                "population": population,
+                "seed": seed,
+                "student_backend": student_backend,
+                "batch_students": batch_students,
+                "teacher_option": teacher_option_items or None,
+                **mdp_flags,
+            }.items()
+            if v is not None
+        }
         if given:
-            raise UTSDError(f"--resume continues the run as configured; drop "
-                            f"{', '.join('--' + k.replace('_', '-') for k in given)}")
+            raise UTSDError(
+                f"--resume continues the run as configured; drop "
+                f"{', '.join('--' + k.replace('_', '-') for k in given)}"
+            )
         config = load_train_config(out)
     else:
-        config = TrainConfig(domain=domain or DEFAULT_DOMAIN, teacher=teacher or "meta",
-                             population=population, seed=seed or 0,
-                             student_backend=student_backend or "auto",
-                             batch_students=batch_students or 16,
-                             teacher_options=teacher_options_from(teacher_option_items))
+        config = TrainConfig(
+            domain=domain or DEFAULT_DOMAIN,
+            teacher=teacher or "meta",
+            population=population,
+            seed=seed or 0,
+            student_backend=student_backend or "auto",
+            batch_students=batch_students or 16,
+            teacher_options=teacher_options_from(teacher_option_items),
+        )
         for key, val in mdp_flags.items():
             if val is not None:
                 config.mdp[key] = val
-    for key, val in (("episodes", episodes), ("workers", workers),
-                     ("checkpoint_every", checkpoint_every)):
+    for key, val in (
+        ("episodes", episodes),
+        ("workers", workers),
+        ("checkpoint_every", checkpoint_every),
+    ):
         if val is not None:
             setattr(config, key, val)
     config.__post_init__()
     result = train_teacher(config, out, resume=resume, progress=progress)
-    click.echo(f"trained {result['episodes_done']} episodes ({result['teacher_steps']} teacher "
-               f"steps) in {result['wall_seconds']:.1f} s; checkpoint {result['checkpoint']}")
+    click.echo(
+        f"trained {result['episodes_done']} episodes ({result['teacher_steps']} teacher "
+        f"steps) in {result['wall_seconds']:.1f} s; checkpoint {result['checkpoint']}"
+    )
 
 
 @click.command("compact")
@@ -96,11 +157,19 @@ def compact_cmd(dirs):
     found = []
     for d in dirs:
         root = Path(d)
-        found += sorted({p.parent.parent for p in root.glob(f"**/{CHECKPOINTS}/{LATEST}")
-                         if (p.parent.parent / "config.yaml").is_file()})
+        found += sorted(
+            {
+                p.parent.parent
+                for p in root.glob(f"**/{CHECKPOINTS}/{LATEST}")
+                if (p.parent.parent / "config.yaml").is_file()
+            }
+        )
     if not found:
-        raise UTSDError(f"no training directory (config.yaml and {CHECKPOINTS}/{LATEST}) under "
-                        f"{', '.join(dirs)}")
+        raise UTSDError(
+            f"no training directory (config.yaml and {CHECKPOINTS}/{LATEST}) under "
+            f"{', '.join(dirs)}"
+        )
+
     def megabytes(folder: Path) -> float:
         return sum(f.stat().st_size for f in folder.rglob("*") if f.is_file()) / 1e6
 
@@ -114,7 +183,9 @@ def compact_cmd(dirs):
             click.echo(f"{out}: left as it is ({exc})")
             continue
         if target is None:
-            click.echo(f"{out}: nothing to compact (already policy-only, or a teacher whose "
-                       "checkpoints have no policy-only form)")
+            click.echo(
+                f"{out}: nothing to compact (already policy-only, or a teacher whose "
+                "checkpoints have no policy-only form)"
+            )
         else:
             click.echo(f"{out}: {size:.2f} MB -> {megabytes(target):.2f} MB ({target.name})")

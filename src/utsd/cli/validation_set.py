@@ -11,8 +11,14 @@ from utsd.domains import DEFAULT_DOMAIN, make_family
 from utsd.errors import UTSDError
 from utsd.runtime import setup_process
 from utsd.validation.qd import DEFAULT_CELLS, QDConfig
-from utsd.validation.sets import (FILENAME, HEATMAP, METHODS, build_validation_set, plot_archive,
-                                  save_validation_set)
+from utsd.validation.sets import (
+    FILENAME,
+    HEATMAP,
+    METHODS,
+    build_validation_set,
+    plot_archive,
+    save_validation_set,
+)
 
 
 def _parse_domain_options(items: tuple[str, ...]) -> dict:
@@ -38,37 +44,84 @@ def _parse_grid(text: str | None) -> tuple[int, ...] | None:
 
 @click.command("validation-set")
 @click.option("--domain", default=DEFAULT_DOMAIN, show_default=True, help=DOMAIN_HELP)
-@click.option("--domain-opt", "domain_opts", multiple=True, metavar="KEY=VALUE",
-              help="Family option, e.g. n_bits=8 (repeatable).")
-@click.option("--out", required=True, type=click.Path(file_okay=False),
-              help=f"Directory for {FILENAME} and {HEATMAP}.")
-@click.option("--method", type=click.Choice(METHODS), default="qd", show_default=True,
-              help="qd = MAP-Elites over θ; uniform = grid over θ of size K; all = every θ.")
+@click.option(
+    "--domain-opt",
+    "domain_opts",
+    multiple=True,
+    metavar="KEY=VALUE",
+    help="Family option, e.g. n_bits=8 (repeatable).",
+)
+@click.option(
+    "--out",
+    required=True,
+    type=click.Path(file_okay=False),
+    help=f"Directory for {FILENAME} and {HEATMAP}.",
+)
+@click.option(
+    "--method",
+    type=click.Choice(METHODS),
+    default="qd",
+    show_default=True,
+    help="qd = MAP-Elites over θ; uniform = grid over θ of size K; all = every θ.",
+)
 @click.option("--size", type=int, help=f"K, the most environments kept [{QDConfig.size}].")
-@click.option("--seed", type=int, default=0, show_default=True,
-              help="Seed of the reference students, archive and emitter.")
+@click.option(
+    "--seed",
+    type=int,
+    default=0,
+    show_default=True,
+    help="Seed of the reference students, archive and emitter.",
+)
 @click.option("--iterations", type=int, help=f"MAP-Elites rounds [{QDConfig.iterations}].")
 @click.option("--batch-size", type=int, help=f"θ asked per round [{QDConfig.batch_size}].")
-@click.option("--grid", help="Archive cells per behaviour measure, e.g. 10x10 "
-                             f"[{DEFAULT_CELLS} per measure].")
-@click.option("--sigma", type=float, help="Emitter step as a fraction of the θ range "
-                                          f"[{QDConfig.sigma}].")
-@click.option("--episodes", type=int, help="Evaluation episodes per θ and reference "
-                                           f"[{QDConfig.episodes}].")
-@click.option("--reference", "references", multiple=True, metavar="SPEC@STEPS",
-              help="Reference student trained STEPS steps on DR tasks, e.g. ppo@4000 or "
-                   f"'dqn:lr=5e-4@8000' (repeatable) [the domain's, configs/<domain>/family.yaml].")
+@click.option(
+    "--grid", help=f"Archive cells per behaviour measure, e.g. 10x10 [{DEFAULT_CELLS} per measure]."
+)
+@click.option(
+    "--sigma", type=float, help=f"Emitter step as a fraction of the θ range [{QDConfig.sigma}]."
+)
+@click.option(
+    "--episodes", type=int, help=f"Evaluation episodes per θ and reference [{QDConfig.episodes}]."
+)
+@click.option(
+    "--reference",
+    "references",
+    multiple=True,
+    metavar="SPEC@STEPS",
+    help="Reference student trained STEPS steps on DR tasks, e.g. ppo@4000 or "
+    "'dqn:lr=5e-4@8000' (repeatable) [the domain's, configs/<domain>/family.yaml].",
+)
 @click.option("--overwrite", is_flag=True, help=f"Replace an existing {FILENAME} in --out.")
 @click.option("--progress/--no-progress", default=True, help="Show a progress bar.")
-def validation_set(domain, domain_opts, out, method, size, seed, iterations, batch_size, grid,
-                   sigma, episodes, references, overwrite, progress):
+def validation_set(
+    domain,
+    domain_opts,
+    out,
+    method,
+    size,
+    seed,
+    iterations,
+    batch_size,
+    grid,
+    sigma,
+    episodes,
+    references,
+    overwrite,
+    progress,
+):
     """Build a validation set and write OUT/validation_set.json and OUT/archive.png."""
     if seed < 0:
         raise UTSDError(f"--seed={seed} must not be negative")
     family = make_family(domain, **_parse_domain_options(domain_opts))
-    overrides = {"size": size, "iterations": iterations, "batch_size": batch_size,
-                 "grid": _parse_grid(grid), "sigma": sigma, "episodes": episodes,
-                 "references": tuple(references) or None}
+    overrides = {
+        "size": size,
+        "iterations": iterations,
+        "batch_size": batch_size,
+        "grid": _parse_grid(grid),
+        "sigma": sigma,
+        "episodes": episodes,
+        "references": tuple(references) or None,
+    }
     config = QDConfig(**{k: v for k, v in overrides.items() if v is not None})
     out_dir = Path(out)
     if out_dir.exists() and not out_dir.is_dir():
@@ -81,11 +134,17 @@ def validation_set(domain, domain_opts, out, method, size, seed, iterations, bat
     plot_archive(vset, out_dir / HEATMAP)
     click.echo(f"{'theta':>10}  {'objective':>9}  " + "  ".join(vset.measure_names))
     for theta, obj, meas in zip(vset.thetas, vset.objective, vset.measures):
-        click.echo(f"{str(family.theta_to_json(theta)):>10}  {obj:>9.3f}  "
-                   + "  ".join(f"{m:.3f}" for m in meas))
+        click.echo(
+            f"{str(family.theta_to_json(theta)):>10}  {obj:>9.3f}  "
+            + "  ".join(f"{m:.3f}" for m in meas)
+        )
     if vset.archive is not None:
-        click.echo(f"archive: {len(vset.archive['objective'])} elites, coverage "
-                   f"{vset.archive['coverage']:.3f}, QD-score {vset.archive['qd_score']:.3f}")
-    click.echo(f"validation set ({method}): size {len(vset.thetas)}, coverage "
-               f"{vset.coverage:.3f}, QD-score {vset.qd_score:.3f}")
+        click.echo(
+            f"archive: {len(vset.archive['objective'])} elites, coverage "
+            f"{vset.archive['coverage']:.3f}, QD-score {vset.archive['qd_score']:.3f}"
+        )
+    click.echo(
+        f"validation set ({method}): size {len(vset.thetas)}, coverage "
+        f"{vset.coverage:.3f}, QD-score {vset.qd_score:.3f}"
+    )
     click.echo(f"wrote {out_dir / FILENAME} and {out_dir / HEATMAP}")

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 from utsd.domains.base import EnvFamily, RolloutResult, Theta
 from utsd.domains.bitflip import BitFlipEnv, BitFlipFamily, BitFlipVecEnv, bitflip_score
@@ -32,7 +33,16 @@ def make_family(name: str, **kwargs: Any) -> EnvFamily:
 
 
 __all__ = [
-    "EnvFamily", "FamilyDefaults", "RolloutResult", "Theta", "BitFlipEnv", "BitFlipFamily",
-    "BitFlipVecEnv", "bitflip_score", "DEFAULT_DOMAIN", "FAMILIES", "register_family",
+    "EnvFamily",
+    "FamilyDefaults",
+    "RolloutResult",
+    "Theta",
+    "BitFlipEnv",
+    "BitFlipFamily",
+    "BitFlipVecEnv",
+    "bitflip_score",
+    "DEFAULT_DOMAIN",
+    "FAMILIES",
+    "register_family",
     "make_family",
 ]

@@ -18,9 +18,10 @@ folder ``configs/<name>/``, see :mod:`utsd.domains.defaults`). The batched inter
 from __future__ import annotations
 
 import abc
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import gymnasium as gym
 import numpy as np

@@ -25,7 +25,8 @@ m, so training and evaluation never create one Python env per episode.
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -36,7 +37,6 @@ from utsd.domains.base import EnvFamily, PolicyFn, RolloutResult, Theta
 from utsd.domains.population_vec import PopulationStep, PopulationVecEnv
 from utsd.errors import UTSDError
 
-
 REST_BITS = ("random", "zeros")
 
 
@@ -46,8 +46,9 @@ def _check_rest_bits(rest_bits: str) -> str:
     return rest_bits
 
 
-def bitflip_score(lengths: np.ndarray, successes: np.ndarray, distances: np.ndarray,
-                  max_steps: int) -> np.ndarray:
+def bitflip_score(
+    lengths: np.ndarray, successes: np.ndarray, distances: np.ndarray, max_steps: int
+) -> np.ndarray:
     """Normalized episode score s = (max_steps − k + 1) / (max_steps − d + 1) on success, else 0.
 
     ``lengths`` = k (flips taken), ``distances`` = d (initial Hamming distance, ≥ 1).
@@ -61,8 +62,15 @@ def bitflip_score(lengths: np.ndarray, successes: np.ndarray, distances: np.ndar
 class BitFlipCore:
     """Batched Bit-Flipping state for ``num_envs`` envs, each with its own number of free bits."""
 
-    def __init__(self, n_bits: int, m: np.ndarray, max_steps: int, rng: np.random.Generator,
-                 xor_features: bool = True, rest_bits: str = "zeros"):
+    def __init__(
+        self,
+        n_bits: int,
+        m: np.ndarray,
+        max_steps: int,
+        rng: np.random.Generator,
+        xor_features: bool = True,
+        rest_bits: str = "zeros",
+    ):
         self.n_bits = n_bits
         self.max_steps = max_steps
         self.xor_features = xor_features
@@ -97,8 +105,13 @@ class BitFlipCore:
             return
         n = self.n_bits
         idx = np.concatenate([g for g, _ in groups])
-        draws = [(rng.integers(0, 2, size=(g.size, n), dtype=np.int8),
-                  rng.integers(0, 2, size=(g.size, n), dtype=np.int8)) for g, rng in groups]
+        draws = [
+            (
+                rng.integers(0, 2, size=(g.size, n), dtype=np.int8),
+                rng.integers(0, 2, size=(g.size, n), dtype=np.int8),
+            )
+            for g, rng in groups
+        ]
         target = np.concatenate([t for t, _ in draws])
         noise = np.concatenate([z for _, z in draws])
         free = self._cols[None, :] < self.m[idx, None]
@@ -109,7 +122,7 @@ class BitFlipCore:
         if same.any():
             offset = 0
             for g, rng in groups:
-                rows = offset + np.flatnonzero(same[offset:offset + g.size])
+                rows = offset + np.flatnonzero(same[offset : offset + g.size])
                 offset += g.size
                 if rows.size:
                     j = (rng.random(rows.size) * self.m[idx[rows]]).astype(np.int64)
@@ -129,8 +142,9 @@ class BitFlipCore:
             parts.append(cur ^ tgt)
         return np.concatenate(parts, axis=1).astype(np.float32)
 
-    def step(self, actions: np.ndarray, idx: np.ndarray | None = None
-             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def step(
+        self, actions: np.ndarray, idx: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Flip one bit in each env (or only in envs ``idx``); return (reward, terminated,
         truncated) for those envs."""
         a = np.asarray(actions, dtype=np.int64).reshape(-1)
@@ -149,9 +163,15 @@ class BitFlipEnv(gym.Env):
 
     metadata = {"render_modes": ["ansi"]}
 
-    def __init__(self, n_bits: int = 12, m: int = 12, max_steps: int | None = None,
-                 xor_features: bool = True, render_mode: str | None = None,
-                 rest_bits: str = "zeros"):
+    def __init__(
+        self,
+        n_bits: int = 12,
+        m: int = 12,
+        max_steps: int | None = None,
+        xor_features: bool = True,
+        render_mode: str | None = None,
+        rest_bits: str = "zeros",
+    ):
         if not 1 <= m <= n_bits:
             raise UTSDError(f"bitflip: m={m} must lie in 1..{n_bits}")
         self.n_bits, self.m = n_bits, int(m)
@@ -159,15 +179,22 @@ class BitFlipEnv(gym.Env):
         self.xor_features = xor_features
         self.rest_bits = _check_rest_bits(rest_bits)
         self.render_mode = render_mode
-        self.observation_space = spaces.Box(0.0, 1.0, (n_bits * (3 if xor_features else 2),),
-                                            dtype=np.float32)
+        self.observation_space = spaces.Box(
+            0.0, 1.0, (n_bits * (3 if xor_features else 2),), dtype=np.float32
+        )
         self.action_space = spaces.Discrete(n_bits)
         self._core: BitFlipCore | None = None
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        self._core = BitFlipCore(self.n_bits, np.array([self.m]), self.max_steps,
-                                 self.np_random, self.xor_features, self.rest_bits)
+        self._core = BitFlipCore(
+            self.n_bits,
+            np.array([self.m]),
+            self.max_steps,
+            self.np_random,
+            self.xor_features,
+            self.rest_bits,
+        )
         self._core.reset_idx(np.array([0]))
         return self._core.obs()[0], {"distance": int(self._core.distance[0])}
 
@@ -188,12 +215,17 @@ class BitFlipEnv(gym.Env):
 class BitFlipVecEnv(VecEnv):
     """A natively batched SB3 ``VecEnv`` of Bit-Flipping envs with per-env m and auto-reset."""
 
-    def __init__(self, family: "BitFlipFamily", thetas: Sequence[Theta], seed: int | None = None):
+    def __init__(self, family: BitFlipFamily, thetas: Sequence[Theta], seed: int | None = None):
         self.family = family
         m = np.array([int(family.validate(t, bounds="any")[0]) for t in thetas], dtype=np.int64)
-        self.core = BitFlipCore(family.n_bits, m, family.max_steps,
-                                np.random.default_rng(seed), family.xor_features,
-                                family.rest_bits)
+        self.core = BitFlipCore(
+            family.n_bits,
+            m,
+            family.max_steps,
+            np.random.default_rng(seed),
+            family.xor_features,
+            family.rest_bits,
+        )
         self.render_mode = None
         super().__init__(len(m), family.observation_space, family.action_space)
         self._actions: np.ndarray | None = None
@@ -260,18 +292,21 @@ class BitFlipPopulationVec(PopulationVecEnv):
     """Every member's Bit-Flipping envs in one :class:`BitFlipCore` of K × E rows; member i's
     episodes draw from its own stream, in the order its own ``BitFlipVecEnv`` would."""
 
-    def __init__(self, family: "BitFlipFamily", groups: Sequence[tuple[Sequence[Theta], int]]):
+    def __init__(self, family: BitFlipFamily, groups: Sequence[tuple[Sequence[Theta], int]]):
         self.family = family
         self.size = len(groups)
         self.n_envs = len(groups[0][0])
         if any(len(thetas) != self.n_envs for thetas, _ in groups):
             raise UTSDError("every population member needs the same number of envs")
         self.obs_dim = int(np.prod(family.observation_space.shape))
-        m = np.array([int(family.validate(t, bounds="any")[0])
-                      for thetas, _ in groups for t in thetas], dtype=np.int64)
+        m = np.array(
+            [int(family.validate(t, bounds="any")[0]) for thetas, _ in groups for t in thetas],
+            dtype=np.int64,
+        )
         self.rngs = [np.random.default_rng(seed) for _, seed in groups]
-        self.core = BitFlipCore(family.n_bits, m, family.max_steps, self.rngs[0],
-                                family.xor_features, family.rest_bits)
+        self.core = BitFlipCore(
+            family.n_bits, m, family.max_steps, self.rngs[0], family.xor_features, family.rest_bits
+        )
         self._rows = np.arange(self.size * self.n_envs).reshape(self.size, self.n_envs)
 
     def _reset_member(self, i: int) -> None:
@@ -300,13 +335,18 @@ class BitFlipPopulationVec(PopulationVecEnv):
         ended = np.flatnonzero(done)
         if ended.size:
             owner = ended // e  # a member's envs reset from its own stream, as its own vec env
-            self.core.reset_groups([(rows[ended[owner == j]], self.rngs[members[j]])
-                                    for j in np.unique(owner)])
+            self.core.reset_groups(
+                [(rows[ended[owner == j]], self.rngs[members[j]]) for j in np.unique(owner)]
+            )
             obs[ended] = self.core.obs(rows[ended])
         shape = (k, e)
-        return PopulationStep(obs.reshape(k, e, -1), reward.reshape(shape),
-                              done.reshape(shape).astype(np.float32), trunc.reshape(shape),
-                              terminal.reshape(k, e, -1))
+        return PopulationStep(
+            obs.reshape(k, e, -1),
+            reward.reshape(shape),
+            done.reshape(shape).astype(np.float32),
+            trunc.reshape(shape),
+            terminal.reshape(k, e, -1),
+        )
 
 
 class BitFlipFamily(EnvFamily):
@@ -319,8 +359,13 @@ class BitFlipFamily(EnvFamily):
     name = "bitflip"
     integer_theta = True
 
-    def __init__(self, n_bits: int = 12, max_steps: int | None = None, xor_features: bool = True,
-                 rest_bits: str = "zeros"):
+    def __init__(
+        self,
+        n_bits: int = 12,
+        max_steps: int | None = None,
+        xor_features: bool = True,
+        rest_bits: str = "zeros",
+    ):
         if n_bits < 1:
             raise UTSDError(f"bitflip: n_bits={n_bits} must be ≥ 1")
         self.n_bits = int(n_bits)
@@ -329,8 +374,9 @@ class BitFlipFamily(EnvFamily):
             raise UTSDError(f"bitflip: max_steps={max_steps} must be ≥ 1")
         self.xor_features = bool(xor_features)
         self.rest_bits = _check_rest_bits(rest_bits)
-        self._obs_space = spaces.Box(0.0, 1.0, (self.n_bits * (3 if xor_features else 2),),
-                                     dtype=np.float32)
+        self._obs_space = spaces.Box(
+            0.0, 1.0, (self.n_bits * (3 if xor_features else 2),), dtype=np.float32
+        )
         self._act_space = spaces.Discrete(self.n_bits)
         self._teacher_space = spaces.Discrete(self.n_bits)
 
@@ -358,8 +404,9 @@ class BitFlipFamily(EnvFamily):
     def decode(self, action: Any) -> Theta:
         a = np.asarray(action)
         if a.size != 1 or not np.allclose(a, np.round(a)):
-            raise UTSDError(f"bitflip: teacher action {action!r} must be one integer in "
-                            f"0..{self.n_bits - 1}")
+            raise UTSDError(
+                f"bitflip: teacher action {action!r} must be one integer in 0..{self.n_bits - 1}"
+            )
         a = int(np.round(a).reshape(-1)[0])
         if not 0 <= a < self.n_bits:
             raise UTSDError(f"bitflip: teacher action {a} is outside 0..{self.n_bits - 1}")
@@ -384,25 +431,34 @@ class BitFlipFamily(EnvFamily):
 
     def make_env(self, theta: Theta) -> BitFlipEnv:
         m = int(self.validate(theta, bounds="any")[0])
-        return BitFlipEnv(self.n_bits, m, self.max_steps, self.xor_features,
-                          rest_bits=self.rest_bits)
+        return BitFlipEnv(
+            self.n_bits, m, self.max_steps, self.xor_features, rest_bits=self.rest_bits
+        )
 
     def make_vec(self, thetas: Sequence[Theta], seed: int | None = None) -> BitFlipVecEnv:
         return BitFlipVecEnv(self, thetas, seed)
 
-    def make_population_vec(self, groups: Sequence[tuple[Sequence[Theta], int]]
-                            ) -> BitFlipPopulationVec:
+    def make_population_vec(
+        self, groups: Sequence[tuple[Sequence[Theta], int]]
+    ) -> BitFlipPopulationVec:
         return BitFlipPopulationVec(self, groups)
 
-    def rollout(self, policy: PolicyFn, thetas: Sequence[Theta], episodes: int,
-                seed: int) -> RolloutResult:
+    def rollout(
+        self, policy: PolicyFn, thetas: Sequence[Theta], episodes: int, seed: int
+    ) -> RolloutResult:
         """All episodes of all θ in one batch; extras: ``distance`` (d) and ``distinct_bits``."""
         thetas = [self.validate(t, bounds="any") for t in thetas]
         if episodes < 1:
             raise UTSDError(f"episodes={episodes} must be ≥ 1")
         m = np.repeat([int(t[0]) for t in thetas], episodes)
-        core = BitFlipCore(self.n_bits, m, self.max_steps, np.random.default_rng(seed),
-                           self.xor_features, self.rest_bits)
+        core = BitFlipCore(
+            self.n_bits,
+            m,
+            self.max_steps,
+            np.random.default_rng(seed),
+            self.xor_features,
+            self.rest_bits,
+        )
         n = m.shape[0]
         core.reset_idx(np.arange(n))
         distance = core.distance.copy()
@@ -421,13 +477,17 @@ class BitFlipFamily(EnvFamily):
         shape = (len(thetas), episodes)
         touched = core.touched.sum(axis=1)
         return RolloutResult(
-            thetas, returns.reshape(shape), lengths.reshape(shape), successes.reshape(shape),
+            thetas,
+            returns.reshape(shape),
+            lengths.reshape(shape),
+            successes.reshape(shape),
             extras={"distance": distance.reshape(shape), "distinct_bits": touched.reshape(shape)},
         )
 
     def score(self, result: RolloutResult) -> np.ndarray:
-        s = bitflip_score(result.lengths, result.successes, result.extras["distance"],
-                          self.max_steps)
+        s = bitflip_score(
+            result.lengths, result.successes, result.extras["distance"], self.max_steps
+        )
         return s.mean(axis=1)
 
     measure_names = ("episode length / max_steps", "distinct bits flipped / n_bits")
@@ -441,4 +501,3 @@ class BitFlipFamily(EnvFamily):
         length = result.lengths.mean(axis=1) / self.max_steps
         distinct = result.extras["distinct_bits"].mean(axis=1) / self.n_bits
         return np.clip(np.stack([length, distinct], axis=1), 0.0, 1.0)
-

@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import dataclasses
 import os
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 from utsd.errors import UTSDError
 
@@ -53,12 +54,14 @@ class FamilyDefaults:
     config_dir: Path | None = None
 
     @classmethod
-    def from_mapping(cls, data: Mapping[str, Any], source: str,
-                     config_dir: Path | None = None) -> "FamilyDefaults":
+    def from_mapping(
+        cls, data: Mapping[str, Any], source: str, config_dir: Path | None = None
+    ) -> FamilyDefaults:
         unknown = sorted(set(data) - set(KEYS))
         if unknown:
-            raise UTSDError(f"{source}: unknown key(s) {', '.join(unknown)}; valid keys: "
-                            f"{', '.join(KEYS)}")
+            raise UTSDError(
+                f"{source}: unknown key(s) {', '.join(unknown)}; valid keys: {', '.join(KEYS)}"
+            )
         for key in ("mdp", "students", "paper", "populations"):
             if not isinstance(data.get(key) or {}, Mapping):
                 raise UTSDError(f"{source}: {key} must be a mapping")
@@ -69,13 +72,17 @@ class FamilyDefaults:
         refs = data.get("references") or ()
         if isinstance(refs, str) or not all(isinstance(r, str) for r in refs):
             raise UTSDError(f"{source}: references must be a list of SPEC@STEPS strings")
-        return cls(mdp=dict(data.get("mdp") or {}),
-                   students={str(k).lower(): dict(v) for k, v in students.items()},
-                   references=tuple(refs), paper=dict(data.get("paper") or {}),
-                   populations=dict(data.get("populations") or {}), config_dir=config_dir)
+        return cls(
+            mdp=dict(data.get("mdp") or {}),
+            students={str(k).lower(): dict(v) for k, v in students.items()},
+            references=tuple(refs),
+            paper=dict(data.get("paper") or {}),
+            populations=dict(data.get("populations") or {}),
+            config_dir=config_dir,
+        )
 
     @classmethod
-    def from_folder(cls, config_dir: Path | None) -> "FamilyDefaults":
+    def from_folder(cls, config_dir: Path | None) -> FamilyDefaults:
         """The settings in ``config_dir/family.yaml`` (none if the folder or file is absent)."""
         if config_dir is None or not (config_dir / FAMILY_FILE).is_file():
             return cls(config_dir=config_dir)
@@ -100,9 +107,12 @@ class FamilyDefaults:
                 return _load_population_file(path), str(path)
             looked.append(str(path))
         known = sorted(set(self.populations) | set(self.population_names_on_disk()))
-        raise UTSDError(f"no population {name!r}" + (f" (looked for {looked[0]})" if looked else "")
-                        + (f"; known: {', '.join(known)}" if known else "")
-                        + "; pass a YAML path")
+        raise UTSDError(
+            f"no population {name!r}"
+            + (f" (looked for {looked[0]})" if looked else "")
+            + (f"; known: {', '.join(known)}" if known else "")
+            + "; pass a YAML path"
+        )
 
     def population_names_on_disk(self) -> list[str]:
         folder = self.config_dir / "populations" if self.config_dir else None
@@ -114,8 +124,9 @@ class FamilyDefaults:
         """``config_dir/name`` (an experiment config kept with the domain), which must exist."""
         path = self.config_dir / name if self.config_dir else None
         if path is None or not path.is_file():
-            raise UTSDError(f"this domain has no {name} in its config folder "
-                            f"({self.config_dir or 'none'})")
+            raise UTSDError(
+                f"this domain has no {name} in its config folder ({self.config_dir or 'none'})"
+            )
         return path
 
 

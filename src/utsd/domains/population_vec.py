@@ -13,8 +13,9 @@ member sees exactly the episodes it would see alone.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -27,18 +28,18 @@ class PopulationStep:
     """One step of the members asked for, each array shaped (k, E, ...); every step returns
     fresh arrays (a caller may keep them)."""
 
-    obs: np.ndarray            #: next observations (already reset where an episode ended)
-    rewards: np.ndarray        #: float32
-    dones: np.ndarray          #: float32, 1 where an episode ended
-    truncated: np.ndarray      #: bool, the episode ended by the time limit (not terminal)
-    terminal_obs: np.ndarray   #: the last observation of an ended episode (else = ``obs``)
+    obs: np.ndarray  #: next observations (already reset where an episode ended)
+    rewards: np.ndarray  #: float32
+    dones: np.ndarray  #: float32, 1 where an episode ended
+    truncated: np.ndarray  #: bool, the episode ended by the time limit (not terminal)
+    terminal_obs: np.ndarray  #: the last observation of an ended episode (else = ``obs``)
 
 
 class PopulationVecEnv:
     """K members × E envs. Member i's envs start on ``groups[i][0]`` (one θ per env) with the
     random stream seeded by ``groups[i][1]``."""
 
-    def __init__(self, family: "EnvFamily", groups: Sequence[tuple[Sequence["Theta"], int]]):
+    def __init__(self, family: EnvFamily, groups: Sequence[tuple[Sequence[Theta], int]]):
         self.family = family
         self.vecs = [family.make_vec(thetas, seed=seed) for thetas, seed in groups]
         self.size = len(self.vecs)
@@ -49,7 +50,7 @@ class PopulationVecEnv:
         """Start new episodes in every env; observations (K, E, d)."""
         return np.stack([v.reset() for v in self.vecs]).astype(np.float32)
 
-    def set_thetas(self, member: int, thetas: Sequence["Theta"]) -> np.ndarray:
+    def set_thetas(self, member: int, thetas: Sequence[Theta]) -> np.ndarray:
         """Give member ``member``'s envs new θ (one per env); its fresh observations (E, d)."""
         return np.asarray(self.vecs[member].set_thetas(thetas), dtype=np.float32)
 

@@ -23,7 +23,8 @@ import dataclasses
 import json
 import os
 import shutil
-from typing import Any, Callable, Mapping
+from collections.abc import Callable, Mapping
+from typing import Any
 
 import yaml
 from tqdm.auto import tqdm
@@ -91,22 +92,33 @@ class CompareConfig(ExperimentProtocol):
             raise UTSDError(f"teacher_options for teachers not compared: {', '.join(unknown)}")
         for spec in self.held_out_specs(family):
             check_student(family, spec)
-        train_keys = {"episodes", "workers", "checkpoint_every", "student_backend",
-                      "batch_students"}
+        train_keys = {
+            "episodes",
+            "workers",
+            "checkpoint_every",
+            "student_backend",
+            "batch_students",
+        }
         unknown = sorted(set(self.train) - train_keys)
         if unknown:
-            raise UTSDError(f"train: unknown key(s) {', '.join(unknown)}; valid keys: "
-                            f"{', '.join(sorted(train_keys))}")
+            raise UTSDError(
+                f"train: unknown key(s) {', '.join(unknown)}; valid keys: "
+                f"{', '.join(sorted(train_keys))}"
+            )
         for name, changes in self.teacher_mdp.items():
-            if name not in self.teachers or not isinstance(changes, Mapping) or \
-                    set(changes) - REWARD_KEYS:
-                raise UTSDError(f"teacher_mdp: {name!r} must be a compared teacher with only "
-                                f"reward settings ({', '.join(sorted(REWARD_KEYS))})")
+            if (
+                name not in self.teachers
+                or not isinstance(changes, Mapping)
+                or set(changes) - REWARD_KEYS
+            ):
+                raise UTSDError(
+                    f"teacher_mdp: {name!r} must be a compared teacher with only "
+                    f"reward settings ({', '.join(sorted(REWARD_KEYS))})"
+                )
             self.mdp_config(family, self.mdp_for(name))
         for name, path in self.teacher_checkpoints.items():
             if name not in self.teachers or not trainable(name):
-                raise UTSDError(f"teacher_checkpoints: {name!r} is not a compared learning "
-                                "teacher")
+                raise UTSDError(f"teacher_checkpoints: {name!r} is not a compared learning teacher")
             for k in self.seed_range:
                 checkpoint_for(path, k)
 
@@ -117,6 +129,7 @@ class CompareConfig(ExperimentProtocol):
         if not self.students:
             raise UTSDError("no held-out students")
         return [parse_spec(s, family.student_defaults) for s in self.students]
+
 
 def checkpoint_for(path: str, seed: int) -> str:
     """The checkpoint that seed ``seed`` of a comparison uses: ``path`` with ``{seed}``
@@ -137,12 +150,19 @@ def run_job(job: dict[str, Any]) -> dict[str, Any]:
     """One training sequence of the comparison (:func:`~utsd.experiments.jobs.sequence_job`,
     which writes its run directory); the numbers the progress bar shows."""
     summary = sequence_job(job)
-    return {"out": job["out"], "sequence_length": summary["sequence_length"],
-            "final_test_score": summary["final_test_score"]}
+    return {
+        "out": job["out"],
+        "sequence_length": summary["sequence_length"],
+        "final_test_score": summary["final_test_score"],
+    }
 
 
-def plan_runs(config: CompareConfig, root: str, checkpoints: Mapping[tuple[str, int], str],
-              validation_set: list[Any]) -> list[dict[str, Any]]:
+def plan_runs(
+    config: CompareConfig,
+    root: str,
+    checkpoints: Mapping[tuple[str, int], str],
+    validation_set: list[Any],
+) -> list[dict[str, Any]]:
     """Every (teacher, seed, held-out student) job of the comparison
     (:func:`~utsd.experiments.jobs.sequence_job` descriptions)."""
     family = config.make_family()
@@ -153,25 +173,40 @@ def plan_runs(config: CompareConfig, root: str, checkpoints: Mapping[tuple[str, 
         for k in config.seed_range:
             for i, spec in enumerate(specs):
                 checkpoint = checkpoints.get((teacher, k))
-                jobs.append({
-                    "domain": config.domain, "domain_options": config.domain_options,
-                    "teacher": teacher, "teacher_options": config.teacher_options.get(teacher, {}),
-                    "checkpoint": checkpoint,
-                    "student": spec.with_seed(derive_seed(k, "heldout-student", i)).to_dict(),
-                    "run_seed": derive_seed(k, "run", i), "mdp": mdp,
-                    "validation_set": validation_set,
-                    "out": os.path.join(root, "runs", teacher, f"seed{k}", f"{i}-{spec.label}"),
-                    SUMMARY_EXTRAS: {"teacher_seed": k, "student_index": i,
-                                     "checkpoint": checkpoint},
-                })
+                jobs.append(
+                    {
+                        "domain": config.domain,
+                        "domain_options": config.domain_options,
+                        "teacher": teacher,
+                        "teacher_options": config.teacher_options.get(teacher, {}),
+                        "checkpoint": checkpoint,
+                        "student": spec.with_seed(derive_seed(k, "heldout-student", i)).to_dict(),
+                        "run_seed": derive_seed(k, "run", i),
+                        "mdp": mdp,
+                        "validation_set": validation_set,
+                        "out": os.path.join(root, "runs", teacher, f"seed{k}", f"{i}-{spec.label}"),
+                        SUMMARY_EXTRAS: {
+                            "teacher_seed": k,
+                            "student_index": i,
+                            "checkpoint": checkpoint,
+                        },
+                    }
+                )
     return jobs
 
 
 TrainFn = Callable[..., str]
 
 
-def train_for_comparison(config: CompareConfig, teacher: str, seed: int, out: str,
-                         resume: bool, validation_set: list[Any], progress: bool = False) -> str:
+def train_for_comparison(
+    config: CompareConfig,
+    teacher: str,
+    seed: int,
+    out: str,
+    resume: bool,
+    validation_set: list[Any],
+    progress: bool = False,
+) -> str:
     """Train ``teacher`` with seed ``seed`` on the training population; return its checkpoint.
 
     With ``resume`` a finished training is reused and an interrupted one continues.
@@ -180,9 +215,16 @@ def train_for_comparison(config: CompareConfig, teacher: str, seed: int, out: st
     from utsd.runtime.checkpoint import resolve_checkpoint
 
     train_cfg = TrainConfig(
-        domain=config.domain, domain_options=config.domain_options, teacher=teacher,
-        teacher_options=config.teacher_options.get(teacher, {}), population=config.population,
-        validation=validation_set, mdp=config.mdp_for(teacher), seed=seed, **config.train)
+        domain=config.domain,
+        domain_options=config.domain_options,
+        teacher=teacher,
+        teacher_options=config.teacher_options.get(teacher, {}),
+        population=config.population,
+        validation=validation_set,
+        mdp=config.mdp_for(teacher),
+        seed=seed,
+        **config.train,
+    )
     started = os.path.isfile(os.path.join(out, "config.yaml"))
     if resume and started:
         metrics = os.path.join(out, "metrics.jsonl")
@@ -199,16 +241,28 @@ def train_for_comparison(config: CompareConfig, teacher: str, seed: int, out: st
 def train_job(job: dict[str, Any]) -> str:
     """One teacher training of a comparison in a worker process (picklable); its checkpoint."""
     setup_process()
-    return train_for_comparison(CompareConfig.from_mapping(job["config"]), job["teacher"],
-                                job["seed"], job["out"], job["resume"], job["validation_set"])
+    return train_for_comparison(
+        CompareConfig.from_mapping(job["config"]),
+        job["teacher"],
+        job["seed"],
+        job["out"],
+        job["resume"],
+        job["validation_set"],
+    )
 
 
 def resumable(earlier: dict[str, Any], now: dict[str, Any]) -> bool:
     """A comparison may be resumed with the same settings, or with teachers added to it, with
     held-out students appended to its list (student i keeps its seed, so the runs already made
     stay valid), or with more seeds (seed k's runs do not depend on how many there are)."""
-    added = ("teachers", "teacher_options", "teacher_checkpoints", "teacher_mdp", "students",
-             "seeds")
+    added = (
+        "teachers",
+        "teacher_options",
+        "teacher_checkpoints",
+        "teacher_mdp",
+        "students",
+        "seeds",
+    )
     # keys that a comparison written before they existed did not store hold their defaults
     earlier = {**json.loads(json.dumps(CompareConfig().to_dict())), **earlier}
     same = all(earlier.get(k) == now.get(k) for k in set(earlier) | set(now) if k not in added)
@@ -216,7 +270,7 @@ def resumable(earlier: dict[str, Any], now: dict[str, Any]) -> bool:
     keeps = keeps and int(now.get("seeds", 0)) >= int(earlier.get("seeds", 0))
     old_students, new_students = earlier.get("students"), now.get("students")
     if isinstance(old_students, list) and isinstance(new_students, list):
-        keeps = keeps and new_students[:len(old_students)] == old_students
+        keeps = keeps and new_students[: len(old_students)] == old_students
     else:
         keeps = keeps and old_students == new_students
     for key in ("teacher_options", "teacher_checkpoints", "teacher_mdp"):
@@ -226,9 +280,16 @@ def resumable(earlier: dict[str, Any], now: dict[str, Any]) -> bool:
     return same and keeps
 
 
-def run_comparison(config: CompareConfig, root: str, *, workers: int | None = None,
-                   resume: bool = False, overwrite: bool = False, progress: bool = True,
-                   train_fn: TrainFn | None = None) -> dict[str, Any]:
+def run_comparison(
+    config: CompareConfig,
+    root: str,
+    *,
+    workers: int | None = None,
+    resume: bool = False,
+    overwrite: bool = False,
+    progress: bool = True,
+    train_fn: TrainFn | None = None,
+) -> dict[str, Any]:
     """Train what needs training, run every job, and build the report."""
     from utsd.report.build import build_report
 
@@ -239,8 +300,10 @@ def run_comparison(config: CompareConfig, root: str, *, workers: int | None = No
         with open(os.path.join(root, "config.yaml")) as fh:
             earlier = yaml.safe_load(fh)
         if not resumable(earlier, now):
-            raise UTSDError(f"{root} holds a comparison with a different config; resume it with "
-                            "the same settings or choose another --out")
+            raise UTSDError(
+                f"{root} holds a comparison with a different config; resume it with "
+                "the same settings or choose another --out"
+            )
         unchanged = {**json.loads(json.dumps(CompareConfig().to_dict())), **earlier} == now
     else:
         prepare_run_dir(root, overwrite=overwrite)
@@ -250,8 +313,9 @@ def run_comparison(config: CompareConfig, root: str, *, workers: int | None = No
     if not unchanged:  # a record resumed as it was keeps its file as written
         write_yaml_atomic(os.path.join(root, "config.yaml"), config.to_dict())
     family = config.make_family()
-    validation_set = [family.theta_to_json(t) for t in
-                      config.validation_set(family, progress=progress)]
+    validation_set = [
+        family.theta_to_json(t) for t in config.validation_set(family, progress=progress)
+    ]
     checkpoints: dict[tuple[str, int], str] = {}
     to_train = []
     for teacher in filter(trainable, config.teachers):
@@ -261,28 +325,49 @@ def run_comparison(config: CompareConfig, root: str, *, workers: int | None = No
             else:
                 to_train.append((teacher, k, os.path.join(root, "train", teacher, f"seed{k}")))
     n_workers = default_workers() if workers is None else int(workers)
-    if train_fn is None and n_workers > 1 and config.train.get("workers") == 1 \
-            and len(to_train) > 1:
+    if (
+        train_fn is None
+        and n_workers > 1
+        and config.train.get("workers") == 1
+        and len(to_train) > 1
+    ):
         # One-process trainings are independent: run them side by side, one per worker.
-        jobs = [{"config": config.to_dict(), "teacher": t, "seed": k, "out": out,
-                 "resume": resume, "validation_set": validation_set} for t, k, out in to_train]
+        jobs = [
+            {
+                "config": config.to_dict(),
+                "teacher": t,
+                "seed": k,
+                "out": out,
+                "resume": resume,
+                "validation_set": validation_set,
+            }
+            for t, k, out in to_train
+        ]
         with tqdm(total=len(jobs), desc="train teachers", disable=not progress) as bar:
             for i, ckpt in make_executor(n_workers).map(train_job, jobs):
                 checkpoints[to_train[i][:2]] = ckpt
                 bar.update(1)
     else:
         train_fn = train_fn or train_for_comparison
-        for teacher, k, out in tqdm(to_train, desc="train teachers",
-                                    disable=not progress or not to_train):
-            checkpoints[(teacher, k)] = train_fn(config, teacher, k, out, resume,
-                                                 validation_set, progress=progress)
+        for teacher, k, out in tqdm(
+            to_train, desc="train teachers", disable=not progress or not to_train
+        ):
+            checkpoints[(teacher, k)] = train_fn(
+                config, teacher, k, out, resume, validation_set, progress=progress
+            )
     jobs = plan_runs(config, root, checkpoints, validation_set)
     todo = [j for j in jobs if not os.path.isfile(os.path.join(j["out"], "summary.json"))]
     executor = make_executor(workers)
-    with tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc="runs", unit="run",
-              disable=not progress) as bar:
+    with tqdm(
+        total=len(jobs),
+        initial=len(jobs) - len(todo),
+        desc="runs",
+        unit="run",
+        disable=not progress,
+    ) as bar:
         for _, res in executor.map(run_job, todo):
             bar.update(1)
-            bar.set_postfix(last=f"len {res['sequence_length']} "
-                                 f"score {res['final_test_score']:.2f}")
+            bar.set_postfix(
+                last=f"len {res['sequence_length']} score {res['final_test_score']:.2f}"
+            )
     return build_report(root)

@@ -69,10 +69,15 @@ def sequence_job(job: dict[str, Any]) -> dict[str, Any]:
 
     try:
         summary = run_sequence(
-            family, teacher, make_student(family, spec, backend), mdp, job["run_seed"],
+            family,
+            teacher,
+            make_student(family, spec, backend),
+            mdp,
+            job["run_seed"],
             validation_set=job["validation_set"],
             make_student_fn=lambda s: make_student(family, spec.with_seed(s), backend),
-            on_step=on_step)
+            on_step=on_step,
+        )
     finally:
         if log is not None:
             log.close()
@@ -93,8 +98,14 @@ def lockstep_job(job: dict[str, Any]) -> list[dict[str, Any]]:
     setup_process()
     family = make_family(job["domain"], **job.get("domain_options", {}))
     results = collect_lockstep(
-        family, job["teacher"], job.get("teacher_options", {}), job["policy_state"],
-        parse_spec(job["student"], family.student_defaults), job["student_seeds"],
-        job["episode_seeds"], TeacherMDPConfig.for_family(family, job.get("mdp")),
-        job["validation_set"])
+        family,
+        job["teacher"],
+        job.get("teacher_options", {}),
+        job["policy_state"],
+        parse_spec(job["student"], family.student_defaults),
+        job["student_seeds"],
+        job["episode_seeds"],
+        TeacherMDPConfig.for_family(family, job.get("mdp")),
+        job["validation_set"],
+    )
     return [{**summary, "episode_record": record} for summary, record in results]

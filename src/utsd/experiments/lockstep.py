@@ -18,7 +18,8 @@ the actors observe it.
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -50,7 +51,7 @@ class CompanionPool:
         self.seeds: list[int] = []
         self.population: BatchedPopulation | None = None
 
-    def make(self, seed: int) -> "CompanionStudent":
+    def make(self, seed: int) -> CompanionStudent:
         if self.population is not None:
             raise UTSDError("lockstep companion students must be built in the teacher's begin()")
         self.seeds.append(int(seed))
@@ -69,8 +70,11 @@ class CompanionPool:
     def train_together(self, jobs: Sequence[tuple[Student, Theta, int]]) -> None:
         """Train this pool's companions among ``jobs`` ((student, θ, steps) each) together, one
         batched ``learn`` per distinct budget; other students are left to train themselves."""
-        mine = [(s, theta, int(steps)) for s, theta, steps in jobs
-                if isinstance(s, CompanionStudent) and s.pool is self]
+        mine = [
+            (s, theta, int(steps))
+            for s, theta, steps in jobs
+            if isinstance(s, CompanionStudent) and s.pool is self
+        ]
         if not mine:
             return
         for steps in sorted({steps for _, _, steps in mine}):
@@ -119,10 +123,17 @@ class CompanionStudent(Student):
         self.pool.member(self.index).save(path)
 
 
-def collect_lockstep(family: EnvFamily, teacher_name: str, teacher_options: dict[str, Any],
-                     policy_state: Any, spec: StudentSpec, student_seeds: Sequence[int],
-                     episode_seeds: Sequence[int], mdp_config: TeacherMDPConfig,
-                     validation_set: Sequence[Theta]) -> list[tuple[dict[str, Any], Any]]:
+def collect_lockstep(
+    family: EnvFamily,
+    teacher_name: str,
+    teacher_options: dict[str, Any],
+    policy_state: Any,
+    spec: StudentSpec,
+    student_seeds: Sequence[int],
+    episode_seeds: Sequence[int],
+    mdp_config: TeacherMDPConfig,
+    validation_set: Sequence[Theta],
+) -> list[tuple[dict[str, Any], Any]]:
     """One teacher episode per seed, all students of ``spec`` trained together."""
     population = make_population(family, spec, list(student_seeds))
     vmdp = VecTeacherMDP(family, population, validation_set, mdp_config)
@@ -136,11 +147,11 @@ def collect_lockstep(family: EnvFamily, teacher_name: str, teacher_options: dict
         actor.training = True
         student = population.member(i)
         # A second student of the same spec (PAIRED's antagonist) joins the companion pool.
-        actor.begin(teaching_context(family, student, vmdp.mdp, episode_seeds[i],
-                                     companions.make))
+        actor.begin(teaching_context(family, student, vmdp.mdp, episode_seeds[i], companions.make))
         actors.append(actor)
-        records.append(SequenceRecord(family, actor, student, vmdp.mdp, episode_seeds[i],
-                                      obs[i], infos[i]))
+        records.append(
+            SequenceRecord(family, actor, student, vmdp.mdp, episode_seeds[i], obs[i], infos[i])
+        )
     companions.build()
     terminated = np.zeros(n, dtype=bool)
     done = np.zeros(n, dtype=bool)
@@ -149,12 +160,25 @@ def collect_lockstep(family: EnvFamily, teacher_name: str, teacher_options: dict
         actions = [actors[i].act(obs[i], last_infos[i]) if not done[i] else 0 for i in range(n)]
         running = np.flatnonzero(~done)
         next_obs, rewards, term, trunc, step_infos = vmdp.step(actions)
-        companions.train_together([(s, vmdp.sequences[i][-1], steps) for i in running
-                                   for s, steps in actors[i].companion_training(
-                                       vmdp.sequences[i][-1])])
+        companions.train_together(
+            [
+                (s, vmdp.sequences[i][-1], steps)
+                for i in running
+                for s, steps in actors[i].companion_training(vmdp.sequences[i][-1])
+            ]
+        )
         for i in running:
-            actors[i].observe(Transition(obs[i], actions[i], float(rewards[i]), next_obs[i],
-                                         bool(term[i]), bool(trunc[i]), step_infos[i]))
+            actors[i].observe(
+                Transition(
+                    obs[i],
+                    actions[i],
+                    float(rewards[i]),
+                    next_obs[i],
+                    bool(term[i]),
+                    bool(trunc[i]),
+                    step_infos[i],
+                )
+            )
             records[i].add(next_obs[i], float(rewards[i]), step_infos[i])
             last_infos[i] = step_infos[i]
             terminated[i] = term[i]

@@ -10,7 +10,8 @@ resolve the protocol the same way and cannot drift apart.
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Mapping, TypeVar
+from collections.abc import Mapping
+from typing import Any, TypeVar
 
 from utsd.domains import DEFAULT_DOMAIN, EnvFamily, Theta, make_family
 from utsd.errors import UTSDError
@@ -59,8 +60,9 @@ class ExperimentProtocol:
     def make_family(self) -> EnvFamily:
         return make_family(self.domain, **self.domain_options)
 
-    def mdp_config(self, family: EnvFamily, overrides: Mapping[str, Any] | None = None
-                   ) -> TeacherMDPConfig:
+    def mdp_config(
+        self, family: EnvFamily, overrides: Mapping[str, Any] | None = None
+    ) -> TeacherMDPConfig:
         """The teacher MDP: the domain's calibrated settings, this config's, then
         ``overrides``."""
         return TeacherMDPConfig.for_family(family, {**self.mdp, **(overrides or {})})

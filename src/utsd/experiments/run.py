@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from tqdm.auto import tqdm
@@ -38,18 +39,21 @@ class RunConfig(ExperimentProtocol):
     #: Student backend, a name of :data:`utsd.students.STUDENT_BACKENDS` (``sb3``, ``batched``).
     student_backend: str = "sb3"
 
-    def resolve(self) -> "ResolvedRun":
+    def resolve(self) -> ResolvedRun:
         """Build and validate every part before anything is written or trained."""
         family = self.make_family()
         self.check(family)
         spec = parse_spec(self.student, family.student_defaults).with_seed(
-            derive_seed(self.seed, "student"))
+            derive_seed(self.seed, "student")
+        )
         check_student(family, spec, self.student_backend)
         teacher = make_teacher(self.teacher, family, **self.teacher_options)
         if self.teacher_checkpoint is not None:
             if not teacher.trainable:
-                raise UTSDError(f"teacher {self.teacher!r} learns nothing, so it takes no "
-                                "checkpoint; use --teacher meta (or another trainable teacher)")
+                raise UTSDError(
+                    f"teacher {self.teacher!r} learns nothing, so it takes no "
+                    "checkpoint; use --teacher meta (or another trainable teacher)"
+                )
             teacher.load(str(resolve_checkpoint(self.teacher_checkpoint)))
         return ResolvedRun(self, family, spec, self.mdp_config(family), teacher)
 
@@ -69,10 +73,23 @@ class SequenceRecord:
     Shared by :func:`run_sequence` (one student) and lockstep collection over a population.
     """
 
-    def __init__(self, family: EnvFamily, teacher: Teacher, student: Student,
-                 mdp: TeacherMDP, seed: int, obs: np.ndarray, info: dict[str, Any]):
+    def __init__(
+        self,
+        family: EnvFamily,
+        teacher: Teacher,
+        student: Student,
+        mdp: TeacherMDP,
+        seed: int,
+        obs: np.ndarray,
+        info: dict[str, Any],
+    ):
         self.family, self.teacher, self.student, self.mdp, self.seed = (
-            family, teacher, student, mdp, seed)
+            family,
+            teacher,
+            student,
+            mdp,
+            seed,
+        )
         self.initial_validation = float(np.mean(obs))
         self.initial_test = info.get("test_score")
         self.rows: list[dict[str, Any]] = []
@@ -90,8 +107,13 @@ class SequenceRecord:
         self.rows.append(row)
         return row
 
-    def summary(self, terminated: bool, obs: np.ndarray, info: dict[str, Any],
-                teacher_metrics: dict[str, Any]) -> dict[str, Any]:
+    def summary(
+        self,
+        terminated: bool,
+        obs: np.ndarray,
+        info: dict[str, Any],
+        teacher_metrics: dict[str, Any],
+    ) -> dict[str, Any]:
         family, rows, cfg = self.family, self.rows, self.mdp.config
         test_scores = [r["test_score"] for r in rows]
         return {
@@ -112,9 +134,13 @@ class SequenceRecord:
             "test_scores": test_scores,
             "final_test_score": test_scores[-1] if test_scores else None,
             "final_test_scores_per_theta": (
-                {str(family.theta_to_json(t)): float(s)
-                 for t, s in zip(self.mdp.test_set, info["test_scores"])}
-                if "test_scores" in info else None),
+                {
+                    str(family.theta_to_json(t)): float(s)
+                    for t, s in zip(self.mdp.test_set, info["test_scores"])
+                }
+                if "test_scores" in info
+                else None
+            ),
             "rewards": [r["reward"] for r in rows],
             "return": float(sum(r["reward"] for r in rows)),
             "student_steps": self.student.steps_trained,
@@ -125,12 +151,18 @@ class SequenceRecord:
         }
 
 
-def run_sequence(family: EnvFamily, teacher: Teacher, student: Student,
-                 mdp_config: TeacherMDPConfig, seed: int, *,
-                 validation_set: list | None = None,
-                 make_student_fn: Callable[[int], Student] | None = None,
-                 progress: bool = False, on_step: Callable[[dict], None] | None = None
-                 ) -> dict[str, Any]:
+def run_sequence(
+    family: EnvFamily,
+    teacher: Teacher,
+    student: Student,
+    mdp_config: TeacherMDPConfig,
+    seed: int,
+    *,
+    validation_set: list | None = None,
+    make_student_fn: Callable[[int], Student] | None = None,
+    progress: bool = False,
+    on_step: Callable[[dict], None] | None = None,
+) -> dict[str, Any]:
     """Let ``teacher`` design one training sequence for ``student``; return the summary."""
     val = validation_set if validation_set is not None else family.default_validation_set()
     mdp = TeacherMDP(family, None, val, mdp_config)
@@ -138,8 +170,13 @@ def run_sequence(family: EnvFamily, teacher: Teacher, student: Student,
     record = SequenceRecord(family, teacher, student, mdp, seed, obs, info)
     teacher.begin(teaching_context(family, student, mdp, seed, make_student_fn))
     terminated = truncated = False
-    bar = tqdm(total=mdp_config.horizon, desc=f"{teacher.name}", unit="env", disable=not progress,
-               leave=False)
+    bar = tqdm(
+        total=mdp_config.horizon,
+        desc=f"{teacher.name}",
+        unit="env",
+        disable=not progress,
+        leave=False,
+    )
     with bar:
         while not (terminated or truncated):
             action = teacher.act(obs, info)
@@ -154,30 +191,52 @@ def run_sequence(family: EnvFamily, teacher: Teacher, student: Student,
     return record.summary(terminated, obs, info, teacher.end())
 
 
-def teaching_context(family: EnvFamily, student: Student, mdp: TeacherMDP, seed: int,
-                     make_student_fn: Callable[[int], Student] | None = None) -> TeachingContext:
+def teaching_context(
+    family: EnvFamily,
+    student: Student,
+    mdp: TeacherMDP,
+    seed: int,
+    make_student_fn: Callable[[int], Student] | None = None,
+) -> TeachingContext:
     """The context a teacher gets for the sequence with run seed ``seed``."""
-    return TeachingContext(family, student, mdp.config, mdp.validation_set,
-                           np.random.default_rng(derive_seed(seed, "teacher")), make_student_fn)
+    return TeachingContext(
+        family,
+        student,
+        mdp.config,
+        mdp.validation_set,
+        np.random.default_rng(derive_seed(seed, "teacher")),
+        make_student_fn,
+    )
 
 
-def execute_run(config: RunConfig, out: str, overwrite: bool = False,
-                progress: bool = True) -> dict[str, Any]:
+def execute_run(
+    config: RunConfig, out: str, overwrite: bool = False, progress: bool = True
+) -> dict[str, Any]:
     """``utsd run``: resolve, refuse a used directory, run, and write config + summary."""
     resolved = config.resolve()
     out_dir = prepare_run_dir(out, overwrite)
     setup_process()
     validation_set = config.validation_set(resolved.family, progress=progress)
-    write_yaml_atomic(out_dir / "config.yaml",
-                      {**config.to_dict(), "student": resolved.spec.to_dict(),
-                       "mdp": dataclasses.asdict(resolved.mdp)})
+    write_yaml_atomic(
+        out_dir / "config.yaml",
+        {
+            **config.to_dict(),
+            "student": resolved.spec.to_dict(),
+            "mdp": dataclasses.asdict(resolved.mdp),
+        },
+    )
     family, spec = resolved.family, resolved.spec
     backend = config.student_backend
     student = make_student(family, spec, backend)
     summary = run_sequence(
-        family, resolved.teacher, student, resolved.mdp, config.seed,
+        family,
+        resolved.teacher,
+        student,
+        resolved.mdp,
+        config.seed,
         validation_set=validation_set,
         make_student_fn=lambda s: make_student(family, spec.with_seed(s), backend),
-        progress=progress)
+        progress=progress,
+    )
     write_json_atomic(out_dir / "summary.json", summary)
     return summary

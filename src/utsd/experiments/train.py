@@ -38,8 +38,15 @@ from utsd.errors import UTSDError
 from utsd.experiments.jobs import lockstep_job, sequence_job
 from utsd.experiments.protocol import ExperimentProtocol
 from utsd.experiments.run import run_sequence
-from utsd.runtime import (derive_seed, prepare_run_dir, read_json, setup_process,
-                          write_json_atomic, write_text_atomic, write_yaml_atomic)
+from utsd.runtime import (
+    derive_seed,
+    prepare_run_dir,
+    read_json,
+    setup_process,
+    write_json_atomic,
+    write_text_atomic,
+    write_yaml_atomic,
+)
 from utsd.runtime.checkpoint import CHECKPOINTS, LATEST, resolve_checkpoint
 from utsd.runtime.executor import default_workers, make_executor
 from utsd.students import check_student, make_student
@@ -52,8 +59,9 @@ KEEP_CHECKPOINTS = 2
 TRAIN_BACKENDS = ("auto", "batched", "sb3")
 
 
-def resolve_train_backend(family: EnvFamily, population: Population, backend: str,
-                          teacher: Teacher | None = None) -> str:
+def resolve_train_backend(
+    family: EnvFamily, population: Population, backend: str, teacher: Teacher | None = None
+) -> str:
     """``auto`` → ``batched`` if ``family`` steps a whole population natively
     (``steps_natively``), the teacher learns (its actors run in lockstep copies), and the
     population has members the batched backend trains; else ``sb3``. Explicit choices pass
@@ -91,8 +99,10 @@ class TrainConfig(ExperimentProtocol):
 
     def __post_init__(self) -> None:
         if self.student_backend not in TRAIN_BACKENDS:
-            raise UTSDError(f"unknown student backend {self.student_backend!r}; choose one of: "
-                            f"{', '.join(TRAIN_BACKENDS)}")
+            raise UTSDError(
+                f"unknown student backend {self.student_backend!r}; choose one of: "
+                f"{', '.join(TRAIN_BACKENDS)}"
+            )
         if not isinstance(self.batch_students, int) or self.batch_students < 1:
             raise UTSDError(f"batch_students={self.batch_students!r} must be a positive integer")
         for key in ("episodes", "checkpoint_every"):
@@ -109,12 +119,24 @@ def _one_episode(job: dict[str, Any]) -> list[dict[str, Any]]:
     return [sequence_job(job)]
 
 
-def sequence_summary(family: EnvFamily, teacher: Teacher, spec, mdp: TeacherMDPConfig,
-                     seed: int, validation_set: list) -> dict[str, Any]:
+def sequence_summary(
+    family: EnvFamily,
+    teacher: Teacher,
+    spec,
+    mdp: TeacherMDPConfig,
+    seed: int,
+    validation_set: list,
+) -> dict[str, Any]:
     """One teacher episode in this process (the teacher learns in ``end()``)."""
-    return run_sequence(family, teacher, make_student(family, spec), mdp, seed,
-                        validation_set=validation_set,
-                        make_student_fn=lambda s: make_student(family, spec.with_seed(s)))
+    return run_sequence(
+        family,
+        teacher,
+        make_student(family, spec),
+        mdp,
+        seed,
+        validation_set=validation_set,
+        make_student_fn=lambda s: make_student(family, spec.with_seed(s)),
+    )
 
 
 class TeacherTrainer:
@@ -130,13 +152,16 @@ class TeacherTrainer:
         self.validation_set = config.validation_set(self.family)
         teacher = make_teacher(config.teacher, self.family, **config.teacher_options)
         if not isinstance(teacher, LearningTeacher):
-            raise UTSDError(f"teacher {config.teacher!r} does not learn; train-teacher needs a "
-                            f"trainable teacher ({', '.join(trainable_teachers())})")
+            raise UTSDError(
+                f"teacher {config.teacher!r} does not learn; train-teacher needs a "
+                f"trainable teacher ({', '.join(trainable_teachers())})"
+            )
         self.teacher: LearningTeacher = teacher
         self.workers = config.workers or default_workers()
         #: The backend in use (``auto`` resolved for this family and population).
-        self.backend = resolve_train_backend(self.family, self.population,
-                                             config.student_backend, self.teacher)
+        self.backend = resolve_train_backend(
+            self.family, self.population, config.student_backend, self.teacher
+        )
         if self.backend == "batched":
             # Each worker trains one lockstep batch of ``batch_students`` students at a time.
             self.population = batchable(self.family, self.population)
@@ -150,8 +175,9 @@ class TeacherTrainer:
 
     def start(self) -> None:
         prepare_run_dir(self.out)
-        write_yaml_atomic(self.out / "config.yaml",
-                          {**self.config.to_dict(), "mdp": dataclasses.asdict(self.mdp)})
+        write_yaml_atomic(
+            self.out / "config.yaml", {**self.config.to_dict(), "mdp": dataclasses.asdict(self.mdp)}
+        )
 
     def resume(self) -> None:
         """Load the newest checkpoint and forget metric rows written after it. A run stopped
@@ -170,9 +196,11 @@ class TeacherTrainer:
         except (KeyError, TypeError, ValueError):
             raise UTSDError(f"{ckpt / TRAINER_STATE} is corrupt (no episode counters)") from None
         if self.teacher.policy_only and self.episodes_done < self.config.episodes:
-            raise UTSDError(f"{ckpt} is a policy-only checkpoint (utsd compact): training cannot "
-                            f"continue from episode {self.episodes_done} to "
-                            f"{self.config.episodes}; keep full checkpoints to train further")
+            raise UTSDError(
+                f"{ckpt} is a policy-only checkpoint (utsd compact): training cannot "
+                f"continue from episode {self.episodes_done} to "
+                f"{self.config.episodes}; keep full checkpoints to train further"
+            )
         if self.metrics_path.is_file():
             kept = []
             for line in self.metrics_path.read_text().splitlines():
@@ -189,9 +217,15 @@ class TeacherTrainer:
         folder = self.out / CHECKPOINTS
         target = folder / name
         self.teacher.save(str(target))
-        write_json_atomic(target / TRAINER_STATE, {
-            "episodes_done": self.episodes_done, "teacher_steps": self.teacher_steps,
-            "teacher": self.config.teacher, "seed": self.config.seed})
+        write_json_atomic(
+            target / TRAINER_STATE,
+            {
+                "episodes_done": self.episodes_done,
+                "teacher_steps": self.teacher_steps,
+                "teacher": self.config.teacher,
+                "seed": self.config.seed,
+            },
+        )
         write_json_atomic(folder / LATEST, {"checkpoint": name})
         old = sorted(p for p in folder.iterdir() if p.is_dir() and p.name.startswith("ep"))
         for stale in old[:-KEEP_CHECKPOINTS]:
@@ -217,28 +251,40 @@ class TeacherTrainer:
         start = self.episodes_done
         if self.backend != "batched" and self.workers == 1:
             member, spec = self.population.sample(self.config.seed, start)
-            summary = sequence_summary(self.family, self.teacher, spec, self.mdp,
-                                       self.episode_seed(start), self.validation_set)
+            summary = sequence_summary(
+                self.family,
+                self.teacher,
+                spec,
+                self.mdp,
+                self.episode_seed(start),
+                self.validation_set,
+            )
             return [start], [{**summary, "member": member}]
         self.teacher.build(len(self.validation_set))
         state = self.teacher.policy_state()
         if self.backend == "batched":
             batches = self._lockstep_batches(start)
         else:
-            batches = [[e] for e in range(start, min(self.config.episodes,
-                                                   start + self.workers))]
+            batches = [[e] for e in range(start, min(self.config.episodes, start + self.workers))]
         jobs, members = [], []
         for episodes in batches:
             member, spec = self.population.sample(self.config.seed, episodes[0])
             members.append([member] * len(episodes))
-            job = {"domain": self.config.domain, "domain_options": self.config.domain_options,
-                   "teacher": self.config.teacher, "teacher_options": self.config.teacher_options,
-                   "policy_state": state, "mdp": dataclasses.asdict(self.mdp),
-                   "validation_set": self.validation_set, "student": spec.to_dict()}
+            job = {
+                "domain": self.config.domain,
+                "domain_options": self.config.domain_options,
+                "teacher": self.config.teacher,
+                "teacher_options": self.config.teacher_options,
+                "policy_state": state,
+                "mdp": dataclasses.asdict(self.mdp),
+                "validation_set": self.validation_set,
+                "student": spec.to_dict(),
+            }
             if self.backend == "batched":
-                job.update(student_seeds=[derive_seed(self.config.seed, "student", e)
-                                          for e in episodes],
-                           episode_seeds=[self.episode_seed(e) for e in episodes])
+                job.update(
+                    student_seeds=[derive_seed(self.config.seed, "student", e) for e in episodes],
+                    episode_seeds=[self.episode_seed(e) for e in episodes],
+                )
             else:
                 job.update(run_seed=self.episode_seed(episodes[0]))
             jobs.append(job)
@@ -252,8 +298,9 @@ class TeacherTrainer:
         flat = [(summary, m) for res, ms in zip(results, members) for summary, m in zip(res, ms)]
         metrics = self.teacher.learn_from([summary.pop("episode_record") for summary, _ in flat])
         episodes = [e for batch in batches for e in batch]
-        return episodes, [{**summary, "member": m, "teacher_metrics": metrics}
-                          for summary, m in flat]
+        return episodes, [
+            {**summary, "member": m, "teacher_metrics": metrics} for summary, m in flat
+        ]
 
     def episode_seed(self, episode: int) -> int:
         return derive_seed(self.config.seed, "episode", episode)
@@ -263,7 +310,7 @@ class TeacherTrainer:
         worker (each of one sampled spec), so the teacher learns as often as with one worker."""
         episodes = list(range(start, min(self.config.episodes, start + self.config.batch_students)))
         size = -(-len(episodes) // min(self.workers, len(episodes)))
-        return [episodes[i:i + size] for i in range(0, len(episodes), size)]
+        return [episodes[i : i + size] for i in range(0, len(episodes), size)]
 
     def _log(self, episode: int, summary: dict[str, Any], wall: float) -> dict[str, Any]:
         self.teacher_steps += summary["sequence_length"]
@@ -292,8 +339,13 @@ class TeacherTrainer:
         self.teacher.training = True
         total = self.config.episodes
         start = time.perf_counter()
-        bar = tqdm(total=total, initial=min(self.episodes_done, total), unit="episode",
-                   desc=f"train {self.config.teacher}", disable=not progress)
+        bar = tqdm(
+            total=total,
+            initial=min(self.episodes_done, total),
+            unit="episode",
+            desc=f"train {self.config.teacher}",
+            disable=not progress,
+        )
         last_ckpt = self.episodes_done
         with bar, make_executor(self.workers) as executor:
             while self.episodes_done < total:
@@ -310,9 +362,12 @@ class TeacherTrainer:
                     last_ckpt = self.episodes_done
         if last_ckpt != self.episodes_done or not (self.out / CHECKPOINTS / LATEST).is_file():
             self.checkpoint()
-        return {"episodes_done": self.episodes_done, "teacher_steps": self.teacher_steps,
-                "wall_seconds": time.perf_counter() - start,
-                "checkpoint": str(resolve_checkpoint(self.out))}
+        return {
+            "episodes_done": self.episodes_done,
+            "teacher_steps": self.teacher_steps,
+            "wall_seconds": time.perf_counter() - start,
+            "checkpoint": str(resolve_checkpoint(self.out)),
+        }
 
 
 def batchable(family, population: Population, backend: str = "batched") -> Population:
@@ -325,10 +380,13 @@ def batchable(family, population: Population, backend: str = "batched") -> Popul
             continue
         keep.append((spec, weight))
     if not keep:
-        raise UTSDError(f"population {population.name} has no member the {backend} backend can "
-                        "train; use --student-backend sb3")
-    return Population(population.name + "(batched)", tuple(s for s, _ in keep),
-                      tuple(w for _, w in keep))
+        raise UTSDError(
+            f"population {population.name} has no member the {backend} backend can "
+            "train; use --student-backend sb3"
+        )
+    return Population(
+        population.name + "(batched)", tuple(s for s, _ in keep), tuple(w for _, w in keep)
+    )
 
 
 def trainable_teachers() -> list[str]:
@@ -351,8 +409,10 @@ def compact_training(out: str | os.PathLike) -> Path | None:
     state = read_json(ckpt / TRAINER_STATE)
     done = int(state.get("episodes_done", 0)) if isinstance(state, dict) else 0
     if done < config.episodes:
-        raise UTSDError(f"{out}: training stopped at episode {done} of {config.episodes}; "
-                        "finish it (--resume) before compacting")
+        raise UTSDError(
+            f"{out}: training stopped at episode {done} of {config.episodes}; "
+            "finish it (--resume) before compacting"
+        )
     family = config.make_family()
     teacher = make_teacher(config.teacher, family, **config.teacher_options)
     if not teacher.policy_checkpoints:
@@ -378,14 +438,16 @@ def load_train_config(out: str | os.PathLike) -> TrainConfig:
     return TrainConfig.from_yaml(str(path))
 
 
-def train_teacher(config: TrainConfig, out: str | os.PathLike, *, resume: bool = False,
-                  progress: bool = True) -> dict[str, Any]:
+def train_teacher(
+    config: TrainConfig, out: str | os.PathLike, *, resume: bool = False, progress: bool = True
+) -> dict[str, Any]:
     """``utsd train-teacher``: start (or resume) training in ``out``; return the loop's totals."""
     trainer = TeacherTrainer(config, out)
     if resume:
         trainer.resume()
-        write_yaml_atomic(Path(out) / "config.yaml",
-                          {**config.to_dict(), "mdp": dataclasses.asdict(trainer.mdp)})
+        write_yaml_atomic(
+            Path(out) / "config.yaml", {**config.to_dict(), "mdp": dataclasses.asdict(trainer.mdp)}
+        )
     else:
         trainer.start()
     return trainer.train(progress=progress)

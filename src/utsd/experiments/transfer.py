@@ -50,8 +50,10 @@ class TransferConfig(ExperimentProtocol):
         """The teacher name: the checkpoint's kind, or the name given for a baseline."""
         if self.teacher_checkpoint is None:
             if self.teacher is None:
-                raise UTSDError("transfer needs --teacher-checkpoint DIR (a trained teacher) or "
-                                "--teacher NAME (a baseline such as human or dr)")
+                raise UTSDError(
+                    "transfer needs --teacher-checkpoint DIR (a trained teacher) or "
+                    "--teacher NAME (a baseline such as human or dr)"
+                )
             return self.teacher
         kind = checkpoint_kind(self.teacher_checkpoint)
         if self.teacher is not None and self.teacher != kind:
@@ -68,14 +70,21 @@ def adaptation_curve(initial: float, scores: list[float], horizon: int) -> list[
 def _transfer_job(job: dict[str, Any]) -> dict[str, Any]:
     """One (student, seed) run with a fresh copy of the teacher; module-level for workers."""
     summary = sequence_job(job)
-    return {"student": job["label"], "member": job["member"], "seed_index": job["seed_index"],
-            "spec": summary["student"], "sequence": summary["sequence"],
-            "sequence_length": summary["sequence_length"], "terminated": summary["terminated"],
-            "validation_scores": summary["validation_scores"],
-            "curve": adaptation_curve(summary["initial_test_score"], summary["test_scores"],
-                                      summary["horizon"]),
-            "final_test_score": summary["final_test_score"],
-            "wall_seconds": summary["wall_seconds"]}
+    return {
+        "student": job["label"],
+        "member": job["member"],
+        "seed_index": job["seed_index"],
+        "spec": summary["student"],
+        "sequence": summary["sequence"],
+        "sequence_length": summary["sequence_length"],
+        "terminated": summary["terminated"],
+        "validation_scores": summary["validation_scores"],
+        "curve": adaptation_curve(
+            summary["initial_test_score"], summary["test_scores"], summary["horizon"]
+        ),
+        "final_test_score": summary["final_test_score"],
+        "wall_seconds": summary["wall_seconds"],
+    }
 
 
 def _mean_sd(values: list[float]) -> dict[str, float]:
@@ -85,11 +94,13 @@ def _mean_sd(values: list[float]) -> dict[str, float]:
 
 def aggregate(runs: list[dict[str, Any]]) -> dict[str, Any]:
     """Mean ± sd of sequence length and final test score, and the mean curve."""
-    return {"runs": len(runs),
-            "sequence_length": _mean_sd([r["sequence_length"] for r in runs]),
-            "final_test_score": _mean_sd([r["final_test_score"] for r in runs]),
-            "competent_fraction": float(np.mean([r["terminated"] for r in runs])),
-            "mean_curve": np.mean([r["curve"] for r in runs], axis=0).tolist()}
+    return {
+        "runs": len(runs),
+        "sequence_length": _mean_sd([r["sequence_length"] for r in runs]),
+        "final_test_score": _mean_sd([r["final_test_score"] for r in runs]),
+        "competent_fraction": float(np.mean([r["terminated"] for r in runs])),
+        "mean_curve": np.mean([r["curve"] for r in runs], axis=0).tolist(),
+    }
 
 
 def curves_csv(runs: list[dict[str, Any]]) -> str:
@@ -100,13 +111,26 @@ def curves_csv(runs: list[dict[str, Any]]) -> str:
         for step, score in enumerate(r["curve"]):
             theta = r["sequence"][step - 1] if 0 < step <= len(r["sequence"]) else ""
             val = r["validation_scores"][step - 1] if 0 < step <= len(r["sequence"]) else ""
-            writer.writerow([r["student"], r["seed_index"], step, theta, f"{score:.6f}",
-                             val if val == "" else f"{val:.6f}"])
+            writer.writerow(
+                [
+                    r["student"],
+                    r["seed_index"],
+                    step,
+                    theta,
+                    f"{score:.6f}",
+                    val if val == "" else f"{val:.6f}",
+                ]
+            )
     return buf.getvalue()
 
 
-def run_transfer(config: TransferConfig, out: str | os.PathLike, *, overwrite: bool = False,
-                 progress: bool = True) -> dict[str, Any]:
+def run_transfer(
+    config: TransferConfig,
+    out: str | os.PathLike,
+    *,
+    overwrite: bool = False,
+    progress: bool = True,
+) -> dict[str, Any]:
     """``utsd transfer``: every (student, seed) run, written to ``out``; returns the results."""
     if not isinstance(config.seeds, int) or config.seeds < 1:
         raise UTSDError(f"--seeds {config.seeds!r} must be a positive integer")
@@ -127,28 +151,50 @@ def run_transfer(config: TransferConfig, out: str | os.PathLike, *, overwrite: b
     jobs = []
     for i, spec in enumerate(population.members):
         for s in range(config.seeds):
-            jobs.append({"domain": config.domain, "domain_options": config.domain_options,
-                         "teacher": teacher_name, "teacher_options": config.teacher_options,
-                         "checkpoint": checkpoint, "member": i, "label": spec.label,
-                         "seed_index": s,
-                         "student": spec.with_seed(derive_seed(config.seed, "transfer", i, s))
-                         .to_dict(),
-                         "run_seed": derive_seed(config.seed, "transfer-run", i, s),
-                         "mdp": dataclasses.asdict(mdp), "validation_set": validation})
+            jobs.append(
+                {
+                    "domain": config.domain,
+                    "domain_options": config.domain_options,
+                    "teacher": teacher_name,
+                    "teacher_options": config.teacher_options,
+                    "checkpoint": checkpoint,
+                    "member": i,
+                    "label": spec.label,
+                    "seed_index": s,
+                    "student": spec.with_seed(derive_seed(config.seed, "transfer", i, s)).to_dict(),
+                    "run_seed": derive_seed(config.seed, "transfer-run", i, s),
+                    "mdp": dataclasses.asdict(mdp),
+                    "validation_set": validation,
+                }
+            )
     start = time.perf_counter()
     runs: list[dict[str, Any] | None] = [None] * len(jobs)
     with make_executor(config.workers) as executor:
-        for idx, res in tqdm(executor.map(_transfer_job, jobs), total=len(jobs), unit="run",
-                             desc=f"transfer {teacher_name}", disable=not progress):
+        for idx, res in tqdm(
+            executor.map(_transfer_job, jobs),
+            total=len(jobs),
+            unit="run",
+            desc=f"transfer {teacher_name}",
+            disable=not progress,
+        ):
             runs[idx] = res
     done = [r for r in runs if r is not None]
-    per_student = {label: aggregate([r for r in done if r["student"] == label])
-                   for label in dict.fromkeys(r["student"] for r in done)}
-    results = {"teacher": teacher_name, "teacher_checkpoint": checkpoint,
-               "domain": family.name, "students": population.name, "seeds": config.seeds,
-               "mdp": dataclasses.asdict(mdp), "overall": aggregate(done),
-               "per_student": per_student, "runs": done,
-               "wall_seconds": time.perf_counter() - start}
+    per_student = {
+        label: aggregate([r for r in done if r["student"] == label])
+        for label in dict.fromkeys(r["student"] for r in done)
+    }
+    results = {
+        "teacher": teacher_name,
+        "teacher_checkpoint": checkpoint,
+        "domain": family.name,
+        "students": population.name,
+        "seeds": config.seeds,
+        "mdp": dataclasses.asdict(mdp),
+        "overall": aggregate(done),
+        "per_student": per_student,
+        "runs": done,
+        "wall_seconds": time.perf_counter() - start,
+    }
     write_json_atomic(out_dir / "results.json", results)
     write_text_atomic(out_dir / "curves.csv", curves_csv(done))
     return results

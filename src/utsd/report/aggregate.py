@@ -72,8 +72,9 @@ def aggregate(runs: list[dict[str, Any]], horizon: int | None = None) -> dict[st
         seed_ids = sorted(seeds)
         lengths = np.array([np.mean([r["sequence_length"] for r in seeds[s]]) for s in seed_ids])
         finals = np.array([np.mean([r["final_test_score"] for r in seeds[s]]) for s in seed_ids])
-        curves = np.array([np.mean([adaptation_curve(r, horizon) for r in seeds[s]], axis=0)
-                           for s in seed_ids])
+        curves = np.array(
+            [np.mean([adaptation_curve(r, horizon) for r in seeds[s]], axis=0) for s in seed_ids]
+        )
         students = sorted({_student_key(r) for r in runs if r["teacher"] == teacher})
         matrix = np.full((len(seed_ids), len(students)), np.nan)
         for i, s in enumerate(seed_ids):
@@ -87,15 +88,18 @@ def aggregate(runs: list[dict[str, Any]], horizon: int | None = None) -> dict[st
             "sequence_length_sd": float(lengths.std(ddof=1)) if n > 1 else 0.0,
             "final_test_mean": float(finals.mean()),
             "final_test_sd": float(finals.std(ddof=1)) if n > 1 else 0.0,
-            "competent_fraction": float(np.mean([r["terminated"] for v in seeds.values()
-                                                 for r in v])),
+            "competent_fraction": float(
+                np.mean([r["terminated"] for v in seeds.values() for r in v])
+            ),
             "curve_mean": curves.mean(axis=0).tolist(),
-            "curve_se": (curves.std(axis=0, ddof=1) / np.sqrt(n)).tolist() if n > 1
+            "curve_se": (curves.std(axis=0, ddof=1) / np.sqrt(n)).tolist()
+            if n > 1
             else [0.0] * (horizon + 1),
             "students": students,
             "score_matrix": matrix.tolist(),
-            "wall_seconds": float(sum(r.get("wall_seconds", 0.0) for v in seeds.values()
-                                      for r in v)),
+            "wall_seconds": float(
+                sum(r.get("wall_seconds", 0.0) for v in seeds.values() for r in v)
+            ),
             "typical_sequence": _typical_sequence([r for v in seeds.values() for r in v]),
         }
     return out
@@ -113,8 +117,9 @@ def _typical_sequence(runs: list[dict[str, Any]]) -> list[Any]:
     return ordered[len(ordered) // 2]["sequence"]
 
 
-def rliable_intervals(stats: dict[str, Any], reps: int = 2000, seed: int = 0
-                      ) -> dict[str, dict[str, float]]:
+def rliable_intervals(
+    stats: dict[str, Any], reps: int = 2000, seed: int = 0
+) -> dict[str, dict[str, float]]:
     """IQM and optimality gap of final test scores with stratified-bootstrap 95% CIs (rliable).
 
     The score matrix of a teacher is (runs = seeds) × (tasks = held-out students), normalized
@@ -128,8 +133,9 @@ def rliable_intervals(stats: dict[str, Any], reps: int = 2000, seed: int = 0
     from rliable import library as rly
     from rliable import metrics
 
-    scores = {t: np.nan_to_num(np.asarray(s["score_matrix"], dtype=float))
-              for t, s in stats.items()}
+    scores = {
+        t: np.nan_to_num(np.asarray(s["score_matrix"], dtype=float)) for t, s in stats.items()
+    }
 
     def both(x: np.ndarray) -> np.ndarray:
         return np.array([metrics.aggregate_iqm(x), metrics.aggregate_optimality_gap(x)])
@@ -147,7 +153,14 @@ def rliable_intervals(stats: dict[str, Any], reps: int = 2000, seed: int = 0
                 point[t], interval[t] = p[t], i[t]
     finally:
         np.random.set_state(saved)
-    return {t: {"iqm": float(point[t][0]), "iqm_low": float(interval[t][0, 0]),
-                "iqm_high": float(interval[t][1, 0]), "optimality_gap": float(point[t][1]),
-                "optimality_gap_low": float(interval[t][0, 1]),
-                "optimality_gap_high": float(interval[t][1, 1])} for t in scores}
+    return {
+        t: {
+            "iqm": float(point[t][0]),
+            "iqm_low": float(interval[t][0, 0]),
+            "iqm_high": float(interval[t][1, 0]),
+            "optimality_gap": float(point[t][1]),
+            "optimality_gap_low": float(interval[t][0, 1]),
+            "optimality_gap_high": float(interval[t][1, 1]),
+        }
+        for t in scores
+    }

@@ -14,6 +14,7 @@ from utsd.report import figures
 from utsd.report.aggregate import aggregate, load_runs, rliable_intervals
 from utsd.runtime.rundir import write_json_atomic, write_text_atomic
 
+
 def paper_numbers(config: dict[str, Any]) -> dict[str, str]:
     """The paper's sequence length per teacher for the comparison's domain, printed beside
     ours (``paper`` in the domain's ``family.yaml``); none for a domain that cannot be built."""
@@ -30,9 +31,13 @@ def paper_numbers(config: dict[str, Any]) -> dict[str, str]:
 def machine_description() -> dict[str, Any]:
     import torch
 
-    return {"platform": platform.platform(), "processor": platform.processor() or "unknown",
-            "cpus": os.cpu_count(), "python": platform.python_version(),
-            "torch": torch.__version__}
+    return {
+        "platform": platform.platform(),
+        "processor": platform.processor() or "unknown",
+        "cpus": os.cpu_count(),
+        "python": platform.python_version(),
+        "torch": torch.__version__,
+    }
 
 
 TRAINING_WINDOW = 32
@@ -67,15 +72,22 @@ def training_summary(root: str, window: int = TRAINING_WINDOW) -> dict[str, Any]
             wall += sum(float(r.get("wall_seconds", 0.0)) for r in rows)
             last = rows[-window:]
             if last:
-                ends.append([float(np.mean([r.get(k, np.nan) for r in last])) for k in
-                             ("sequence_length", "terminated", "final_test_score")])
+                ends.append(
+                    [
+                        float(np.mean([r.get(k, np.nan) for r in last]))
+                        for k in ("sequence_length", "terminated", "final_test_score")
+                    ]
+                )
         if seeds:
             out[teacher] = {"seeds": seeds, "episodes": episodes, "wall_seconds": wall}
             if ends:
                 length, competent, final = np.mean(ends, axis=0)
-                out[teacher]["end"] = {"window": window, "sequence_length": float(length),
-                                       "competent": float(competent),
-                                       "final_test_score": float(final)}
+                out[teacher]["end"] = {
+                    "window": window,
+                    "sequence_length": float(length),
+                    "competent": float(competent),
+                    "final_test_score": float(final),
+                }
     return out
 
 
@@ -93,25 +105,38 @@ def build_report(root: str, reps: int = 2000) -> dict[str, Any]:
             config = yaml.safe_load(fh) or {}
     runs = load_runs(root)
     domain = runs[0]["domain"]
-    horizon = int(config.get("mdp", {}).get("horizon") or max(r.get("horizon", 0) or
-                                                              r["sequence_length"] for r in runs))
+    horizon = int(
+        config.get("mdp", {}).get("horizon")
+        or max(r.get("horizon", 0) or r["sequence_length"] for r in runs)
+    )
     stats = _order(aggregate(runs, horizon), config.get("teachers"))
     intervals = rliable_intervals(stats, reps=reps)
     fig_dir = os.path.join(root, "figures")
     paths = {
         "generalization": figures.generalization_bars(
-            stats, os.path.join(fig_dir, "generalization.png"), domain, horizon),
+            stats, os.path.join(fig_dir, "generalization.png"), domain, horizon
+        ),
         "sequence_length": figures.sequence_length_bars(
-            stats, os.path.join(fig_dir, "sequence_length.png"), domain, horizon),
+            stats, os.path.join(fig_dir, "sequence_length.png"), domain, horizon
+        ),
         "adaptation": figures.adaptation_curves(
-            stats, os.path.join(fig_dir, "adaptation.png"), domain),
+            stats, os.path.join(fig_dir, "adaptation.png"), domain
+        ),
         "aggregate": figures.aggregate_intervals(
-            intervals, os.path.join(fig_dir, "aggregate.png"), domain),
+            intervals, os.path.join(fig_dir, "aggregate.png"), domain
+        ),
     }
-    results = {"domain": domain, "horizon": horizon, "teachers": stats, "rliable": intervals,
-               "config": config, "machine": machine_description(),
-               "figures": {k: os.path.relpath(v, root) for k, v in paths.items()},
-               "runs": len(runs), "training": training_summary(root)}
+    results = {
+        "domain": domain,
+        "horizon": horizon,
+        "teachers": stats,
+        "rliable": intervals,
+        "config": config,
+        "machine": machine_description(),
+        "figures": {k: os.path.relpath(v, root) for k, v in paths.items()},
+        "runs": len(runs),
+        "training": training_summary(root),
+    }
     write_json_atomic(os.path.join(root, "results.json"), results)
     write_text_atomic(os.path.join(root, "report.md"), render_markdown(results))
     return results
@@ -120,13 +145,17 @@ def build_report(root: str, reps: int = 2000) -> dict[str, Any]:
 def render_markdown(results: dict[str, Any]) -> str:
     domain, horizon = results["domain"], results["horizon"]
     paper = paper_numbers(results.get("config") or {})
-    lines = [f"# utsd comparison — {domain}", "",
-             f"{results['runs']} runs; horizon H = {horizon}. Per seed the held-out students are "
-             "averaged; ± is the sd over seeds. Sequence length = environments until the student "
-             "is competent on every validation env (H if never).", "",
-             "| teacher | seeds | sequence length | final normalized test score | competent runs "
-             "| IQM [95% CI] | optimality gap [95% CI] | paper's length |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    lines = [
+        f"# utsd comparison — {domain}",
+        "",
+        f"{results['runs']} runs; horizon H = {horizon}. Per seed the held-out students are "
+        "averaged; ± is the sd over seeds. Sequence length = environments until the student "
+        "is competent on every validation env (H if never).",
+        "",
+        "| teacher | seeds | sequence length | final normalized test score | competent runs "
+        "| IQM [95% CI] | optimality gap [95% CI] | paper's length |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
     for name, s in results["teachers"].items():
         iv = results["rliable"][name]
         lines.append(
@@ -134,31 +163,41 @@ def render_markdown(results: dict[str, Any]) -> str:
             f"{s['sequence_length_sd']:.2f} | {s['final_test_mean']:.3f} ± {s['final_test_sd']:.3f}"
             f" | {100 * s['competent_fraction']:.0f}% | {iv['iqm']:.3f} [{iv['iqm_low']:.3f}, "
             f"{iv['iqm_high']:.3f}] | {iv['optimality_gap']:.3f} [{iv['optimality_gap_low']:.3f}, "
-            f"{iv['optimality_gap_high']:.3f}] | {paper.get(name, '—')} |")
+            f"{iv['optimality_gap_high']:.3f}] | {paper.get(name, '—')} |"
+        )
     lines += ["", "Typical sequences (the run with the median length):", ""]
     for name, s in results["teachers"].items():
         lines.append(f"- {name}: {s['typical_sequence']}")
     lines += ["", "## Figures", ""]
-    titles = {"generalization": "Generalization after ≤ H environments (Figure 4)",
-              "sequence_length": "Sequence length",
-              "adaptation": "Adaptation on held-out students (Figure 5)",
-              "aggregate": "IQM and optimality gap (Figure 9)"}
+    titles = {
+        "generalization": "Generalization after ≤ H environments (Figure 4)",
+        "sequence_length": "Sequence length",
+        "adaptation": "Adaptation on held-out students (Figure 5)",
+        "aggregate": "IQM and optimality gap (Figure 9)",
+    }
     for key, rel in results["figures"].items():
         lines += [f"### {titles[key]}", "", f"![{key}]({rel})", ""]
     m = results["machine"]
-    lines += ["## Configuration and machine", "",
-              f"- machine: {m['platform']}, {m['cpus']} CPUs, Python {m['python']}, "
-              f"torch {m['torch']}",
-              f"- student wall time summed over runs: "
-              f"{sum(s['wall_seconds'] for s in results['teachers'].values()) / 60:.1f} min"]
+    lines += [
+        "## Configuration and machine",
+        "",
+        f"- machine: {m['platform']}, {m['cpus']} CPUs, Python {m['python']}, torch {m['torch']}",
+        f"- student wall time summed over runs: "
+        f"{sum(s['wall_seconds'] for s in results['teachers'].values()) / 60:.1f} min",
+    ]
     for name, t in results.get("training", {}).items():
-        lines.append(f"- teacher training, {name}: {len(t['seeds'])} seed(s), {t['episodes']} "
-                     f"episodes, {t['wall_seconds'] / 60:.1f} min wall summed over trainings"
-                     + (f"; on its training students over each training's last "
-                        f"{t['end']['window']} episodes: sequence length "
-                        f"{t['end']['sequence_length']:.2f}, competent "
-                        f"{t['end']['competent']:.0%}, final test "
-                        f"{t['end']['final_test_score']:.3f}" if "end" in t else ""))
-    lines += ["",
-              "```yaml", yaml.safe_dump(results["config"], sort_keys=False).rstrip(), "```", ""]
+        lines.append(
+            f"- teacher training, {name}: {len(t['seeds'])} seed(s), {t['episodes']} "
+            f"episodes, {t['wall_seconds'] / 60:.1f} min wall summed over trainings"
+            + (
+                f"; on its training students over each training's last "
+                f"{t['end']['window']} episodes: sequence length "
+                f"{t['end']['sequence_length']:.2f}, competent "
+                f"{t['end']['competent']:.0%}, final test "
+                f"{t['end']['final_test_score']:.3f}"
+                if "end" in t
+                else ""
+            )
+        )
+    lines += ["", "```yaml", yaml.safe_dump(results["config"], sort_keys=False).rstrip(), "```", ""]
     return "\n".join(lines)

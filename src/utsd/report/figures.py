@@ -86,11 +86,16 @@ def aggregate_intervals(intervals: dict[str, dict[str, float]], path: str, domai
     names = list(intervals)
     col = _colors(names)
     fig, axes = plt.subplots(1, 2, figsize=(9, 0.45 * len(names) + 1.6), sharey=True)
-    for ax, key, title in ((axes[0], "iqm", "IQM ↑"), (axes[1], "optimality_gap",
-                                                        "optimality gap ↓")):
+    for ax, key, title in (
+        (axes[0], "iqm", "IQM ↑"),
+        (axes[1], "optimality_gap", "optimality gap ↓"),
+    ):
         for i, n in enumerate(names):
-            lo, hi, pt = (intervals[n][f"{key}_low"], intervals[n][f"{key}_high"],
-                          intervals[n][key])
+            lo, hi, pt = (
+                intervals[n][f"{key}_low"],
+                intervals[n][f"{key}_high"],
+                intervals[n][key],
+            )
             ax.barh(i, hi - lo, left=lo, height=0.6, color=col[n], alpha=0.6)
             ax.plot([pt, pt], [i - 0.3, i + 0.3], color="k", lw=1.5)
         ax.set_title(title)

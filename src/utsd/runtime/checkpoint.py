@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import os
 import tempfile
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 from safetensors import SafetensorError
@@ -26,8 +27,9 @@ META = "meta.json"
 FORMAT = 1
 
 
-def save_checkpoint(directory: str | os.PathLike, tensors: Mapping[str, np.ndarray],
-                    meta: Mapping[str, Any]) -> None:
+def save_checkpoint(
+    directory: str | os.PathLike, tensors: Mapping[str, np.ndarray], meta: Mapping[str, Any]
+) -> None:
     """Write ``tensors`` and JSON-able ``meta`` into ``directory`` (created if missing)."""
     path = Path(directory)
     path.mkdir(parents=True, exist_ok=True)
@@ -45,8 +47,9 @@ def save_checkpoint(directory: str | os.PathLike, tensors: Mapping[str, np.ndarr
     write_json_atomic(path / META, {"format": FORMAT, "shapes": shapes, **meta})
 
 
-def load_checkpoint(directory: str | os.PathLike, kind: str | None = None
-                    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+def load_checkpoint(
+    directory: str | os.PathLike, kind: str | None = None
+) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """Read a checkpoint; a missing, corrupt or mismatched one raises :class:`UTSDError`.
 
     ``kind``, when given, must equal ``meta["kind"]`` (e.g. the teacher's registry name), so a
@@ -57,8 +60,10 @@ def load_checkpoint(directory: str | os.PathLike, kind: str | None = None
         raise UTSDError(f"{path} is not a checkpoint (needs {META} and {TENSORS})")
     meta = read_json(path / META)
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:
-        raise UTSDError(f"{path / META}: unknown checkpoint format "
-                        f"{meta.get('format') if isinstance(meta, dict) else meta!r}")
+        raise UTSDError(
+            f"{path / META}: unknown checkpoint format "
+            f"{meta.get('format') if isinstance(meta, dict) else meta!r}"
+        )
     if kind is not None and meta.get("kind") != kind:
         raise UTSDError(f"{path} holds a {meta.get('kind')!r} checkpoint, not {kind!r}")
     try:
@@ -66,8 +71,9 @@ def load_checkpoint(directory: str | os.PathLike, kind: str | None = None
     except (SafetensorError, OSError, ValueError) as exc:
         raise UTSDError(f"{path / TENSORS} is corrupt: {exc}") from None
     shapes = meta.get("shapes", {})
-    if set(shapes) != set(tensors) or any(list(tensors[k].shape) != list(s)
-                                          for k, s in shapes.items()):
+    if set(shapes) != set(tensors) or any(
+        list(tensors[k].shape) != list(s) for k, s in shapes.items()
+    ):
         raise UTSDError(f"{path}: {TENSORS} does not match {META} (an interrupted or mixed save)")
     return tensors, meta
 
@@ -90,8 +96,10 @@ def resolve_checkpoint(path: str | os.PathLike) -> Path:
             if not isinstance(name, str) or not (folder / name / META).is_file():
                 raise UTSDError(f"{folder / LATEST} points to a missing checkpoint {name!r}")
             return folder / name
-    raise UTSDError(f"no teacher checkpoint in {path} (expected {META} or "
-                    f"{CHECKPOINTS}/{LATEST}; train one with utsd train-teacher)")
+    raise UTSDError(
+        f"no teacher checkpoint in {path} (expected {META} or "
+        f"{CHECKPOINTS}/{LATEST}; train one with utsd train-teacher)"
+    )
 
 
 def checkpoint_kind(path: str | os.PathLike) -> str:

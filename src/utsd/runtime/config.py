@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from typing import Any, Mapping, TypeVar
+from collections.abc import Mapping
+from typing import Any, TypeVar
 
 import yaml
 
@@ -33,8 +34,10 @@ def dataclass_from_mapping(cls: type[T], data: Mapping[str, Any], source: str = 
     fields = {f.name: f for f in dataclasses.fields(cls)}
     unknown = sorted(set(data) - set(fields))
     if unknown:
-        raise UTSDError(f"{source}: unknown key(s) {', '.join(unknown)}; valid keys: "
-                        f"{', '.join(sorted(fields))}")
+        raise UTSDError(
+            f"{source}: unknown key(s) {', '.join(unknown)}; valid keys: "
+            f"{', '.join(sorted(fields))}"
+        )
     clean: dict[str, Any] = {}
     for key, val in data.items():
         f = fields[key]

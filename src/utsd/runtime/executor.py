@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
-from typing import Any, Callable, Iterator, Protocol, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any, Protocol
 
 
 class Executor(Protocol):
@@ -30,7 +31,7 @@ class SerialExecutor:
         for i, job in enumerate(jobs):
             yield i, fn(job)
 
-    def __enter__(self) -> "SerialExecutor":
+    def __enter__(self) -> SerialExecutor:
         return self
 
     def __exit__(self, *exc: Any) -> None:
@@ -88,15 +89,16 @@ class ProcessExecutor:
         with self._new_pool() as pool:
             yield from pool.imap_unordered(_call, payload)
 
-    def __enter__(self) -> "ProcessExecutor":
+    def __enter__(self) -> ProcessExecutor:
         """Keep one pool for every ``map`` inside the ``with`` block: a loop that maps small
         batches (a teacher's training batches) pays the workers' start-up once."""
         self._pool = self._new_pool()
         return self
 
     def _new_pool(self) -> Any:
-        return mp.get_context("spawn").Pool(self.workers, initializer=_worker_init,
-                                            initargs=(os.getpid(),))
+        return mp.get_context("spawn").Pool(
+            self.workers, initializer=_worker_init, initargs=(os.getpid(),)
+        )
 
     def __exit__(self, *exc: Any) -> None:
         self._pool.terminate()
@@ -105,8 +107,10 @@ class ProcessExecutor:
 
 
 def default_workers() -> int:
-    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
-               else (os.cpu_count() or 1))
+    return max(
+        1,
+        len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1),
+    )
 
 
 def make_executor(workers: int | None = None) -> Executor:

@@ -4,7 +4,8 @@ teachers), with the known names listed in ``--help`` and in every unknown-name e
 from __future__ import annotations
 
 import importlib
-from typing import Any, Callable, Generic, Iterator, TypeVar
+from collections.abc import Callable, Iterator
+from typing import Any, Generic, TypeVar
 
 from utsd.errors import UTSDError, unknown_name
 

@@ -83,7 +83,9 @@ def prepare_run_dir(path: str | os.PathLike, overwrite: bool = False) -> Path:
     if path.is_dir() and not overwrite:
         found = [m for m in RUN_MARKERS if (path / m).exists()]
         if found:
-            raise UTSDError(f"output directory {path} holds an earlier run ({', '.join(found)}); "
-                            "choose another --out or pass --overwrite")
+            raise UTSDError(
+                f"output directory {path} holds an earlier run ({', '.join(found)}); "
+                "choose another --out or pass --overwrite"
+            )
     path.mkdir(parents=True, exist_ok=True)
     return path

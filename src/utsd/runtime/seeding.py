@@ -27,6 +27,7 @@ def setup_process(threads: int | None = None) -> None:
 
 def derive_seed(seed: int, *keys: int | str) -> int:
     """A reproducible child seed of ``seed`` for a named purpose (student, teacher, ...)."""
-    words = [int(seed)] + [k if isinstance(k, int) else int.from_bytes(k.encode()[:8], "little")
-                           for k in keys]
+    words = [int(seed)] + [
+        k if isinstance(k, int) else int.from_bytes(k.encode()[:8], "little") for k in keys
+    ]
     return int(np.random.SeedSequence(words).generate_state(1)[0] & 0x7FFFFFFF)

@@ -11,7 +11,8 @@ trains many students of one spec at once (lockstep teacher training,
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Callable, Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 from utsd.domains.base import EnvFamily
 from utsd.runtime.registry import Registry

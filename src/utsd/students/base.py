@@ -11,7 +11,7 @@ and ``load`` are optional. ``learn`` continues training the same model (no re-cr
 from __future__ import annotations
 
 import abc
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -53,8 +53,10 @@ class Student(abc.ABC):
     def value(self, obs: np.ndarray) -> np.ndarray:
         """V(s) (actor-critic) or max_a Q(s, a) (value-based) per observation, shape (N,); the
         regret estimates of PLR⊥ and ACCEL need it."""
-        raise UTSDError(f"student {self.spec.to_string()} has no value function; regret "
-                        "estimates need V(s) or Q(s, a)")
+        raise UTSDError(
+            f"student {self.spec.to_string()} has no value function; regret "
+            "estimates need V(s) or Q(s, a)"
+        )
 
     def policy(self) -> PolicyFn:
         """The current greedy policy as a batched function obs -> actions."""

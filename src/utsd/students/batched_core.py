@@ -21,7 +21,7 @@ import dataclasses
 import json
 import math
 import os
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import torch
@@ -46,11 +46,17 @@ def clip_coefficients(grads: Sequence[torch.Tensor], max_norm: float) -> torch.T
 _FUSED_ADAM = getattr(torch, "_fused_adam_", None)
 
 
-def batched_adam_step(params: Sequence[torch.Tensor], grads: Sequence[torch.Tensor],
-                      exp_avg: Sequence[torch.Tensor], exp_avg_sq: Sequence[torch.Tensor],
-                      step: torch.Tensor, lr: float, betas: tuple[float, float] = (0.9, 0.999),
-                      eps: float = 1e-5, state_rows: Sequence[list[torch.Tensor]] | None = None
-                      ) -> None:
+def batched_adam_step(
+    params: Sequence[torch.Tensor],
+    grads: Sequence[torch.Tensor],
+    exp_avg: Sequence[torch.Tensor],
+    exp_avg_sq: Sequence[torch.Tensor],
+    step: torch.Tensor,
+    lr: float,
+    betas: tuple[float, float] = (0.9, 0.999),
+    eps: float = 1e-5,
+    state_rows: Sequence[list[torch.Tensor]] | None = None,
+) -> None:
     """Adam (Kingma & Ba 2015, Alg. 1) in place on the members whose rows are given.
 
     Tensors have the member axis first; ``step`` holds each member's own update count (already
@@ -63,12 +69,28 @@ def batched_adam_step(params: Sequence[torch.Tensor], grads: Sequence[torch.Tens
     """
     global _FUSED_ADAM
     if _FUSED_ADAM is not None:
-        rows = state_rows or [member_rows(params), member_rows(exp_avg),
-                              member_rows(exp_avg_sq), list(step.unbind(0)) * len(params)]
+        rows = state_rows or [
+            member_rows(params),
+            member_rows(exp_avg),
+            member_rows(exp_avg_sq),
+            list(step.unbind(0)) * len(params),
+        ]
         try:
-            _FUSED_ADAM(rows[0], member_rows(grads), rows[1], rows[2], [], rows[3],
-                        lr=lr, beta1=betas[0], beta2=betas[1], weight_decay=0.0, eps=eps,
-                        amsgrad=False, maximize=False)
+            _FUSED_ADAM(
+                rows[0],
+                member_rows(grads),
+                rows[1],
+                rows[2],
+                [],
+                rows[3],
+                lr=lr,
+                beta1=betas[0],
+                beta2=betas[1],
+                weight_decay=0.0,
+                eps=eps,
+                amsgrad=False,
+                maximize=False,
+            )
             return
         except (RuntimeError, TypeError, NotImplementedError):
             # A kernel with another signature (a different torch version) rejects the call:
@@ -82,17 +104,23 @@ def member_rows(tensors: Sequence[torch.Tensor]) -> list[torch.Tensor]:
     return [r for t in tensors for r in t.unbind(0)]
 
 
-def foreach_adam_step(params: Sequence[torch.Tensor], grads: Sequence[torch.Tensor],
-                      exp_avg: Sequence[torch.Tensor], exp_avg_sq: Sequence[torch.Tensor],
-                      step: torch.Tensor, lr: float, betas: tuple[float, float] = (0.9, 0.999),
-                      eps: float = 1e-5) -> None:
+def foreach_adam_step(
+    params: Sequence[torch.Tensor],
+    grads: Sequence[torch.Tensor],
+    exp_avg: Sequence[torch.Tensor],
+    exp_avg_sq: Sequence[torch.Tensor],
+    step: torch.Tensor,
+    lr: float,
+    betas: tuple[float, float] = (0.9, 0.999),
+    eps: float = 1e-5,
+) -> None:
     """:func:`batched_adam_step` written out with torch's ``_foreach`` operations:
     m ← β₁m + (1 − β₁)g, v ← β₂v + (1 − β₂)g², θ ← θ − lr · (m / (1 − β₁^t)) /
     (√v / √(1 − β₂^t) + ε)."""
     b1, b2 = betas
     shape = (-1,) + (1,) * (params[0].dim() - 1)
-    bc1 = (1.0 - b1 ** step).view(shape)
-    bc2_sqrt = (1.0 - b2 ** step).sqrt().view(shape)
+    bc1 = (1.0 - b1**step).view(shape)
+    bc2_sqrt = (1.0 - b2**step).sqrt().view(shape)
     # One fused call per operation over all tensors: per-call cost dominates tiny networks.
     torch._foreach_mul_(exp_avg, b1)
     torch._foreach_add_(exp_avg, grads, alpha=1.0 - b1)
@@ -111,8 +139,10 @@ def hyper_from_spec(cls, spec: StudentSpec, backend: str):
     names = {f.name for f in dataclasses.fields(cls)}
     unsupported = sorted(set(spec.hyper) - names)
     if unsupported:
-        raise UTSDError(f"the batched {backend} backend does not support "
-                        f"{', '.join(unsupported)}; it supports: {', '.join(sorted(names))}")
+        raise UTSDError(
+            f"the batched {backend} backend does not support "
+            f"{', '.join(unsupported)}; it supports: {', '.join(sorted(names))}"
+        )
     return cls(**dict(spec.hyper))
 
 
@@ -212,8 +242,9 @@ class BatchedPopulation(abc.ABC):
         if not isinstance(steps, (int, np.integer)) or steps < 0:
             raise UTSDError(f"learn: steps={steps!r} must be a non-negative integer")
         if len(thetas) != self.size:
-            raise UTSDError(f"learn: expected {self.size} θ (None to skip a member), "
-                            f"got {len(thetas)}")
+            raise UTSDError(
+                f"learn: expected {self.size} θ (None to skip a member), got {len(thetas)}"
+            )
         active = np.array([i for i, t in enumerate(thetas) if t is not None], dtype=np.int64)
         valid = {i: self.family.validate(thetas[i], bounds="any") for i in active}
         for i, theta in valid.items():
@@ -234,8 +265,9 @@ class BatchedPopulation(abc.ABC):
         """Step the active members' envs with ``actions`` (k, E)."""
         return self.envs.step(active, actions)
 
-    def _apply_gradients(self, idx: torch.Tensor, full: bool, max_grad_norm: float,
-                         grads: torch.Tensor) -> None:
+    def _apply_gradients(
+        self, idx: torch.Tensor, full: bool, max_grad_norm: float, grads: torch.Tensor
+    ) -> None:
         """Per-member gradient clipping and one Adam step on the members ``idx``.
 
         ``grads`` is (k, groups, P) in the layout of the weight buffer (:meth:`_flat_grads`),
@@ -250,15 +282,34 @@ class BatchedPopulation(abc.ABC):
             if full:
                 self.adam_steps += 1
                 if self._adam_rows is None:  # views of buffers only ever updated in place
-                    self._adam_rows = [member_rows(flat[:1]), member_rows(flat[1:2]),
-                                       member_rows(flat[2:]), list(self.adam_steps.unbind(0))]
-                batched_adam_step(flat[:1], [g], flat[1:2], flat[2:], self.adam_steps,
-                                  self.spec.lr, eps=self.adam_eps, state_rows=self._adam_rows)
+                    self._adam_rows = [
+                        member_rows(flat[:1]),
+                        member_rows(flat[1:2]),
+                        member_rows(flat[2:]),
+                        list(self.adam_steps.unbind(0)),
+                    ]
+                batched_adam_step(
+                    flat[:1],
+                    [g],
+                    flat[1:2],
+                    flat[2:],
+                    self.adam_steps,
+                    self.spec.lr,
+                    eps=self.adam_eps,
+                    state_rows=self._adam_rows,
+                )
                 return
             self.adam_steps[idx] += 1
             rows = [x[idx] for x in flat]
-            batched_adam_step(rows[:1], [g], rows[1:2], rows[2:], self.adam_steps[idx],
-                              self.spec.lr, eps=self.adam_eps)
+            batched_adam_step(
+                rows[:1],
+                [g],
+                rows[1:2],
+                rows[2:],
+                self.adam_steps[idx],
+                self.spec.lr,
+                eps=self.adam_eps,
+            )
             for dst, src in zip(flat, rows):
                 dst[idx] = src
 
@@ -283,13 +334,18 @@ class BatchedPopulation(abc.ABC):
         self._flat_v, self.exp_avg_sq = flatten(self.exp_avg_sq)
 
     # ----------------------------------------------------------------- acting
-    def evaluate(self, thetas: Sequence[Theta], episodes: int, seed: int,
-                 members: Sequence[int] | None = None) -> np.ndarray:
+    def evaluate(
+        self,
+        thetas: Sequence[Theta],
+        episodes: int,
+        seed: int,
+        members: Sequence[int] | None = None,
+    ) -> np.ndarray:
         """Normalized scores, shape (len(members), len(thetas)): one batched rollout each."""
         members = range(self.size) if members is None else members
         return np.stack([self.member(i).evaluate(thetas, episodes, seed) for i in members])
 
-    def member(self, i: int) -> "BatchedStudent":
+    def member(self, i: int) -> BatchedStudent:
         if not 0 <= i < self.size:
             raise UTSDError(f"population member {i} is outside 0..{self.size - 1}")
         return BatchedStudent(self, i)
@@ -307,8 +363,15 @@ class BatchedPopulation(abc.ABC):
         tensors.update({k: v.detach().contiguous() for k, v in extra_t.items()})
         save_file(tensors, os.path.join(directory, "student.safetensors"))
         with open(os.path.join(directory, "student.json"), "w") as fh:
-            json.dump({"spec": self.spec.to_dict(), "steps": int(self.steps[i]),
-                       "adam_steps": int(self.adam_steps[i]), **extra_meta}, fh)
+            json.dump(
+                {
+                    "spec": self.spec.to_dict(),
+                    "steps": int(self.steps[i]),
+                    "adam_steps": int(self.adam_steps[i]),
+                    **extra_meta,
+                },
+                fh,
+            )
 
     def load_member(self, i: int, directory: str) -> None:
         """Restore member i from :meth:`save_member`; a mismatch raises :class:`UTSDError`."""
@@ -379,7 +442,7 @@ def buffer_views(buf: torch.Tensor, shapes: Sequence[Sequence[int]]) -> list[tor
     views, start = [], 0
     for shape in shapes:
         n = math.prod(shape[1:]) // groups
-        views.append(buf[:, :, start:start + n].view(n_rows, *shape[1:]))
+        views.append(buf[:, :, start : start + n].view(n_rows, *shape[1:]))
         start += n
     return views
 
@@ -394,8 +457,9 @@ def mlp_forward(x: torch.Tensor, weights: Sequence[torch.Tensor], activation) ->
     return h
 
 
-def stacked_mlp_activations(x: torch.Tensor, weights: Sequence[torch.Tensor],
-                            activation) -> list[torch.Tensor]:
+def stacked_mlp_activations(
+    x: torch.Tensor, weights: Sequence[torch.Tensor], activation
+) -> list[torch.Tensor]:
     """Forward pass of a stack of MLPs (leading batch axis: one MLP each) on inputs ``x``
     (N, B, in), weights (N, in, out) and biases (N, 1, out) alternating; returns the input,
     every hidden layer's output and the last layer's (linear) output, for
@@ -409,8 +473,12 @@ def stacked_mlp_activations(x: torch.Tensor, weights: Sequence[torch.Tensor],
     return acts
 
 
-def stacked_mlp_gradients(acts: Sequence[torch.Tensor], weights: Sequence[torch.Tensor],
-                          grad_out: torch.Tensor, activation_backward) -> list[torch.Tensor]:
+def stacked_mlp_gradients(
+    acts: Sequence[torch.Tensor],
+    weights: Sequence[torch.Tensor],
+    grad_out: torch.Tensor,
+    activation_backward,
+) -> list[torch.Tensor]:
     """Backward pass of :func:`stacked_mlp_activations`: the gradients of every weight and
     bias (shaped like ``weights``) given ∂L/∂output ``grad_out`` (N, B, out).
     ``activation_backward(grad, output)`` turns ∂L/∂h into ∂L/∂(pre-activation) from the

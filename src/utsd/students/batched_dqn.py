@@ -28,7 +28,7 @@ Only Discrete action spaces are supported.
 from __future__ import annotations
 
 import dataclasses
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import torch
@@ -36,9 +36,15 @@ from gymnasium import spaces
 
 from utsd.domains.base import EnvFamily, PolicyFn
 from utsd.errors import UTSDError
-from utsd.students.batched_core import (BatchedPopulation, buffer_views, fan_in_uniform,
-                                        hyper_from_spec, mlp_forward, stacked_mlp_activations,
-                                        stacked_mlp_gradients)
+from utsd.students.batched_core import (
+    BatchedPopulation,
+    buffer_views,
+    fan_in_uniform,
+    hyper_from_spec,
+    mlp_forward,
+    stacked_mlp_activations,
+    stacked_mlp_gradients,
+)
 from utsd.students.spec import StudentSpec
 
 
@@ -60,19 +66,27 @@ class DQNHyper:
     max_grad_norm: float = 10.0
 
     @classmethod
-    def from_spec(cls, spec: StudentSpec) -> "DQNHyper":
+    def from_spec(cls, spec: StudentSpec) -> DQNHyper:
         hyper = hyper_from_spec(cls, spec, "dqn")
-        for key in ("buffer_size", "batch_size", "train_freq", "gradient_steps",
-                    "target_update_interval"):
+        for key in (
+            "buffer_size",
+            "batch_size",
+            "train_freq",
+            "gradient_steps",
+            "target_update_interval",
+        ):
             if getattr(hyper, key) < 1:
-                raise UTSDError(f"student key {key}={getattr(hyper, key)!r} must be ≥ 1 for the "
-                                "batched dqn backend")
+                raise UTSDError(
+                    f"student key {key}={getattr(hyper, key)!r} must be ≥ 1 for the "
+                    "batched dqn backend"
+                )
         return hyper
 
 
 # --------------------------------------------------------------------------- pure functions
-def dqn_targets(rewards: torch.Tensor, dones: torch.Tensor, next_q_target: torch.Tensor,
-                gamma: float) -> torch.Tensor:
+def dqn_targets(
+    rewards: torch.Tensor, dones: torch.Tensor, next_q_target: torch.Tensor, gamma: float
+) -> torch.Tensor:
     """The one-step TD target y = r + γ (1 − done) max_a′ Q_target(s′, a′) (Mnih et al. 2015,
     Alg. 1); ``next_q_target`` has the actions on its last axis."""
     return rewards + gamma * (1.0 - dones) * next_q_target.max(dim=-1).values
@@ -93,8 +107,9 @@ def linear_epsilon(progress: float, start: float, end: float, fraction: float) -
     return start + progress / fraction * (end - start)
 
 
-def init_q_params(obs_dim: int, hidden: Sequence[int], n_actions: int,
-                  gen: torch.Generator) -> list[torch.Tensor]:
+def init_q_params(
+    obs_dim: int, hidden: Sequence[int], n_actions: int, gen: torch.Generator
+) -> list[torch.Tensor]:
     """One Q-network's weights (in, out) and biases (1, out), ``nn.Linear`` initialization."""
     sizes = [obs_dim, *hidden, n_actions]
     out: list[torch.Tensor] = []
@@ -117,9 +132,13 @@ def q_forward(x: torch.Tensor, weights: Sequence[torch.Tensor]) -> torch.Tensor:
     return h
 
 
-def dqn_gradients(x: torch.Tensor, actions: torch.Tensor, targets: torch.Tensor,
-                  weights: Sequence[torch.Tensor],
-                  acts: Sequence[torch.Tensor] | None = None) -> list[torch.Tensor]:
+def dqn_gradients(
+    x: torch.Tensor,
+    actions: torch.Tensor,
+    targets: torch.Tensor,
+    weights: Sequence[torch.Tensor],
+    acts: Sequence[torch.Tensor] | None = None,
+) -> list[torch.Tensor]:
     """Each member's gradient of SB3's DQN loss on its minibatch, derived by hand.
 
     Member k's loss on its B samples is the Huber loss (δ = 1) L = (1/B) Σ_i huber(Q(s_i, a_i)
@@ -135,9 +154,9 @@ def dqn_gradients(x: torch.Tensor, actions: torch.Tensor, targets: torch.Tensor,
         acts = stacked_mlp_activations(x, weights, torch.relu_)
     q = acts[-1]
     q_taken = q.gather(-1, actions.unsqueeze(-1))
-    dq = torch.zeros_like(q).scatter_(-1, actions.unsqueeze(-1),
-                                      (q_taken - targets.unsqueeze(-1)).clamp(-1.0, 1.0)
-                                      / x.shape[1])
+    dq = torch.zeros_like(q).scatter_(
+        -1, actions.unsqueeze(-1), (q_taken - targets.unsqueeze(-1)).clamp(-1.0, 1.0) / x.shape[1]
+    )
     return stacked_mlp_gradients(acts, weights, dq, relu_backward)
 
 
@@ -172,8 +191,9 @@ class PopulationReplay:
         rows = self.rows
         if needed <= rows or rows >= self.capacity:
             return
-        grown = torch.zeros(self.data.shape[0], min(self.capacity, max(needed, 2 * rows)),
-                            self.width)
+        grown = torch.zeros(
+            self.data.shape[0], min(self.capacity, max(needed, 2 * rows)), self.width
+        )
         grown[:, :rows] = self.data
         self.data = grown
 
@@ -184,14 +204,20 @@ class PopulationReplay:
         rows = self.rows
         # The rows are built in numpy (a few small arrays: numpy's per-call cost is a fraction
         # of torch's) and written with one indexing operation.
-        row = np.concatenate([np.asarray(obs, dtype=np.float32),
-                              np.asarray(next_obs, dtype=np.float32),
-                              np.asarray(actions, dtype=np.float32)[..., None],
-                              np.asarray(rewards, dtype=np.float32)[..., None],
-                              np.asarray(dones, dtype=np.float32)[..., None]], axis=-1)
+        row = np.concatenate(
+            [
+                np.asarray(obs, dtype=np.float32),
+                np.asarray(next_obs, dtype=np.float32),
+                np.asarray(actions, dtype=np.float32)[..., None],
+                np.asarray(rewards, dtype=np.float32)[..., None],
+                np.asarray(dones, dtype=np.float32)[..., None],
+            ],
+            axis=-1,
+        )
         slots = (self.pos[members, None] + np.arange(e)) % rows + members[:, None] * rows
         self.data.view(-1, self.width)[torch.as_tensor(slots.reshape(-1))] = torch.as_tensor(
-            row.reshape(-1, self.width))
+            row.reshape(-1, self.width)
+        )
         self.count[members] = np.minimum(self.count[members] + e, self.capacity)
         if rows < self.capacity:  # not yet a ring: the next free slot is the count
             self.pos[members] = self.count[members]
@@ -206,11 +232,15 @@ class PopulationReplay:
         idx = (u * self.count[members][:, None]).astype(np.int64)
         # rows of the flattened (member · slot) buffer: one contiguous copy per transition
         flat = torch.as_tensor((idx + (members * self.rows)[:, None]).reshape(-1))
-        batch = self.data.view(-1, self.width).index_select(0, flat).view(*idx.shape,
-                                                                           self.width)
+        batch = self.data.view(-1, self.width).index_select(0, flat).view(*idx.shape, self.width)
         d = self.obs_dim
-        return (batch[..., :d], batch[..., 2 * d].long(), batch[..., 2 * d + 1],
-                batch[..., d:2 * d], batch[..., 2 * d + 2])
+        return (
+            batch[..., :d],
+            batch[..., 2 * d].long(),
+            batch[..., 2 * d + 1],
+            batch[..., d : 2 * d],
+            batch[..., 2 * d + 2],
+        )
 
 
 # --------------------------------------------------------------------------- population
@@ -252,8 +282,10 @@ class DQNPopulation(BatchedPopulation):
         self._flat = joint[0]
         self.params = buffer_views(self._flat, shapes)
         self.target = buffer_views(joint[1], shapes)
-        self._joint = buffer_views(joint.view(2 * self.size, *self._flat.shape[1:]),
-                                   [(2 * self.size, *sh[1:]) for sh in shapes])
+        self._joint = buffer_views(
+            joint.view(2 * self.size, *self._flat.shape[1:]),
+            [(2 * self.size, *sh[1:]) for sh in shapes],
+        )
 
     # ----------------------------------------------------------------- training
     def _epsilon(self, members: np.ndarray, start_steps: np.ndarray, steps: int) -> np.ndarray:
@@ -269,7 +301,8 @@ class DQNPopulation(BatchedPopulation):
         if fraction <= 0:
             return np.full(len(members), h.exploration_final_eps)
         ramp = h.exploration_initial_eps + progress / fraction * (
-            h.exploration_final_eps - h.exploration_initial_eps)
+            h.exploration_final_eps - h.exploration_initial_eps
+        )
         return np.where(progress >= fraction, h.exploration_final_eps, ramp)
 
     #: Env steps whose random numbers are drawn at once, per member.
@@ -287,18 +320,29 @@ class DQNPopulation(BatchedPopulation):
             n = min(self.CHUNK, total - chunk_start)
             # Each member's random numbers come from its own stream, drawn a chunk at a time:
             # the exploration coin, random actions, and replay sampling uniforms.
-            coins = np.stack([r.random(n) for r in rngs], axis=1)                  # (n, k)
-            random_actions = np.stack([r.integers(0, self.n_actions, (n, e)) for r in rngs],
-                                      axis=1)                                      # (n, k, E)
-            sample_u = np.stack([r.random((n, h.gradient_steps, h.batch_size)) for r in rngs],
-                                axis=2)                                            # (n, G, k, B)
+            coins = np.stack([r.random(n) for r in rngs], axis=1)  # (n, k)
+            random_actions = np.stack(
+                [r.integers(0, self.n_actions, (n, e)) for r in rngs], axis=1
+            )  # (n, k, E)
+            sample_u = np.stack(
+                [r.random((n, h.gradient_steps, h.batch_size)) for r in rngs], axis=2
+            )  # (n, G, k, B)
             for t in range(n):
-                obs = self._env_step(active, obs, coins[t], random_actions[t], sample_u[t],
-                                     start_steps, steps, target_every)
+                obs = self._env_step(
+                    active,
+                    obs,
+                    coins[t],
+                    random_actions[t],
+                    sample_u[t],
+                    start_steps,
+                    steps,
+                    target_every,
+                )
         self._last_obs[active] = obs
 
-    def _env_step(self, active, obs, coins, random_actions, sample_u, start_steps, steps,
-                  target_every) -> np.ndarray:
+    def _env_step(
+        self, active, obs, coins, random_actions, sample_u, start_steps, steps, target_every
+    ) -> np.ndarray:
         """One env step of every active member, then its target update and training."""
         h = self.hyper
         e = self.n_envs
@@ -320,8 +364,9 @@ class DQNPopulation(BatchedPopulation):
         if due.size:
             self._update_target(torch.as_tensor(due), due.size == self.size)
         # ---- train
-        learn = (self.steps[active] > h.learning_starts) & \
-            (self.env_calls[active] % h.train_freq == 0)
+        learn = (self.steps[active] > h.learning_starts) & (
+            self.env_calls[active] % h.train_freq == 0
+        )
         if learn.any():
             every = learn.all()
             learners = active if every else active[learn]
@@ -357,8 +402,7 @@ class DQNPopulation(BatchedPopulation):
         with torch.no_grad():
             if full:  # Q(s) and Q_target(s′) in one pass over the joint stack
                 k = self.size
-                acts = stacked_mlp_activations(torch.cat([obs, next_obs]), self._joint,
-                                               torch.relu_)
+                acts = stacked_mlp_activations(torch.cat([obs, next_obs]), self._joint, torch.relu_)
                 y = dqn_targets(rewards, dones, acts[-1][k:], h.gamma)
                 grads = dqn_gradients(obs, actions, y, self.params, [a[:k] for a in acts])
             else:

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import torch
@@ -32,9 +32,14 @@ from gymnasium import spaces
 
 from utsd.domains.base import EnvFamily, PolicyFn
 from utsd.errors import UTSDError
-from utsd.students.batched_core import (BatchedPopulation, hyper_from_spec, mlp_forward,
-                                        orthogonal, stacked_mlp_activations,
-                                        stacked_mlp_gradients)
+from utsd.students.batched_core import (
+    BatchedPopulation,
+    hyper_from_spec,
+    mlp_forward,
+    orthogonal,
+    stacked_mlp_activations,
+    stacked_mlp_gradients,
+)
 from utsd.students.spec import StudentSpec
 
 
@@ -54,14 +59,20 @@ class PPOHyper:
     normalize_advantage: bool = True
 
     @classmethod
-    def from_spec(cls, spec: StudentSpec) -> "PPOHyper":
+    def from_spec(cls, spec: StudentSpec) -> PPOHyper:
         return hyper_from_spec(cls, spec, "ppo")
 
 
 # --------------------------------------------------------------------------- pure functions
-def gae_advantages(rewards: torch.Tensor, values: torch.Tensor, episode_starts: torch.Tensor,
-                   last_values: torch.Tensor, last_dones: torch.Tensor, gamma: float,
-                   gae_lambda: float) -> tuple[torch.Tensor, torch.Tensor]:
+def gae_advantages(
+    rewards: torch.Tensor,
+    values: torch.Tensor,
+    episode_starts: torch.Tensor,
+    last_values: torch.Tensor,
+    last_dones: torch.Tensor,
+    gamma: float,
+    gae_lambda: float,
+) -> tuple[torch.Tensor, torch.Tensor]:
     """GAE(λ) (Schulman et al. 2016, eq. 16) and λ-returns R = A + V, over time axis 0.
 
     δ_t = r_t + γ V(s_{t+1}) (1 − done_{t+1}) − V(s_t); A_t = δ_t + γλ (1 − done_{t+1}) A_{t+1}.
@@ -69,8 +80,7 @@ def gae_advantages(rewards: torch.Tensor, values: torch.Tensor, episode_starts: 
     """
     # The recursion runs in numpy on the tensors' memory: numpy's per-call cost on these small
     # arrays is a fraction of torch's, and float32 arithmetic in the same order is the same.
-    r, v, s = (np.asarray(t.numpy(), dtype=np.float32) for t in (rewards, values,
-                                                                 episode_starts))
+    r, v, s = (np.asarray(t.numpy(), dtype=np.float32) for t in (rewards, values, episode_starts))
     last_v = np.asarray(last_values.numpy(), dtype=np.float32)
     not_done = np.float32(1.0) - np.asarray(last_dones.numpy(), dtype=np.float32)
     g, gl = np.float32(gamma), np.float32(gamma * gae_lambda)
@@ -89,8 +99,9 @@ def gae_advantages(rewards: torch.Tensor, values: torch.Tensor, episode_starts: 
     return adv_t, adv_t + values
 
 
-def clipped_surrogate_loss(advantages: torch.Tensor, ratio: torch.Tensor,
-                           clip_range: float) -> torch.Tensor:
+def clipped_surrogate_loss(
+    advantages: torch.Tensor, ratio: torch.Tensor, clip_range: float
+) -> torch.Tensor:
     """PPO's clipped objective (Schulman et al. 2017, eq. 7), negated and averaged over the
     last axis: −E[min(r A, clip(r, 1 − ε, 1 + ε) A)]."""
     unclipped = advantages * ratio
@@ -107,12 +118,14 @@ def log_softmax(logits: torch.Tensor) -> torch.Tensor:
 def normalize_advantages(advantages: torch.Tensor) -> torch.Tensor:
     """(A − mean A) / (std A + 1e-8) over the last axis (one minibatch per member), as SB3."""
     return (advantages - advantages.mean(dim=-1, keepdim=True)) / (
-        advantages.std(dim=-1, keepdim=True) + 1e-8)
+        advantages.std(dim=-1, keepdim=True) + 1e-8
+    )
 
 
 # --------------------------------------------------------------------------- networks
-def init_member_params(obs_dim: int, hidden: Sequence[int], n_actions: int,
-                       gen: torch.Generator) -> list[torch.Tensor]:
+def init_member_params(
+    obs_dim: int, hidden: Sequence[int], n_actions: int, gen: torch.Generator
+) -> list[torch.Tensor]:
     """One member's weights with SB3's ``ActorCriticPolicy`` initialization.
 
     Layer j is a weight (2, in, out) and a bias (2, 1, out): index 0 is the policy tower, 1 the
@@ -131,8 +144,9 @@ def init_member_params(obs_dim: int, hidden: Sequence[int], n_actions: int,
     return out + [head, torch.zeros(2, 1, n_actions)]
 
 
-def towers_forward(x: torch.Tensor, weights: Sequence[torch.Tensor]
-                   ) -> tuple[torch.Tensor, torch.Tensor]:
+def towers_forward(
+    x: torch.Tensor, weights: Sequence[torch.Tensor]
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Policy logits (K, B, A) and values (K, B) of K members for inputs ``x`` (K, B, in).
 
     Weights are (K, 2, in, out) and biases (K, 2, 1, out); the two towers of all members are
@@ -146,8 +160,9 @@ def stack_towers(weights: Sequence[torch.Tensor]) -> list[torch.Tensor]:
     return [w.reshape(2 * w.shape[0], *w.shape[2:]) for w in weights]
 
 
-def stacked_towers_forward(x: torch.Tensor, flat: Sequence[torch.Tensor]
-                           ) -> tuple[torch.Tensor, torch.Tensor]:
+def stacked_towers_forward(
+    x: torch.Tensor, flat: Sequence[torch.Tensor]
+) -> tuple[torch.Tensor, torch.Tensor]:
     """:func:`towers_forward` on weights already viewed by :func:`stack_towers` (a rollout
     makes those views once, not at every step)."""
     k, b, d = x.shape
@@ -166,10 +181,17 @@ def tanh_backward_(grad: torch.Tensor, out: torch.Tensor) -> torch.Tensor:
     return torch.ops.aten.tanh_backward.grad_input(grad, out, grad_input=grad)
 
 
-def ppo_gradients(x: torch.Tensor, actions: torch.Tensor, old_log_probs: torch.Tensor,
-                  advantages: torch.Tensor, returns: torch.Tensor,
-                  weights: Sequence[torch.Tensor], clip_range: float, ent_coef: float,
-                  vf_coef: float) -> list[torch.Tensor]:
+def ppo_gradients(
+    x: torch.Tensor,
+    actions: torch.Tensor,
+    old_log_probs: torch.Tensor,
+    advantages: torch.Tensor,
+    returns: torch.Tensor,
+    weights: Sequence[torch.Tensor],
+    clip_range: float,
+    ent_coef: float,
+    vf_coef: float,
+) -> list[torch.Tensor]:
     """Each member's gradient of SB3's PPO loss on its minibatch, derived by hand.
 
     Member k's loss on its B samples (inputs ``x`` (K, B, in), ``advantages`` already
@@ -192,8 +214,9 @@ def ppo_gradients(x: torch.Tensor, actions: torch.Tensor, old_log_probs: torch.T
     """
     k, b, d = x.shape
     flat = stack_towers(weights)
-    acts = stacked_mlp_activations(x.unsqueeze(1).expand(k, 2, b, d).reshape(2 * k, b, d),
-                                   flat, torch.tanh_)
+    acts = stacked_mlp_activations(
+        x.unsqueeze(1).expand(k, 2, b, d).reshape(2 * k, b, d), flat, torch.tanh_
+    )
     out = acts[-1].view(k, 2, b, -1)
     logits, values = out[:, 0], out[:, 1, :, 0]
     log_p = log_softmax(logits)
@@ -214,10 +237,13 @@ def ppo_gradients(x: torch.Tensor, actions: torch.Tensor, old_log_probs: torch.T
     return [gr.view(w.shape) for gr, w in zip(grads, weights)]
 
 
-def values_after_rollout(last_obs: torch.Tensor,
-                         truncations: Sequence[tuple[int, np.ndarray, np.ndarray]],
-                         weights: Sequence[torch.Tensor], rewards: torch.Tensor,
-                         gamma: float) -> torch.Tensor:
+def values_after_rollout(
+    last_obs: torch.Tensor,
+    truncations: Sequence[tuple[int, np.ndarray, np.ndarray]],
+    weights: Sequence[torch.Tensor],
+    rewards: torch.Tensor,
+    gamma: float,
+) -> torch.Tensor:
     """V(s) of each member's last observations (K, E), and SB3's time-limit bootstrap.
 
     A rollout step t whose env (k, e) ended by truncation adds γ V(terminal observation) to
@@ -230,12 +256,14 @@ def values_after_rollout(last_obs: torch.Tensor,
     rows = [np.nonzero(mask) for _, mask, _ in truncations]
     width = 0
     if truncations:
-        t_i = torch.as_tensor(np.concatenate([np.full(r[0].size, t) for (t, _, _), r
-                                              in zip(truncations, rows)]))
+        t_i = torch.as_tensor(
+            np.concatenate([np.full(r[0].size, t) for (t, _, _), r in zip(truncations, rows)])
+        )
         k_np = np.concatenate([r[0] for r in rows])
         e_i = torch.as_tensor(np.concatenate([r[1] for r in rows]))
-        terminal = torch.as_tensor(np.concatenate([term[r] for (_, _, term), r
-                                                   in zip(truncations, rows)]))
+        terminal = torch.as_tensor(
+            np.concatenate([term[r] for (_, _, term), r in zip(truncations, rows)])
+        )
         counts = np.bincount(k_np, minlength=k)
         order = np.argsort(k_np, kind="stable")
         slot = np.empty_like(k_np)
@@ -295,8 +323,12 @@ class PPOPopulation(BatchedPopulation):
         obs = torch.as_tensor(self._last_obs[active])
         starts = torch.as_tensor(self._last_starts[active])
         # Inverse-CDF action sampling from each member's own stream keeps members independent.
-        uniforms = torch.as_tensor(np.stack([r.random((steps, e)) for r in rngs]),
-                                   dtype=torch.float32).transpose(0, 1).unsqueeze(-1).unbind(0)
+        uniforms = (
+            torch.as_tensor(np.stack([r.random((steps, e)) for r in rngs]), dtype=torch.float32)
+            .transpose(0, 1)
+            .unsqueeze(-1)
+            .unbind(0)
+        )
         # Every per-step tensor is fresh, so the buffers are lists stacked once at the end.
         obs_l, act_l, start_l, rew_l, val_l, logp_l = [], [], [], [], [], []
         truncations: list[tuple[int, np.ndarray, np.ndarray]] = []
@@ -327,14 +359,20 @@ class PPOPopulation(BatchedPopulation):
         self._last_obs[active] = obs.numpy()
         self._last_starts[active] = starts.numpy()
         self.steps[active] += steps * e
-        adv, returns = gae_advantages(rew_buf, val_buf, start_buf, last_values, starts,
-                                      h.gamma, h.gae_lambda)
+        adv, returns = gae_advantages(
+            rew_buf, val_buf, start_buf, last_values, starts, h.gamma, h.gae_lambda
+        )
 
         def flat(x: torch.Tensor) -> torch.Tensor:  # (T, K, E, ...) -> (K, T·E, ...) as SB3
             return x.transpose(0, 1).transpose(1, 2).reshape(k, steps * e, *x.shape[3:])
 
-        return {"obs": flat(obs_buf), "actions": flat(act_buf), "log_probs": flat(logp_buf),
-                "advantages": flat(adv), "returns": flat(returns)}
+        return {
+            "obs": flat(obs_buf),
+            "actions": flat(act_buf),
+            "log_probs": flat(logp_buf),
+            "advantages": flat(adv),
+            "returns": flat(returns),
+        }
 
     def _update(self, active: np.ndarray, buf: dict[str, torch.Tensor]) -> None:
         """``n_epochs`` passes of minibatch PPO updates (SB3's ``PPO.train``), with the
@@ -347,23 +385,37 @@ class PPOPopulation(BatchedPopulation):
         idx_t = torch.as_tensor(active)
         full = k == self.size
         # Every per-sample field side by side, so an epoch's shuffle is one gather.
-        packed = torch.cat([buf["obs"], torch.stack(
-            [buf["advantages"], buf["returns"], buf["log_probs"], buf["actions"].float()],
-            dim=-1)], dim=-1)
+        packed = torch.cat(
+            [
+                buf["obs"],
+                torch.stack(
+                    [buf["advantages"], buf["returns"], buf["log_probs"], buf["actions"].float()],
+                    dim=-1,
+                ),
+            ],
+            dim=-1,
+        )
         with torch.no_grad():
             for _ in range(h.n_epochs):
                 perms = torch.as_tensor(np.stack([self._rngs[i].permutation(n) for i in active]))
                 shuffled = packed[rows, perms]
                 for start in range(0, n, h.batch_size):
-                    mb = shuffled[:, start:start + h.batch_size]
+                    mb = shuffled[:, start : start + h.batch_size]
                     adv = mb[..., d]
                     if h.normalize_advantage and mb.shape[1] > 1:
                         adv = normalize_advantages(adv)
-                    grads = ppo_gradients(mb[..., :d], mb[..., d + 3].long(), mb[..., d + 2], adv,
-                                          mb[..., d + 1], self._member_params(active),
-                                          h.clip_range, h.ent_coef, h.vf_coef)
-                    self._apply_gradients(idx_t, full, h.max_grad_norm,
-                                          self._flat_grads(grads))
+                    grads = ppo_gradients(
+                        mb[..., :d],
+                        mb[..., d + 3].long(),
+                        mb[..., d + 2],
+                        adv,
+                        mb[..., d + 1],
+                        self._member_params(active),
+                        h.clip_range,
+                        h.ent_coef,
+                        h.vf_coef,
+                    )
+                    self._apply_gradients(idx_t, full, h.max_grad_norm, self._flat_grads(grads))
 
     # ----------------------------------------------------------------- acting
     def _tower(self, i: int, tower: int) -> PolicyFn:

@@ -2,10 +2,11 @@
 
 A population (``configs/<domain>/populations/<name>.yaml``, ``default`` unless a name or YAML
 path is given, or a mapping of the family's :class:`~utsd.domains.defaults.FamilyDefaults`) has
-two lists, ``train`` and ``heldout``; each entry is a student spec mapping (``algo``, ``net``, ``lr``, ``pretrain``, any
-algorithm hyper-parameter) plus an optional sampling ``weight`` (default 1). Missing keys take
-the family's calibrated defaults. Students differ in learning properties (paper §"Meta-teacher
-Training"): algorithm, network size, learning rate and initial ability (pre-training).
+two lists, ``train`` and ``heldout``; each entry is a student spec mapping (``algo``, ``net``,
+``lr``, ``pretrain``, any algorithm hyper-parameter) plus an optional sampling ``weight``
+(default 1). Missing keys take the family's calibrated defaults. Students differ in learning
+properties (paper §"Meta-teacher Training"): algorithm, network size, learning rate and initial
+ability (pre-training).
 
 Sampling is seeded: member i of episode e gets the seed ``derive_seed(seed, "student", e)``.
 """
@@ -13,7 +14,8 @@ Sampling is seeded: member i of episode e gets the seed ``derive_seed(seed, "stu
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 

@@ -34,8 +34,17 @@ ALGORITHMS = {
     "ddpg": "stable_baselines3:DDPG",
 }
 #: SB3 constructor arguments a spec may not set (utsd owns them).
-RESERVED = {"policy", "env", "seed", "policy_kwargs", "verbose", "device", "tensorboard_log",
-            "_init_setup_model", "learning_rate"}
+RESERVED = {
+    "policy",
+    "env",
+    "seed",
+    "policy_kwargs",
+    "verbose",
+    "device",
+    "tensorboard_log",
+    "_init_setup_model",
+    "learning_rate",
+}
 
 
 def resolve_algorithm(algo: str) -> type:
@@ -52,8 +61,11 @@ def resolve_algorithm(algo: str) -> type:
 
 def algorithm_params(cls: type) -> dict[str, inspect.Parameter]:
     """The constructor arguments of an SB3 algorithm that a spec may set."""
-    return {k: p for k, p in inspect.signature(cls.__init__).parameters.items()
-            if k not in RESERVED and k != "self" and p.kind is p.POSITIONAL_OR_KEYWORD}
+    return {
+        k: p
+        for k, p in inspect.signature(cls.__init__).parameters.items()
+        if k not in RESERVED and k != "self" and p.kind is p.POSITIONAL_OR_KEYWORD
+    }
 
 
 def check_sb3_hyper(algo: str, hyper: dict[str, Any]) -> None:
@@ -64,11 +76,15 @@ def check_sb3_hyper(algo: str, hyper: dict[str, Any]) -> None:
         if key not in params:
             raise UTSDError(
                 f"unknown student key {key!r} for {algo}; valid keys: "
-                f"{', '.join(sorted(set(OWN_KEYS) | set(params)))}")
+                f"{', '.join(sorted(set(OWN_KEYS) | set(params)))}"
+            )
         default = params[key].default
         # Trust a float annotation over an int default (SB3's DQN: max_grad_norm: float = 10).
-        if "float" in str(params[key].annotation) and isinstance(default, int) \
-                and not isinstance(default, bool):
+        if (
+            "float" in str(params[key].annotation)
+            and isinstance(default, int)
+            and not isinstance(default, bool)
+        ):
             default = float(default)
         if isinstance(default, bool):
             ok = isinstance(val, bool)
@@ -81,8 +97,10 @@ def check_sb3_hyper(algo: str, hyper: dict[str, Any]) -> None:
         else:
             ok = True
         if not ok:
-            raise UTSDError(f"student key {key}={val!r} for {algo}: expected a "
-                            f"{type(default).__name__} like {default!r}")
+            raise UTSDError(
+                f"student key {key}={val!r} for {algo}: expected a "
+                f"{type(default).__name__} like {default!r}"
+            )
 
 
 def check_sb3_spec(family: EnvFamily, spec: StudentSpec) -> None:
@@ -120,17 +138,28 @@ class SB3Student(Student):
         kwargs = dict(spec.hyper)
         try:
             self.model = cls(
-                "MlpPolicy", self.vec, learning_rate=spec.lr, seed=spec.seed, device=device,
-                policy_kwargs={"net_arch": list(spec.net)}, verbose=0, **kwargs)
+                "MlpPolicy",
+                self.vec,
+                learning_rate=spec.lr,
+                seed=spec.seed,
+                device=device,
+                policy_kwargs={"net_arch": list(spec.net)},
+                verbose=0,
+                **kwargs,
+            )
         except (ValueError, TypeError, AssertionError) as exc:
             raise UTSDError(f"cannot build student {spec.to_string()}: {exc}") from None
         if spec.explore_steps is not None:
             if not hasattr(self.model, "exploration_schedule"):
-                raise UTSDError(f"student key explore_steps: {spec.algo} has no ε-greedy "
-                                "exploration")
+                raise UTSDError(
+                    f"student key explore_steps: {spec.algo} has no ε-greedy exploration"
+                )
             self.model.exploration_schedule = AbsoluteLinearEpsilon(
-                self.model, self.model.exploration_initial_eps,
-                self.model.exploration_final_eps, spec.explore_steps)
+                self.model,
+                self.model.exploration_initial_eps,
+                self.model.exploration_final_eps,
+                spec.explore_steps,
+            )
         self._fresh_obs = True
         if spec.pretrain > 0:
             self._learn(spec.pretrain)
@@ -172,8 +201,11 @@ class SB3Student(Student):
             return super().value(obs)
         with torch.no_grad():
             t = policy.obs_to_tensor(obs)[0]
-            out = policy.predict_values(t) if hasattr(policy, "predict_values") \
+            out = (
+                policy.predict_values(t)
+                if hasattr(policy, "predict_values")
                 else policy.q_net(t).max(dim=1).values
+            )
         return out.cpu().numpy().reshape(-1)
 
     # ----------------------------------------------------------------- persistence
@@ -190,5 +222,8 @@ class SB3Student(Student):
 
 
 SB3_BACKEND = StudentBackend(
-    "sb3", check=check_sb3_spec, make_student=SB3Student,
-    description="stable-baselines3: any algorithm (PPO, DQN, A2C, SAC, ...), one student each")
+    "sb3",
+    check=check_sb3_spec,
+    make_student=SB3Student,
+    description="stable-baselines3: any algorithm (PPO, DQN, A2C, SAC, ...), one student each",
+)

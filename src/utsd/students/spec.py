@@ -27,7 +27,8 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from typing import Any, Callable, Mapping
+from collections.abc import Callable, Mapping
+from typing import Any
 
 import yaml
 
@@ -35,6 +36,8 @@ from utsd.errors import UTSDError
 
 OWN_KEYS = ("net", "lr", "pretrain", "n_envs", "explore_steps", "seed")
 ALIASES = {"batch": "batch_size", "epochs": "n_epochs", "learning_rate": "lr"}
+
+
 @dataclasses.dataclass(frozen=True)
 class StudentSpec:
     """Everything that defines a student before it sees its first task."""
@@ -58,22 +61,30 @@ class StudentSpec:
         for key in ("pretrain", "n_envs"):
             val = getattr(self, key)
             if not isinstance(val, int) or val < (1 if key == "n_envs" else 0):
-                raise UTSDError(f"student {key}={val!r} must be an integer ≥ "
-                                f"{1 if key == 'n_envs' else 0}")
-        if self.explore_steps is not None and (not isinstance(self.explore_steps, int)
-                                               or self.explore_steps < 1):
+                raise UTSDError(
+                    f"student {key}={val!r} must be an integer ≥ {1 if key == 'n_envs' else 0}"
+                )
+        if self.explore_steps is not None and (
+            not isinstance(self.explore_steps, int) or self.explore_steps < 1
+        ):
             raise UTSDError(f"student explore_steps={self.explore_steps!r} must be an integer ≥ 1")
 
-    def with_seed(self, seed: int) -> "StudentSpec":
+    def with_seed(self, seed: int) -> StudentSpec:
         return dataclasses.replace(self, seed=int(seed))
 
-    def replace(self, **changes: Any) -> "StudentSpec":
+    def replace(self, **changes: Any) -> StudentSpec:
         """A copy with some keys changed (own keys or algorithm hyper-parameters)."""
         return spec_from_mapping({**self.to_dict(), **changes})
 
     def to_dict(self) -> dict[str, Any]:
-        out: dict[str, Any] = {"algo": self.algo, "net": list(self.net), "lr": self.lr,
-                               "pretrain": self.pretrain, "n_envs": self.n_envs, "seed": self.seed}
+        out: dict[str, Any] = {
+            "algo": self.algo,
+            "net": list(self.net),
+            "lr": self.lr,
+            "pretrain": self.pretrain,
+            "n_envs": self.n_envs,
+            "seed": self.seed,
+        }
         if self.explore_steps is not None:
             out["explore_steps"] = self.explore_steps
         out.update(dict(self.hyper))
@@ -125,15 +136,19 @@ def spec_from_mapping(data: Mapping[str, Any], defaults: Defaults | None = None)
         raise UTSDError("student spec needs an 'algo' key (e.g. ppo, dqn, a2c)")
     algo = str(data.pop("algo"))
     if defaults is not None:
-        data = {**{ALIASES.get(k, k): v for k, v in defaults(algo).items()},
-                **{ALIASES.get(k, k): v for k, v in data.items()}}
+        data = {
+            **{ALIASES.get(k, k): v for k, v in defaults(algo).items()},
+            **{ALIASES.get(k, k): v for k, v in data.items()},
+        }
     own: dict[str, Any] = {}
     hyper: dict[str, Any] = {}
     for key, val in data.items():
         key = ALIASES.get(key, key)
         if key in OWN_KEYS:
             if key == "net":
-                val = tuple(val) if isinstance(val, (list, tuple)) else _parse_value("net", str(val))
+                val = (
+                    tuple(val) if isinstance(val, (list, tuple)) else _parse_value("net", str(val))
+                )
             elif key == "lr" and isinstance(val, str):
                 val = _parse_value("lr", val)
             own[key] = val
@@ -144,8 +159,9 @@ def spec_from_mapping(data: Mapping[str, Any], defaults: Defaults | None = None)
     return StudentSpec(algo=algo, hyper=hyper, **own)
 
 
-def parse_spec(text: str | Mapping[str, Any] | StudentSpec,
-               defaults: Defaults | None = None) -> StudentSpec:
+def parse_spec(
+    text: str | Mapping[str, Any] | StudentSpec, defaults: Defaults | None = None
+) -> StudentSpec:
     """Parse ``ALGO[:k=v,...]``, a YAML file path, or a mapping into a :class:`StudentSpec`.
 
     ``defaults`` (e.g. ``family.student_defaults``) fills in keys the text does not set.

@@ -8,8 +8,13 @@ from typing import Any
 from utsd.domains.base import EnvFamily
 from utsd.runtime.registry import Registry
 from utsd.teachers.accel import ACCELTeacher
-from utsd.teachers.base import (LearningTeacher, Teacher, TeachingContext, Transition,
-                                check_learning_teacher)
+from utsd.teachers.base import (
+    LearningTeacher,
+    Teacher,
+    TeachingContext,
+    Transition,
+    check_learning_teacher,
+)
 from utsd.teachers.dr import DRTeacher
 from utsd.teachers.fixed import FixedTeacher
 from utsd.teachers.minimax import MinimaxTeacher
@@ -51,5 +56,15 @@ def make_teacher(name: str, family: EnvFamily, **options: Any) -> Teacher:
     return teacher
 
 
-__all__ = ["Teacher", "LearningTeacher", "TeachingContext", "Transition", "FixedTeacher",
-           "DRTeacher", "TEACHERS", "is_trainable", "make_teacher", "register_teacher"]
+__all__ = [
+    "Teacher",
+    "LearningTeacher",
+    "TeachingContext",
+    "Transition",
+    "FixedTeacher",
+    "DRTeacher",
+    "TEACHERS",
+    "is_trainable",
+    "make_teacher",
+    "register_teacher",
+]

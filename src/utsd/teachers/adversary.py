@@ -25,7 +25,8 @@ statistics; never pickle.
 from __future__ import annotations
 
 import abc
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -45,12 +46,18 @@ def adversary_features(obs: np.ndarray, t: int, horizon: int) -> np.ndarray:
     return np.append(np.asarray(obs, dtype=np.float32).reshape(-1), np.float32(t / horizon))
 
 
-def reinforce_loss(log_prob: torch.Tensor, entropy: torch.Tensor, baseline: torch.Tensor,
-                   reward: torch.Tensor, entropy_coef: float) -> torch.Tensor:
+def reinforce_loss(
+    log_prob: torch.Tensor,
+    entropy: torch.Tensor,
+    baseline: torch.Tensor,
+    reward: torch.Tensor,
+    entropy_coef: float,
+) -> torch.Tensor:
     """REINFORCE with a baseline: −(R − b) log π(a|s) − c_H H[π(·|s)] + ½ (b − R)², averaged."""
     advantage = (reward - baseline).detach()
-    return (-(advantage * log_prob) - entropy_coef * entropy
-            + 0.5 * (baseline - reward) ** 2).mean()
+    return (
+        -(advantage * log_prob) - entropy_coef * entropy + 0.5 * (baseline - reward) ** 2
+    ).mean()
 
 
 def _mlp(sizes: Sequence[int]) -> nn.Sequential:
@@ -66,13 +73,20 @@ def action_spec(space: gym.Space) -> dict[str, Any]:
     """A JSON description of the teacher action space the adversary outputs."""
     if isinstance(space, gym.spaces.Discrete):
         return {"kind": "discrete", "n": int(space.n), "start": int(space.start)}
-    if isinstance(space, gym.spaces.Box) and np.all(np.isfinite(space.low)) \
-            and np.all(np.isfinite(space.high)):
-        return {"kind": "box", "low": space.low.astype(float).reshape(-1).tolist(),
-                "high": space.high.astype(float).reshape(-1).tolist(),
-                "shape": list(space.shape)}
-    raise UTSDError(f"the adversary supports Discrete and bounded Box teacher action spaces, "
-                    f"not {space}")
+    if (
+        isinstance(space, gym.spaces.Box)
+        and np.all(np.isfinite(space.low))
+        and np.all(np.isfinite(space.high))
+    ):
+        return {
+            "kind": "box",
+            "low": space.low.astype(float).reshape(-1).tolist(),
+            "high": space.high.astype(float).reshape(-1).tolist(),
+            "shape": list(space.shape),
+        }
+    raise UTSDError(
+        f"the adversary supports Discrete and bounded Box teacher action spaces, not {space}"
+    )
 
 
 class AdversaryPolicy(nn.Module):
@@ -94,7 +108,8 @@ class AdversaryPolicy(nn.Module):
         if self.action["kind"] == "discrete":
             return torch.distributions.Categorical(logits=out)
         return torch.distributions.Independent(
-            torch.distributions.Normal(out, self.log_std.exp().expand_as(out)), 1)
+            torch.distributions.Normal(out, self.log_std.exp().expand_as(out)), 1
+        )
 
     def sample(self, x: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, Any]:
         """(raw sample u used for learning, the teacher action it maps to)."""
@@ -120,8 +135,9 @@ class AdversaryPolicy(nn.Module):
         low, high = np.asarray(self.action["low"]), np.asarray(self.action["high"])
         return (low + (np.tanh(out) + 1.0) / 2.0 * (high - low)).reshape(self.action["shape"])
 
-    def log_prob_entropy(self, x: torch.Tensor, u: torch.Tensor
-                         ) -> tuple[torch.Tensor, torch.Tensor]:
+    def log_prob_entropy(
+        self, x: torch.Tensor, u: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         dist = self.distribution(x)
         if self.action["kind"] == "discrete":
             return dist.log_prob(u[:, 0].long()), dist.entropy()
@@ -162,8 +178,15 @@ class RunningStd:
 class AdversaryTeacher(LearningTeacher):
     """A teacher whose actions come from a learning adversary; subclasses define its reward."""
 
-    def __init__(self, family: EnvFamily, hidden: Sequence[int] = (32, 32), lr: float = 1e-3,
-                 entropy_coef: float = 0.01, eval_episodes: int = 16, seed: int = 0):
+    def __init__(
+        self,
+        family: EnvFamily,
+        hidden: Sequence[int] = (32, 32),
+        lr: float = 1e-3,
+        entropy_coef: float = 0.01,
+        eval_episodes: int = 16,
+        seed: int = 0,
+    ):
         if not (isinstance(lr, (int, float)) and lr > 0):
             raise UTSDError(f"adversary lr={lr!r} must be a positive number")
         if not (isinstance(entropy_coef, (int, float)) and entropy_coef >= 0):
@@ -204,8 +227,10 @@ class AdversaryTeacher(LearningTeacher):
         if self.policy is None:
             self._build(obs_dim)
         elif self.policy.obs_dim != obs_dim:
-            raise UTSDError(f"{self.name}: the adversary was built for {self.policy.obs_dim - 1} "
-                            f"validation envs, this run has {obs_dim - 1}")
+            raise UTSDError(
+                f"{self.name}: the adversary was built for {self.policy.obs_dim - 1} "
+                f"validation envs, this run has {obs_dim - 1}"
+            )
 
     def begin(self, ctx: TeachingContext) -> None:
         super().begin(ctx)
@@ -258,9 +283,12 @@ class AdversaryTeacher(LearningTeacher):
         loss.backward()
         self.optimizer.step()
         self.updates += 1
-        return {"adversary_loss": float(loss.item()), "adversary_entropy":
-                float(entropy.mean().item()), "adversary_reward_mean": float(raw.mean()),
-                "adversary_updates": self.updates}
+        return {
+            "adversary_loss": float(loss.item()),
+            "adversary_entropy": float(entropy.mean().item()),
+            "adversary_reward_mean": float(raw.mean()),
+            "adversary_updates": self.updates,
+        }
 
     def extra_summary(self) -> dict[str, Any]:
         return {**self.counts, "adversary_rewards": list(self.rewards)}
@@ -268,9 +296,10 @@ class AdversaryTeacher(LearningTeacher):
     # ----------------------------------------------------------------- parallel collection
     def policy_state(self) -> dict[str, Any]:
         """Picklable weights and settings for an acting copy in a worker process."""
-        return {"state": self._state(),
-                "weights": {k: v.detach().numpy().copy()
-                            for k, v in self.policy.state_dict().items()}}
+        return {
+            "state": self._state(),
+            "weights": {k: v.detach().numpy().copy() for k, v in self.policy.state_dict().items()},
+        }
 
     def load_policy_state(self, state: dict[str, Any], seed: int | None = None) -> None:
         """Become a pure actor with the shipped weights (it records, the main process learns).
@@ -286,8 +315,9 @@ class AdversaryTeacher(LearningTeacher):
         """This actor's decisions of the last sequence as plain data."""
         return [(x.tolist(), u.tolist(), float(r)) for x, u, r in self.batch]
 
-    def learn_from(self, records: list[list[tuple[list[float], list[float], float]]]
-                   ) -> dict[str, float]:
+    def learn_from(
+        self, records: list[list[tuple[list[float], list[float], float]]]
+    ) -> dict[str, float]:
         """One REINFORCE step per decision of several workers' sequences, in order."""
         return _mean_metrics([self._update([step]) for record in records for step in record])
 
@@ -300,13 +330,21 @@ class AdversaryTeacher(LearningTeacher):
 
     # ----------------------------------------------------------------- persistence
     def _state(self) -> dict[str, Any]:
-        return {"adversary_format": ADVERSARY_FORMAT, "obs_dim": self.policy.obs_dim,
-                "action": self.action, "hidden": self.hidden, "lr": self.lr,
-                "entropy_coef": self.entropy_coef, "eval_episodes": self.eval_episodes,
-                "seed": self.seed, "updates": self.updates,
-                "reward_stats": self.reward_stats.to_dict(),
-                "optimizer_steps": {str(k): float(v["step"]) for k, v in
-                                    self.optimizer.state_dict()["state"].items()}}
+        return {
+            "adversary_format": ADVERSARY_FORMAT,
+            "obs_dim": self.policy.obs_dim,
+            "action": self.action,
+            "hidden": self.hidden,
+            "lr": self.lr,
+            "entropy_coef": self.entropy_coef,
+            "eval_episodes": self.eval_episodes,
+            "seed": self.seed,
+            "updates": self.updates,
+            "reward_stats": self.reward_stats.to_dict(),
+            "optimizer_steps": {
+                str(k): float(v["step"]) for k, v in self.optimizer.state_dict()["state"].items()
+            },
+        }
 
     def save(self, directory: str, policy_only: bool = False) -> None:
         """A checkpoint of the policy, its optimizer and the reward statistics; it is small, so
@@ -324,26 +362,33 @@ class AdversaryTeacher(LearningTeacher):
         if state.get("adversary_format") != ADVERSARY_FORMAT:
             raise UTSDError(f"{directory} is not a utsd adversary checkpoint")
         if state["action"] != self.action:
-            raise UTSDError(f"{directory}: the adversary was trained for teacher actions "
-                            f"{state['action']}, this family has {self.action}")
+            raise UTSDError(
+                f"{directory}: the adversary was trained for teacher actions "
+                f"{state['action']}, this family has {self.action}"
+            )
         self.hidden = [int(h) for h in state["hidden"]]
         self.lr, self.entropy_coef = float(state["lr"]), float(state["entropy_coef"])
         self.eval_episodes, self.seed = int(state["eval_episodes"]), int(state["seed"])
         self._build(int(state["obs_dim"]))
-        weights = {k[len("policy."):]: torch.as_tensor(v) for k, v in tensors.items()
-                   if k.startswith("policy.")}
+        weights = {
+            k[len("policy.") :]: torch.as_tensor(v)
+            for k, v in tensors.items()
+            if k.startswith("policy.")
+        }
         try:
             self.policy.load_state_dict(weights)
         except RuntimeError as exc:
-            raise UTSDError(f"{directory}: weights do not match the adversary's settings: "
-                            f"{exc}") from None
+            raise UTSDError(
+                f"{directory}: weights do not match the adversary's settings: {exc}"
+            ) from None
         optim = self.optimizer.state_dict()
         for idx_s, step in state.get("optimizer_steps", {}).items():
             idx = int(idx_s)
-            optim["state"][idx] = {"step": torch.tensor(step),
-                                   "exp_avg": torch.as_tensor(tensors[f"optim.{idx}.exp_avg"]),
-                                   "exp_avg_sq": torch.as_tensor(
-                                       tensors[f"optim.{idx}.exp_avg_sq"])}
+            optim["state"][idx] = {
+                "step": torch.tensor(step),
+                "exp_avg": torch.as_tensor(tensors[f"optim.{idx}.exp_avg"]),
+                "exp_avg_sq": torch.as_tensor(tensors[f"optim.{idx}.exp_avg_sq"]),
+            }
         self.optimizer.load_state_dict(optim)
         self.updates = int(state["updates"])
         self.reward_stats = RunningStd(**state["reward_stats"])

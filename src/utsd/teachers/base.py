@@ -11,12 +11,13 @@ from __future__ import annotations
 
 import abc
 import dataclasses
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
-from utsd.errors import UTSDError
 from utsd.domains.base import EnvFamily, Theta
+from utsd.errors import UTSDError
 from utsd.students.base import Student
 from utsd.teacher_mdp import TeacherMDPConfig
 
@@ -157,8 +158,11 @@ def check_learning_teacher(name: str, factory: Any) -> None:
         return
     missing = sorted(getattr(factory, "__abstractmethods__", ()))
     if not isinstance(factory, type) or not issubclass(factory, LearningTeacher):
-        missing = [m for m in LEARNING_API if not callable(getattr(factory, m, None))] or \
-            ["(it must subclass utsd.teachers.LearningTeacher)"]
+        missing = [m for m in LEARNING_API if not callable(getattr(factory, m, None))] or [
+            "(it must subclass utsd.teachers.LearningTeacher)"
+        ]
     if missing:
-        raise UTSDError(f"teacher {name!r} is trainable but does not implement the "
-                        f"LearningTeacher protocol: missing {', '.join(missing)}")
+        raise UTSDError(
+            f"teacher {name!r} is trainable but does not implement the "
+            f"LearningTeacher protocol: missing {', '.join(missing)}"
+        )

@@ -96,9 +96,11 @@ class LevelBuffer:
     def weights(self) -> np.ndarray:
         """The replay distribution P over the levels in the buffer."""
         c = self.config
-        return replay_weights(rank_weights(self.scores, c.temperature),
-                              staleness_weights(self.last_sampled, self.episode_count),
-                              c.staleness_coef)
+        return replay_weights(
+            rank_weights(self.scores, c.temperature),
+            staleness_weights(self.last_sampled, self.episode_count),
+            c.staleness_coef,
+        )
 
     def should_replay(self, rng: np.random.Generator) -> bool:
         """Replay with probability p once the buffer is at least ``min_fill_ratio`` full."""
@@ -159,5 +161,7 @@ class LevelBuffer:
     def to_json(self, theta_to_json) -> list[dict[str, Any]]:
         """The buffer as JSON rows: θ, score, replay weight."""
         w = self.weights()
-        return [{"theta": theta_to_json(t), "score": float(s), "weight": float(p)}
-                for t, s, p in zip(self.thetas, self.scores, w)]
+        return [
+            {"theta": theta_to_json(t), "score": float(s), "weight": float(p)}
+            for t, s, p in zip(self.thetas, self.scores, w)
+        ]

@@ -40,8 +40,10 @@ class PAIREDTeacher(AdversaryTeacher):
 
     def begin(self, ctx: TeachingContext) -> None:
         if ctx.make_student is None:
-            raise UTSDError("paired needs a way to build the antagonist (a second student of the "
-                            "same spec); the run loop did not provide one")
+            raise UTSDError(
+                "paired needs a way to build the antagonist (a second student of the "
+                "same spec); the run loop did not provide one"
+            )
         super().begin(ctx)
         self.antagonist = ctx.make_student(int(ctx.rng.integers(2**31 - 1)))
         self._antagonist_sequence_steps = 0
@@ -52,16 +54,19 @@ class PAIREDTeacher(AdversaryTeacher):
         return [(self.antagonist, self.ctx.config.budget)]
 
     def adversary_reward(self, theta: Theta) -> float:
-        self._antagonist_sequence_steps += int(self.antagonist.learn(theta,
-                                                                     self.ctx.config.budget))
+        self._antagonist_sequence_steps += int(self.antagonist.learn(theta, self.ctx.config.budget))
         seed = int(self.ctx.rng.integers(2**31 - 1))
-        regret = paired_regret(self.evaluate_returns(self.antagonist, theta, seed),
-                               self.evaluate_returns(self.ctx.student, theta, seed))
+        regret = paired_regret(
+            self.evaluate_returns(self.antagonist, theta, seed),
+            self.evaluate_returns(self.ctx.student, theta, seed),
+        )
         self.regrets.append(regret)
         return regret
 
     def extra_summary(self) -> dict[str, Any]:
-        return {**super().extra_summary(),
-                "antagonist_steps": self.antagonist.steps_trained,
-                "antagonist_sequence_steps": self._antagonist_sequence_steps,
-                "regrets": list(self.regrets)}
+        return {
+            **super().extra_summary(),
+            "antagonist_steps": self.antagonist.steps_trained,
+            "antagonist_sequence_steps": self._antagonist_sequence_steps,
+            "regrets": list(self.regrets),
+        }

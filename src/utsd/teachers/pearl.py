@@ -79,12 +79,13 @@ class PEARLConfig(SACConfig):
         if self.kl_weight < 0:
             raise UTSDError(f"teacher option kl_weight={self.kl_weight!r} must be ≥ 0")
         if self.eval_latent not in EVAL_LATENTS:
-            raise UTSDError(f"teacher option eval_latent={self.eval_latent!r} must be one of "
-                            f"{', '.join(EVAL_LATENTS)}")
+            raise UTSDError(
+                f"teacher option eval_latent={self.eval_latent!r} must be one of "
+                f"{', '.join(EVAL_LATENTS)}"
+            )
 
 
-def product_of_gaussians(mu: torch.Tensor, var: torch.Tensor
-                         ) -> tuple[torch.Tensor, torch.Tensor]:
+def product_of_gaussians(mu: torch.Tensor, var: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Posterior of independent Gaussian factors N(μ_n, σ_n²) over the context axis (−2):
 
     σ² = 1 / Σ_n σ_n⁻², μ = σ² Σ_n μ_n / σ_n² (PEARL §4.1, q_φ(z|c) ∝ Π_n Ψ_φ(z|c_n)).
@@ -124,8 +125,9 @@ class ContextEncoder(nn.Module):
 
 def context_rows(record: dict[str, np.ndarray]) -> np.ndarray:
     """Context transitions c_n = [s ‖ a ‖ r ‖ s′] of an episode record."""
-    return np.concatenate([record["obs"], record["act"], record["rew"][:, None],
-                           record["next_obs"]], axis=1).astype(np.float32)
+    return np.concatenate(
+        [record["obs"], record["act"], record["rew"][:, None], record["next_obs"]], axis=1
+    ).astype(np.float32)
 
 
 class PEARLTeacher(SingleTaskTeacher):
@@ -185,8 +187,9 @@ class PEARLTeacher(SingleTaskTeacher):
     def _remember(self, record: dict[str, Any]) -> None:
         if len(record["rew"]) == 0:
             return
-        dq = self.contexts.setdefault(record["task"],
-                                      collections.deque(maxlen=self.cfg.context_episodes))
+        dq = self.contexts.setdefault(
+            record["task"], collections.deque(maxlen=self.cfg.context_episodes)
+        )
         dq.append(context_rows(record))
 
     def _store(self, record: dict[str, Any]) -> None:
@@ -195,12 +198,16 @@ class PEARLTeacher(SingleTaskTeacher):
         buf = self.buffers.get(record["task"])
         if buf is None:
             buf = self.buffers[record["task"]] = ReplayBuffer(
-                self.obs_dim, self.sac.head.act_dim, self.cfg.buffer_size)
+                self.obs_dim, self.sac.head.act_dim, self.cfg.buffer_size
+            )
         buf.add(record["obs"], record["act"], record["rew"], record["next_obs"], record["done"])
 
     def _sample_context(self, task: str) -> torch.Tensor:
-        rows = np.concatenate(list(self.contexts[task]), axis=0) if self.contexts.get(task) \
+        rows = (
+            np.concatenate(list(self.contexts[task]), axis=0)
+            if self.contexts.get(task)
             else np.zeros((0, 2 * self.obs_dim + self.sac.head.act_dim + 1), np.float32)
+        )
         k = int(self._rng.integers(0, min(len(rows), self.cfg.context_batch) + 1))
         return torch.as_tensor(rows[self._rng.choice(len(rows), size=k, replace=False)])
 
@@ -256,12 +263,16 @@ class PEARLTeacher(SingleTaskTeacher):
 
     def _meta(self) -> dict[str, Any]:
         tasks = self._task_order()
-        return {**super()._meta(), "tasks": tasks,
-                "context_lengths": [[len(e) for e in self.contexts.get(t, ())] for t in tasks],
-                "buffered": [t in self.buffers for t in tasks]}
+        return {
+            **super()._meta(),
+            "tasks": tasks,
+            "context_lengths": [[len(e) for e in self.contexts.get(t, ())] for t in tasks],
+            "buffered": [t in self.buffers for t in tasks],
+        }
 
-    def _restore_extra(self, arrays: dict[str, np.ndarray], meta: dict[str, Any],
-                       full: bool) -> None:
+    def _restore_extra(
+        self, arrays: dict[str, np.ndarray], meta: dict[str, Any], full: bool
+    ) -> None:
         if full:
             load_optimizer_arrays(self.enc_opt, arrays, "enc_opt")
         try:
@@ -273,11 +284,14 @@ class PEARLTeacher(SingleTaskTeacher):
             if lens:
                 rows = arrays.get(f"context.{i}")
                 if rows is None or len(rows) != sum(lens):
-                    raise UTSDError(f"meta-teacher checkpoint: context of {task!r} is missing "
-                                    "or does not match its metadata")
+                    raise UTSDError(
+                        f"meta-teacher checkpoint: context of {task!r} is missing "
+                        "or does not match its metadata"
+                    )
                 dq = self.contexts[task] = collections.deque(maxlen=self.cfg.context_episodes)
                 for part in np.split(rows, np.cumsum(lens)[:-1]):
                     dq.append(part)
             if full and buffered[i]:
-                self.buffers[task] = ReplayBuffer.from_arrays(arrays, f"replay.{i}",
-                                                              self.cfg.buffer_size)
+                self.buffers[task] = ReplayBuffer.from_arrays(
+                    arrays, f"replay.{i}", self.cfg.buffer_size
+                )

@@ -34,20 +34,33 @@ class PLRTeacher(Teacher):
 
     name = "plr"
 
-    def __init__(self, family: EnvFamily, capacity: int = 4, temperature: float = 0.3,
-                 staleness_coef: float = 0.3, replay_prob: float = 0.5,
-                 min_fill_ratio: float = 0.5, score_function: str = "positive_value_loss",
-                 regret_episodes: int = 16, max_new_per_step: int = 8):
+    def __init__(
+        self,
+        family: EnvFamily,
+        capacity: int = 4,
+        temperature: float = 0.3,
+        staleness_coef: float = 0.3,
+        replay_prob: float = 0.5,
+        min_fill_ratio: float = 0.5,
+        score_function: str = "positive_value_loss",
+        regret_episodes: int = 16,
+        max_new_per_step: int = 8,
+    ):
         if score_function not in SCORE_FUNCTIONS:
-            raise UTSDError(f"unknown score_function {score_function!r}; choose one of: "
-                            f"{', '.join(SCORE_FUNCTIONS)}")
-        for key, val in (("regret_episodes", regret_episodes),
-                         ("max_new_per_step", max_new_per_step)):
+            raise UTSDError(
+                f"unknown score_function {score_function!r}; choose one of: "
+                f"{', '.join(SCORE_FUNCTIONS)}"
+            )
+        for key, val in (
+            ("regret_episodes", regret_episodes),
+            ("max_new_per_step", max_new_per_step),
+        ):
             if not isinstance(val, int) or val < 1:
                 raise UTSDError(f"{key}={val!r} must be an integer ≥ 1")
         self.family = family
-        self.buffer_config = LevelBufferConfig(capacity, temperature, staleness_coef,
-                                               replay_prob, min_fill_ratio)
+        self.buffer_config = LevelBufferConfig(
+            capacity, temperature, staleness_coef, replay_prob, min_fill_ratio
+        )
         self.score_function = score_function
         self.regret_episodes = regret_episodes
         self.max_new_per_step = max_new_per_step
@@ -58,9 +71,15 @@ class PLRTeacher(Teacher):
         super().begin(ctx)
         self.buffer = LevelBuffer(self.buffer_config)
         self._replayed: int | None = None
-        self.counts = {"new_levels": 0, "admitted": 0, "replays": 0, "forced_replays": 0,
-                       "edits": 0, "evaluation_only_rollouts": 0,
-                       "evaluation_only_env_steps": 0}
+        self.counts = {
+            "new_levels": 0,
+            "admitted": 0,
+            "replays": 0,
+            "forced_replays": 0,
+            "edits": 0,
+            "evaluation_only_rollouts": 0,
+            "evaluation_only_env_steps": 0,
+        }
 
     def act(self, obs: np.ndarray, info: dict[str, Any]) -> Any:
         rng = self.ctx.rng
@@ -100,9 +119,14 @@ class PLRTeacher(Teacher):
     # ----------------------------------------------------------------- scoring
     def _score(self, theta: Theta, previous_max_return: float = -np.inf) -> RegretEstimate:
         """Regret estimate of the student on θ from evaluation rollouts (no training)."""
-        est = estimate_regret(self.ctx.student, theta, self.regret_episodes,
-                              int(self.ctx.rng.integers(2**31 - 1)), self.score_function,
-                              previous_max_return)
+        est = estimate_regret(
+            self.ctx.student,
+            theta,
+            self.regret_episodes,
+            int(self.ctx.rng.integers(2**31 - 1)),
+            self.score_function,
+            previous_max_return,
+        )
         self.counts["evaluation_only_rollouts"] += 1
         self.counts["evaluation_only_env_steps"] += est.env_steps
         return est

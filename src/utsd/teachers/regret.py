@@ -49,15 +49,22 @@ class Trajectories:
         return int(self.lengths.sum())
 
 
-def gae(rewards: np.ndarray, values: np.ndarray, next_values: np.ndarray, mask: np.ndarray,
-        gamma: float, gae_lambda: float) -> np.ndarray:
+def gae(
+    rewards: np.ndarray,
+    values: np.ndarray,
+    next_values: np.ndarray,
+    mask: np.ndarray,
+    gamma: float,
+    gae_lambda: float,
+) -> np.ndarray:
     """Generalized Advantage Estimation (Schulman et al. 2016), per step of each episode.
 
     A_t = Σ_{k=t}^{T} (γλ)^{k−t} δ_k with δ_k = r_k + γ V(s_{k+1}) − V(s_k); steps outside
     ``mask`` get 0 and do not contribute.
     """
-    rewards, values, next_values = (np.asarray(a, dtype=float) for a in
-                                    (rewards, values, next_values))
+    rewards, values, next_values = (
+        np.asarray(a, dtype=float) for a in (rewards, values, next_values)
+    )
     mask = np.asarray(mask, dtype=bool)
     delta = np.where(mask, rewards + gamma * next_values - values, 0.0)
     adv = np.zeros_like(delta)
@@ -97,12 +104,15 @@ SCORE_FUNCTIONS = ("positive_value_loss", "max_mc")
 def student_discounts(student: Student) -> tuple[float, float]:
     """(γ, λ) from the student's spec, SB3's defaults where it sets neither."""
     hyper = student.spec.hyper
-    return (float(hyper.get("gamma", DEFAULT_GAMMA)),
-            float(hyper.get("gae_lambda", DEFAULT_GAE_LAMBDA)))
+    return (
+        float(hyper.get("gamma", DEFAULT_GAMMA)),
+        float(hyper.get("gae_lambda", DEFAULT_GAE_LAMBDA)),
+    )
 
 
-def collect_trajectories(student: Student, theta: Theta, episodes: int, seed: int,
-                         max_env_steps: int = 100_000) -> Trajectories:
+def collect_trajectories(
+    student: Student, theta: Theta, episodes: int, seed: int, max_env_steps: int = 100_000
+) -> Trajectories:
     """Run ``episodes`` greedy episodes of ``student`` on θ, recording rewards and V(s_t).
 
     The episodes run side by side in one ``family.make_vec`` env; each sub-env is recorded until
@@ -110,8 +120,10 @@ def collect_trajectories(student: Student, theta: Theta, episodes: int, seed: in
     trained.
     """
     if not student.has_value:
-        raise UTSDError(f"student {student.spec.to_string()} has no value function; regret "
-                        "estimates need V(s) or Q(s, a)")
+        raise UTSDError(
+            f"student {student.spec.to_string()} has no value function; regret "
+            "estimates need V(s) or Q(s, a)"
+        )
     value_fn = student.value
     if episodes < 1:
         raise UTSDError(f"regret episodes={episodes} must be ≥ 1")
@@ -137,16 +149,19 @@ def collect_trajectories(student: Student, theta: Theta, episodes: int, seed: in
         alive[ended] = False
         if len(rewards) * episodes > max_env_steps and alive.any():
             vec.close()
-            raise UTSDError(f"regret rollout on θ={student.family.theta_to_json(theta)} did not "
-                            f"end within {max_env_steps} env steps")
+            raise UTSDError(
+                f"regret rollout on θ={student.family.theta_to_json(theta)} did not "
+                f"end within {max_env_steps} env steps"
+            )
     vec.close()
     r = np.stack(rewards, axis=1).astype(float)
     v = np.stack(values, axis=1).astype(float)
     return trajectories_from_steps(r, v, lengths, bootstrap)
 
 
-def trajectories_from_steps(rewards: np.ndarray, values: np.ndarray, lengths: np.ndarray,
-                            bootstrap: np.ndarray) -> Trajectories:
+def trajectories_from_steps(
+    rewards: np.ndarray, values: np.ndarray, lengths: np.ndarray, bootstrap: np.ndarray
+) -> Trajectories:
     """Build :class:`Trajectories` from padded per-step rewards and values.
 
     ``bootstrap[e]`` is V(s_T) after the last step of episode e: 0 when it terminated,
@@ -163,8 +178,14 @@ def trajectories_from_steps(rewards: np.ndarray, values: np.ndarray, lengths: np
     next_values[np.arange(len(lengths)), last] = np.asarray(bootstrap, dtype=float)
     next_values = np.where(mask, next_values, 0.0)
     returns = np.where(mask, rewards, 0.0).sum(axis=1)
-    return Trajectories(np.where(mask, rewards, 0.0), np.where(mask, values, 0.0), next_values,
-                        mask, returns, lengths)
+    return Trajectories(
+        np.where(mask, rewards, 0.0),
+        np.where(mask, values, 0.0),
+        next_values,
+        mask,
+        returns,
+        lengths,
+    )
 
 
 @dataclasses.dataclass
@@ -177,16 +198,23 @@ class RegretEstimate:
     env_steps: int
 
 
-def estimate_regret(student: Student, theta: Theta, episodes: int, seed: int,
-                    score_function: str = "positive_value_loss",
-                    previous_max_return: float = -np.inf) -> RegretEstimate:
+def estimate_regret(
+    student: Student,
+    theta: Theta,
+    episodes: int,
+    seed: int,
+    score_function: str = "positive_value_loss",
+    previous_max_return: float = -np.inf,
+) -> RegretEstimate:
     """Score θ for ``student`` by evaluation rollouts only (the student does not train).
 
     ``previous_max_return`` is the best return seen on θ before (MaxMC keeps it per level).
     """
     if score_function not in SCORE_FUNCTIONS:
-        raise UTSDError(f"unknown score_function {score_function!r}; choose one of: "
-                        f"{', '.join(SCORE_FUNCTIONS)}")
+        raise UTSDError(
+            f"unknown score_function {score_function!r}; choose one of: "
+            f"{', '.join(SCORE_FUNCTIONS)}"
+        )
     traj = collect_trajectories(student, theta, episodes, seed)
     best = max(float(previous_max_return), float(traj.returns.max()))
     if score_function == "max_mc":

@@ -31,8 +31,14 @@ class ReplayBuffer:
     def __len__(self) -> int:
         return self.size
 
-    def add(self, obs: np.ndarray, act: np.ndarray, rew: np.ndarray, next_obs: np.ndarray,
-            done: np.ndarray) -> None:
+    def add(
+        self,
+        obs: np.ndarray,
+        act: np.ndarray,
+        rew: np.ndarray,
+        next_obs: np.ndarray,
+        done: np.ndarray,
+    ) -> None:
         """Append a batch of rows, overwriting the oldest once full."""
         n = len(rew)
         idx = (self.pos + np.arange(n)) % self.capacity
@@ -48,13 +54,13 @@ class ReplayBuffer:
 
     def to_arrays(self, prefix: str) -> dict[str, np.ndarray]:
         """The filled rows, oldest first, as named arrays for a checkpoint."""
-        order = (np.arange(self.size) + (self.pos if self.size == self.capacity else 0)) \
-            % self.capacity
+        order = (
+            np.arange(self.size) + (self.pos if self.size == self.capacity else 0)
+        ) % self.capacity
         return {f"{prefix}.{f}": getattr(self, f)[order] for f in FIELDS}
 
     @classmethod
-    def from_arrays(cls, arrays: dict[str, np.ndarray], prefix: str, capacity: int
-                    ) -> "ReplayBuffer":
+    def from_arrays(cls, arrays: dict[str, np.ndarray], prefix: str, capacity: int) -> ReplayBuffer:
         try:
             rows = {f: arrays[f"{prefix}.{f}"] for f in FIELDS}
         except KeyError as exc:

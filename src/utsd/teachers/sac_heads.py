@@ -113,15 +113,15 @@ class DiscreteHead(nn.Module):
     def q(self, x: torch.Tensor, a_feat: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         return (self.q1(x) * a_feat).sum(-1), (self.q2(x) * a_feat).sum(-1)
 
-    def soft_value(self, x: torch.Tensor, alpha: torch.Tensor, target: "DiscreteHead"
-                   ) -> torch.Tensor:
+    def soft_value(
+        self, x: torch.Tensor, alpha: torch.Tensor, target: DiscreteHead
+    ) -> torch.Tensor:
         """V(x) = Σ_a π(a|x) [min_j Q_j^target(x, a) − α log π(a|x)]."""
         logp = F.log_softmax(self.actor(x), dim=-1)
         q = torch.min(target.q1(x), target.q2(x))
         return (logp.exp() * (q - alpha * logp)).sum(-1)
 
-    def actor_loss(self, x: torch.Tensor, alpha: torch.Tensor
-                   ) -> tuple[torch.Tensor, torch.Tensor]:
+    def actor_loss(self, x: torch.Tensor, alpha: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(E_x Σ_a π(a|x) [α log π(a|x) − min_j Q_j(x, a)], E_x Σ_a π log π)."""
         logp = F.log_softmax(self.actor(x), dim=-1)
         p = logp.exp()
@@ -171,15 +171,15 @@ class GaussianHead(nn.Module):
         xa = torch.cat([x, a_feat], dim=-1)
         return self.q1(xa).squeeze(-1), self.q2(xa).squeeze(-1)
 
-    def soft_value(self, x: torch.Tensor, alpha: torch.Tensor, target: "GaussianHead"
-                   ) -> torch.Tensor:
+    def soft_value(
+        self, x: torch.Tensor, alpha: torch.Tensor, target: GaussianHead
+    ) -> torch.Tensor:
         """V(x) = min_j Q_j^target(x, a′) − α log π(a′|x), a′ ~ π(·|x)."""
         a, logp = self._sample(x)
         q1, q2 = target.q(x, a)
         return torch.min(q1, q2) - alpha * logp
 
-    def actor_loss(self, x: torch.Tensor, alpha: torch.Tensor
-                   ) -> tuple[torch.Tensor, torch.Tensor]:
+    def actor_loss(self, x: torch.Tensor, alpha: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(E_x [α log π(a|x) − min_j Q_j(x, a)], log π(a|x)) with a reparameterized."""
         a, logp = self._sample(x)
         q1, q2 = self.q(x, a)
@@ -223,8 +223,7 @@ class SAC:
             x = torch.cat([x, torch.as_tensor(np.atleast_2d(z), dtype=torch.float32)], dim=-1)
         return self.head.act(x, deterministic)
 
-    def critic_loss(self, batch: dict[str, torch.Tensor], z: torch.Tensor | None
-                    ) -> torch.Tensor:
+    def critic_loss(self, batch: dict[str, torch.Tensor], z: torch.Tensor | None) -> torch.Tensor:
         """Σ_j E[(Q_j(s, a, z) − y)²], y = scale·r + γ (1 − done) V_target(s′, z̄).
 
         Gradients reach z (the encoder) through Q(s, a, z) only; the target uses z detached.
@@ -251,8 +250,11 @@ class SAC:
         self.alpha_opt.zero_grad()
         alpha_loss.backward()
         self.alpha_opt.step()
-        return {"actor_loss": loss.item(), "alpha": float(self.alpha),
-                "entropy": float(-logp.mean())}
+        return {
+            "actor_loss": loss.item(),
+            "alpha": float(self.alpha),
+            "entropy": float(-logp.mean()),
+        }
 
     def update_targets(self) -> None:
         polyak_update(self.target, self.head, self.cfg.tau)
@@ -267,8 +269,9 @@ class SAC:
 
 def module_arrays(module: nn.Module, prefix: str) -> dict[str, np.ndarray]:
     """A module's parameters and buffers as named numpy arrays."""
-    return {f"{prefix}.{k}": v.detach().cpu().numpy().copy()
-            for k, v in module.state_dict().items()}
+    return {
+        f"{prefix}.{k}": v.detach().cpu().numpy().copy() for k, v in module.state_dict().items()
+    }
 
 
 def load_module_arrays(module: nn.Module, arrays: dict[str, np.ndarray], prefix: str) -> None:
@@ -277,8 +280,10 @@ def load_module_arrays(module: nn.Module, arrays: dict[str, np.ndarray], prefix:
     for key, ref in module.state_dict().items():
         name = f"{prefix}.{key}"
         if name not in arrays or tuple(arrays[name].shape) != tuple(ref.shape):
-            raise UTSDError(f"checkpoint tensor {name} is missing or has the wrong shape "
-                            "(a checkpoint of a different network)")
+            raise UTSDError(
+                f"checkpoint tensor {name} is missing or has the wrong shape "
+                "(a checkpoint of a different network)"
+            )
         state[key] = torch.as_tensor(arrays[name])
     module.load_state_dict(state)
 
@@ -293,12 +298,13 @@ def optimizer_arrays(opt: torch.optim.Optimizer, prefix: str) -> dict[str, np.nd
     return out
 
 
-def load_optimizer_arrays(opt: torch.optim.Optimizer, arrays: dict[str, np.ndarray],
-                          prefix: str) -> None:
+def load_optimizer_arrays(
+    opt: torch.optim.Optimizer, arrays: dict[str, np.ndarray], prefix: str
+) -> None:
     state: dict[int, dict[str, torch.Tensor]] = {}
     for name, val in arrays.items():
         if name.startswith(prefix + "."):
-            idx, key = name[len(prefix) + 1:].split(".", 1)
+            idx, key = name[len(prefix) + 1 :].split(".", 1)
             state.setdefault(int(idx), {})[key] = torch.as_tensor(val)
     current = opt.state_dict()
     opt.load_state_dict({"state": state, "param_groups": current["param_groups"]})

@@ -27,8 +27,14 @@ from utsd.errors import UTSDError
 from utsd.runtime.checkpoint import load_checkpoint, save_checkpoint
 from utsd.teachers.base import LearningTeacher, TeachingContext, Transition
 from utsd.teachers.replay import ReplayBuffer
-from utsd.teachers.sac_heads import (SAC, SACConfig, load_module_arrays, load_optimizer_arrays,
-                                     module_arrays, optimizer_arrays)
+from utsd.teachers.sac_heads import (
+    SAC,
+    SACConfig,
+    load_module_arrays,
+    load_optimizer_arrays,
+    module_arrays,
+    optimizer_arrays,
+)
 
 
 def student_key(ctx: TeachingContext) -> str:
@@ -39,13 +45,21 @@ def student_key(ctx: TeachingContext) -> str:
 def stack_rows(rows: list[tuple], act_dim: int, obs_dim: int) -> dict[str, np.ndarray]:
     """Teacher transitions (s, a_features, r, s′, done) as arrays."""
     if not rows:
-        return {"obs": np.zeros((0, obs_dim), np.float32), "act": np.zeros((0, act_dim), np.float32),
-                "rew": np.zeros(0, np.float32), "next_obs": np.zeros((0, obs_dim), np.float32),
-                "done": np.zeros(0, np.float32)}
+        return {
+            "obs": np.zeros((0, obs_dim), np.float32),
+            "act": np.zeros((0, act_dim), np.float32),
+            "rew": np.zeros(0, np.float32),
+            "next_obs": np.zeros((0, obs_dim), np.float32),
+            "done": np.zeros(0, np.float32),
+        }
     obs, act, rew, nxt, done = zip(*rows)
-    return {"obs": np.stack(obs).astype(np.float32), "act": np.stack(act).astype(np.float32),
-            "rew": np.asarray(rew, np.float32), "next_obs": np.stack(nxt).astype(np.float32),
-            "done": np.asarray(done, np.float32)}
+    return {
+        "obs": np.stack(obs).astype(np.float32),
+        "act": np.stack(act).astype(np.float32),
+        "rew": np.asarray(rew, np.float32),
+        "next_obs": np.stack(nxt).astype(np.float32),
+        "done": np.asarray(done, np.float32),
+    }
 
 
 def to_batch(rows: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
@@ -103,8 +117,10 @@ class SingleTaskTeacher(LearningTeacher):
         if self.sac is None:
             self._build(obs_dim)
         elif obs_dim != self.obs_dim:
-            raise UTSDError(f"teacher {self.name!r} was built for a validation set of "
-                            f"{self.obs_dim} environments, not {obs_dim}")
+            raise UTSDError(
+                f"teacher {self.name!r} was built for a validation set of "
+                f"{self.obs_dim} environments, not {obs_dim}"
+            )
 
     # ----------------------------------------------------------------- acting
     def begin(self, ctx: TeachingContext) -> None:
@@ -125,9 +141,15 @@ class SingleTaskTeacher(LearningTeacher):
         feat = self.sac.features(np.asarray(transition.action))[0]
         # Truncation at H is a time limit, not a terminal state: only termination stops the
         # bootstrap.
-        self._rows.append((np.asarray(transition.obs, np.float32), feat,
-                           float(transition.reward), np.asarray(transition.next_obs, np.float32),
-                           float(transition.terminated)))
+        self._rows.append(
+            (
+                np.asarray(transition.obs, np.float32),
+                feat,
+                float(transition.reward),
+                np.asarray(transition.next_obs, np.float32),
+                float(transition.terminated),
+            )
+        )
 
     def episode_record(self) -> dict[str, Any]:
         """The last episode's transitions, as plain arrays (picklable, for worker processes)."""
@@ -147,19 +169,21 @@ class SingleTaskTeacher(LearningTeacher):
         """Keep an episode as context for the same student (PEARL only)."""
 
     def _store(self, record: dict[str, Any]) -> None:
-        self.buffer.add(record["obs"], record["act"], record["rew"], record["next_obs"],
-                        record["done"])
+        self.buffer.add(
+            record["obs"], record["act"], record["rew"], record["next_obs"], record["done"]
+        )
 
-    def learn_from(self, records: list[dict[str, Any]], remember: bool = True
-                   ) -> dict[str, float]:
+    def learn_from(self, records: list[dict[str, Any]], remember: bool = True) -> dict[str, float]:
         """Store episodes collected anywhere (this process or workers) and take
         ``updates_per_episode`` gradient steps per episode; return mean losses."""
         if self.sac is None:
             raise UTSDError(f"teacher {self.name!r} has not been built: call begin() first")
         if self.policy_only:
-            raise UTSDError(f"teacher {self.name!r} was loaded from a policy-only checkpoint (the "
-                            "networks it acts with, without critics, optimizers or replay): it "
-                            "can act but not learn; train from a full checkpoint")
+            raise UTSDError(
+                f"teacher {self.name!r} was loaded from a policy-only checkpoint (the "
+                "networks it acts with, without critics, optimizers or replay): it "
+                "can act but not learn; train from a full checkpoint"
+            )
         for rec in records:
             if remember:
                 self._remember(rec)
@@ -219,15 +243,28 @@ class SingleTaskTeacher(LearningTeacher):
         return self.buffer.to_arrays("replay")
 
     def _meta(self) -> dict[str, Any]:
-        return {"kind": self.kind, "family": self.family.name, "obs_dim": self.obs_dim,
-                "action_space": str(self.space), "config": self.cfg.to_dict(),
-                "episodes_learned": self.episodes_learned, "updates": self.updates}
+        return {
+            "kind": self.kind,
+            "family": self.family.name,
+            "obs_dim": self.obs_dim,
+            "action_space": str(self.space),
+            "config": self.cfg.to_dict(),
+            "episodes_learned": self.episodes_learned,
+            "updates": self.updates,
+        }
 
-    def _restore(self, arrays: dict[str, np.ndarray], meta: dict[str, Any], full: bool,
-                 policy_only: bool = False) -> None:
+    def _restore(
+        self,
+        arrays: dict[str, np.ndarray],
+        meta: dict[str, Any],
+        full: bool,
+        policy_only: bool = False,
+    ) -> None:
         if meta.get("family") != self.family.name or meta.get("action_space") != str(self.space):
-            raise UTSDError(f"checkpoint is for {meta.get('family')} with actions "
-                            f"{meta.get('action_space')}, not {self.family.name} with {self.space}")
+            raise UTSDError(
+                f"checkpoint is for {meta.get('family')} with actions "
+                f"{meta.get('action_space')}, not {self.family.name} with {self.space}"
+            )
         try:
             self.cfg = self.config_cls(**{**meta["config"], **self._acting})
             obs_dim = int(meta["obs_dim"])
@@ -249,8 +286,9 @@ class SingleTaskTeacher(LearningTeacher):
         self.episodes_learned = int(meta.get("episodes_learned", 0))
         self.updates = int(meta.get("updates", 0))
 
-    def _restore_extra(self, arrays: dict[str, np.ndarray], meta: dict[str, Any],
-                       full: bool) -> None:
+    def _restore_extra(
+        self, arrays: dict[str, np.ndarray], meta: dict[str, Any], full: bool
+    ) -> None:
         if full:
             self.buffer = ReplayBuffer.from_arrays(arrays, "replay", self.cfg.buffer_size)
 
@@ -262,12 +300,17 @@ class SingleTaskTeacher(LearningTeacher):
         if self.sac is None:
             raise UTSDError(f"teacher {self.name!r} has nothing to save before its first episode")
         if policy_only:
-            save_checkpoint(directory, self._weights(self._acting_modules()),
-                            {**self._meta(), "policy_only": True})
+            save_checkpoint(
+                directory,
+                self._weights(self._acting_modules()),
+                {**self._meta(), "policy_only": True},
+            )
             return
         if self.policy_only:
-            raise UTSDError(f"teacher {self.name!r} was loaded from a policy-only checkpoint; "
-                            "it has no training state for a full checkpoint")
+            raise UTSDError(
+                f"teacher {self.name!r} was loaded from a policy-only checkpoint; "
+                "it has no training state for a full checkpoint"
+            )
         save_checkpoint(directory, self._arrays(full=True), self._meta())
 
     def load(self, directory: str) -> None:

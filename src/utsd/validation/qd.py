@@ -18,8 +18,9 @@ batch asked for it) derive from it.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -35,23 +36,24 @@ from utsd.runtime.seeding import derive_seed
 class QDConfig:
     """Settings of the QD validation-set builder (defaults: about a minute on 2 CPU cores)."""
 
-    size: int = 6                      # K, the most environments the validation set keeps
-    iterations: int = 30               # MAP-Elites ask/tell rounds
-    batch_size: int = 8                # θ asked per round
+    size: int = 6  # K, the most environments the validation set keeps
+    iterations: int = 30  # MAP-Elites ask/tell rounds
+    batch_size: int = 8  # θ asked per round
     grid: tuple[int, ...] | None = None  # archive cells per measure (None: 10 per measure)
-    sigma: float = 0.25                # Gaussian emitter step, as a fraction of each θ range
-    episodes: int = 30                 # evaluation episodes per θ and reference policy
-    references: tuple[str, ...] = ()   # SPEC@STEPS reference students (): the domain's
-    chunk: int = 1000                  # steps per Domain-Randomized task when training them
-    eval_seed: int = 2024              # root of the per-θ evaluation seeds
+    sigma: float = 0.25  # Gaussian emitter step, as a fraction of each θ range
+    episodes: int = 30  # evaluation episodes per θ and reference policy
+    references: tuple[str, ...] = ()  # SPEC@STEPS reference students (): the domain's
+    chunk: int = 1000  # steps per Domain-Randomized task when training them
+    eval_seed: int = 2024  # root of the per-θ evaluation seeds
 
     def __post_init__(self) -> None:
         for key in ("size", "iterations", "batch_size", "episodes", "chunk"):
             val = getattr(self, key)
             if not isinstance(val, (int, np.integer)) or isinstance(val, bool) or val < 1:
                 raise UTSDError(f"validation-set {key}={val!r} must be a positive integer")
-        if self.grid is not None and (not self.grid or any(
-                not isinstance(g, (int, np.integer)) or g < 1 for g in self.grid)):
+        if self.grid is not None and (
+            not self.grid or any(not isinstance(g, (int, np.integer)) or g < 1 for g in self.grid)
+        ):
             raise UTSDError(f"validation-set grid={self.grid!r} must be positive cell counts")
         if not 0.0 < float(self.sigma) <= 1.0:
             raise UTSDError(f"validation-set sigma={self.sigma!r} must lie in (0, 1]")
@@ -59,16 +61,18 @@ class QDConfig:
             object.__setattr__(self, "grid", tuple(int(g) for g in self.grid))
         object.__setattr__(self, "references", tuple(str(r) for r in self.references))
 
-    def for_family(self, family: EnvFamily) -> "QDConfig":
+    def for_family(self, family: EnvFamily) -> QDConfig:
         """This config with the domain's reference students (``family.defaults().references``)
         where it names none."""
         if self.references:
             return self
         refs = tuple(family.defaults().references)
         if not refs:
-            raise UTSDError(f"{family.name}: no reference students for the QD validation set; "
-                            "give them (SPEC@STEPS) or list them under references in the "
-                            "domain's family.yaml")
+            raise UTSDError(
+                f"{family.name}: no reference students for the QD validation set; "
+                "give them (SPEC@STEPS) or list them under references in the "
+                "domain's family.yaml"
+            )
         return dataclasses.replace(self, references=refs)
 
     def to_dict(self) -> dict[str, Any]:
@@ -78,12 +82,14 @@ class QDConfig:
         return d
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> "QDConfig":
+    def from_dict(cls, data: Mapping[str, Any]) -> QDConfig:
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(data) - names)
         if unknown:
-            raise UTSDError(f"unknown validation-set key(s) {', '.join(unknown)}; valid keys: "
-                            f"{', '.join(sorted(names))}")
+            raise UTSDError(
+                f"unknown validation-set key(s) {', '.join(unknown)}; valid keys: "
+                f"{', '.join(sorted(names))}"
+            )
         clean = dict(data)
         for key in ("grid", "references"):
             if clean.get(key) is not None:
@@ -119,8 +125,9 @@ def theta_seed(eval_seed: int, theta: np.ndarray) -> int:
 class ReferenceEvaluator:
     """Objective and measures of θ under the reference policies, cached per θ."""
 
-    def __init__(self, family: EnvFamily, policies: Sequence[PolicyFn], episodes: int,
-                 eval_seed: int):
+    def __init__(
+        self, family: EnvFamily, policies: Sequence[PolicyFn], episodes: int, eval_seed: int
+    ):
         if len(policies) < 2:
             raise UTSDError("the QD objective needs at least two reference policies")
         self.family, self.policies = family, list(policies)
@@ -187,15 +194,22 @@ def make_archive(family: EnvFamily, grid: Sequence[int] | None, seed: int) -> Gr
     bounds = family.measure_bounds
     dims = grid_dims(grid, len(bounds))
     if len(dims) != len(bounds):
-        raise UTSDError(f"validation-set grid has {len(dims)} dimension(s) but {family.name} has "
-                        f"{len(bounds)} behaviour measure(s): {', '.join(family.measure_names)}")
-    return GridArchive(solution_dim=family.theta_dim, dims=dims, ranges=bounds,
-                       qd_score_offset=0.0, seed=seed)
+        raise UTSDError(
+            f"validation-set grid has {len(dims)} dimension(s) but {family.name} has "
+            f"{len(bounds)} behaviour measure(s): {', '.join(family.measure_names)}"
+        )
+    return GridArchive(
+        solution_dim=family.theta_dim, dims=dims, ranges=bounds, qd_score_offset=0.0, seed=seed
+    )
 
 
-def map_elites(family: EnvFamily, evaluate: Callable[[np.ndarray], tuple], config: QDConfig,
-               seed: int, on_iteration: Callable[[dict[str, Any]], None] | None = None
-               ) -> QDResult:
+def map_elites(
+    family: EnvFamily,
+    evaluate: Callable[[np.ndarray], tuple],
+    config: QDConfig,
+    seed: int,
+    on_iteration: Callable[[dict[str, Any]], None] | None = None,
+) -> QDResult:
     """Run MAP-Elites (pyribs ask/tell) over Θ; return the elites and coverage/QD-score per round.
 
     Coverage = occupied cells / all cells and QD-score = Σ f over elites (eq. 2); MAP-Elites
@@ -206,9 +220,14 @@ def map_elites(family: EnvFamily, evaluate: Callable[[np.ndarray], tuple], confi
 
     low, high = family.bounds("teacher")
     archive = make_archive(family, config.grid, derive_seed(seed, "archive"))
-    emitter = GaussianEmitter(archive, sigma=config.sigma * (high - low), x0=(low + high) / 2.0,
-                              bounds=list(zip(low, high)), batch_size=config.batch_size,
-                              seed=derive_seed(seed, "emitter"))
+    emitter = GaussianEmitter(
+        archive,
+        sigma=config.sigma * (high - low),
+        x0=(low + high) / 2.0,
+        bounds=list(zip(low, high)),
+        batch_size=config.batch_size,
+        seed=derive_seed(seed, "emitter"),
+    )
     scheduler = Scheduler(archive, [emitter])
     history: list[dict[str, Any]] = []
     for it in range(1, config.iterations + 1):
@@ -216,20 +235,32 @@ def map_elites(family: EnvFamily, evaluate: Callable[[np.ndarray], tuple], confi
         objective, measures, _ = evaluate(thetas)
         scheduler.tell(objective, measures)
         stats = archive.stats
-        row = {"iteration": it, "evaluations": it * config.batch_size,
-               "elites": int(stats.num_elites), "coverage": float(stats.coverage),
-               "qd_score": float(stats.qd_score)}
+        row = {
+            "iteration": it,
+            "evaluations": it * config.batch_size,
+            "elites": int(stats.num_elites),
+            "coverage": float(stats.coverage),
+            "qd_score": float(stats.qd_score),
+        }
         history.append(row)
         if on_iteration is not None:
             on_iteration(row)
     data = archive.data()
-    return QDResult(solutions_to_thetas(family, data["solution"]),
-                    np.asarray(data["objective"], float), np.asarray(data["measures"], float),
-                    history)
+    return QDResult(
+        solutions_to_thetas(family, data["solution"]),
+        np.asarray(data["objective"], float),
+        np.asarray(data["measures"], float),
+        history,
+    )
 
 
-def select_elites(thetas: np.ndarray, objective: np.ndarray, measures: np.ndarray, k: int,
-                  measure_bounds: Sequence[tuple[float, float]]) -> np.ndarray:
+def select_elites(
+    thetas: np.ndarray,
+    objective: np.ndarray,
+    measures: np.ndarray,
+    k: int,
+    measure_bounds: Sequence[tuple[float, float]],
+) -> np.ndarray:
     """Indices of at most ``k`` distinct elites, spread over the behaviour space, sorted by θ.
 
     Duplicated θ keep their most informative copy. When more than ``k`` remain, farthest-point

@@ -5,14 +5,15 @@ that spec (the family's calibrated defaults fill in what the spec leaves out) tr
 environment steps on Domain-Randomized tasks, one θ drawn from the teacher range every
 ``chunk`` steps. References with the same spec share the seed and the DR task stream, so
 ``ppo@4000`` retraces the first 4000 steps of ``ppo@16000`` (up to the algorithm rounding a
-``learn`` call to whole rollouts): snapshots of one training run. Each snapshot is trained afresh through the Student protocol (no backend internals are
-copied), which costs the sum of the stages rather than the largest one.
+``learn`` call to whole rollouts): snapshots of one training run. Each snapshot is trained
+afresh through the Student protocol (no backend internals are copied), which costs the sum of
+the stages rather than the largest one.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 import numpy as np
 
@@ -20,6 +21,7 @@ from utsd.domains.base import EnvFamily, PolicyFn
 from utsd.errors import UTSDError
 from utsd.runtime.seeding import derive_seed
 from utsd.students import make_student, parse_spec
+
 
 @dataclass(frozen=True)
 class ReferenceSpec:
@@ -29,7 +31,7 @@ class ReferenceSpec:
     steps: int
 
     @classmethod
-    def parse(cls, text: str) -> "ReferenceSpec":
+    def parse(cls, text: str) -> ReferenceSpec:
         spec, sep, steps = str(text).strip().rpartition("@")
         if not sep or not spec:
             raise UTSDError(f"reference {text!r} must look like SPEC@STEPS, e.g. ppo@4000")
@@ -49,14 +51,20 @@ def parse_references(items: Sequence[str]) -> list[ReferenceSpec]:
     """Parse ``SPEC@STEPS`` strings; at least two are needed for a spread of scores."""
     refs = [ReferenceSpec.parse(t) for t in items]
     if len(refs) < 2:
-        raise UTSDError("the QD validation set needs at least two reference policies "
-                        "(its objective is the spread of their scores)")
+        raise UTSDError(
+            "the QD validation set needs at least two reference policies "
+            "(its objective is the spread of their scores)"
+        )
     return refs
 
 
-def train_references(family: EnvFamily, references: Sequence[ReferenceSpec], seed: int,
-                     chunk: int = 1000,
-                     on_progress: Callable[[int], None] | None = None) -> list[PolicyFn]:
+def train_references(
+    family: EnvFamily,
+    references: Sequence[ReferenceSpec],
+    seed: int,
+    chunk: int = 1000,
+    on_progress: Callable[[int], None] | None = None,
+) -> list[PolicyFn]:
     """Train every reference student on DR tasks and return their greedy policies, in order.
 
     ``on_progress(steps)`` is called after every chunk with the steps just trained.

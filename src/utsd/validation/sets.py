@@ -20,9 +20,10 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 from tqdm.auto import tqdm
@@ -30,8 +31,14 @@ from tqdm.auto import tqdm
 from utsd.domains.base import EnvFamily, PolicyFn, Theta
 from utsd.errors import UTSDError, unknown_name
 from utsd.runtime.rundir import read_json, write_json_atomic
-from utsd.validation.qd import (QDConfig, ReferenceEvaluator, grid_dims, make_archive,
-                                map_elites, select_elites)
+from utsd.validation.qd import (
+    QDConfig,
+    ReferenceEvaluator,
+    grid_dims,
+    make_archive,
+    map_elites,
+    select_elites,
+)
 from utsd.validation.references import parse_references, train_references
 
 METHODS = ("qd", "uniform", "all")
@@ -44,8 +51,11 @@ MAX_ALL = 4096
 
 def family_signature(family: EnvFamily) -> dict[str, Any]:
     """The family's name and its scalar settings (e.g. Bit-Flipping's n_bits, rest_bits)."""
-    settings = {k: v for k, v in sorted(vars(family).items())
-                if not k.startswith("_") and isinstance(v, (bool, int, float, str))}
+    settings = {
+        k: v
+        for k, v in sorted(vars(family).items())
+        if not k.startswith("_") and isinstance(v, (bool, int, float, str))
+    }
     return {"name": family.name, **settings}
 
 
@@ -55,8 +65,10 @@ def uniform_thetas(family: EnvFamily, k: int) -> list[Theta]:
         raise UTSDError(f"validation-set size={k} must be ≥ 1")
     low, high = family.bounds("teacher")
     n = max(1, int(round(k ** (1.0 / family.theta_dim))))
-    axes = [np.linspace(lo, hi, n) if n > 1 else np.array([(lo + hi) / 2.0])
-            for lo, hi in zip(low, high)]
+    axes = [
+        np.linspace(lo, hi, n) if n > 1 else np.array([(lo + hi) / 2.0])
+        for lo, hi in zip(low, high)
+    ]
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, family.theta_dim)
     if family.integer_theta:
         grid = np.unique(np.round(grid), axis=0)
@@ -66,23 +78,33 @@ def uniform_thetas(family: EnvFamily, k: int) -> list[Theta]:
 def all_thetas(family: EnvFamily) -> list[Theta]:
     """Every θ in the teacher range of an integer family, in lexicographic order."""
     if not family.integer_theta:
-        raise UTSDError(f"validation 'all' needs integer θ; {family.name} has continuous θ "
-                        "(use qd or uniform)")
+        raise UTSDError(
+            f"validation 'all' needs integer θ; {family.name} has continuous θ (use qd or uniform)"
+        )
     low, high = family.bounds("teacher")
     axes = [np.arange(int(lo), int(hi) + 1, dtype=float) for lo, hi in zip(low, high)]
     if int(np.prod([len(a) for a in axes])) > MAX_ALL:
-        raise UTSDError(f"validation 'all': {family.name} has more than {MAX_ALL} θ "
-                        "(use qd or uniform)")
+        raise UTSDError(
+            f"validation 'all': {family.name} has more than {MAX_ALL} θ (use qd or uniform)"
+        )
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, family.theta_dim)
     return [family.validate(t) for t in grid]
 
 
-def set_statistics(family: EnvFamily, grid: Sequence[int], thetas: Sequence[Theta],
-                   measures: np.ndarray, objective: np.ndarray) -> tuple[float, float]:
+def set_statistics(
+    family: EnvFamily,
+    grid: Sequence[int],
+    thetas: Sequence[Theta],
+    measures: np.ndarray,
+    objective: np.ndarray,
+) -> tuple[float, float]:
     """(coverage, QD-score) of a set of θ placed in the behaviour grid (eq. 2 and coverage)."""
     archive = make_archive(family, grid, seed=0)
-    archive.add(np.asarray(thetas, float).reshape(len(thetas), -1), np.asarray(objective, float),
-                np.asarray(measures, float))
+    archive.add(
+        np.asarray(thetas, float).reshape(len(thetas), -1),
+        np.asarray(objective, float),
+        np.asarray(measures, float),
+    )
     return float(archive.stats.coverage), float(archive.stats.qd_score)
 
 
@@ -123,15 +145,17 @@ class ValidationSet:
         }
 
     @classmethod
-    def from_json(cls, data: Any, family: EnvFamily, source: str) -> "ValidationSet":
+    def from_json(cls, data: Any, family: EnvFamily, source: str) -> ValidationSet:
         """Parse and check a ``validation_set.json`` document against ``family``."""
         if not isinstance(data, Mapping) or data.get("format") != FORMAT:
             raise UTSDError(f"{source} is not a utsd validation set (expected format {FORMAT})")
         expected = family_signature(family)
         if data.get("family") != expected:
-            raise UTSDError(f"{source} was built for {_describe(data.get('family'))}, but this "
-                            f"run uses {_describe(expected)}; rebuild it with "
-                            "`utsd validation-set`")
+            raise UTSDError(
+                f"{source} was built for {_describe(data.get('family'))}, but this "
+                f"run uses {_describe(expected)}; rebuild it with "
+                "`utsd validation-set`"
+            )
         try:
             method = data["method"]
             if method not in METHODS:
@@ -148,28 +172,41 @@ class ValidationSet:
             if data.get("measures") is not None:
                 measures = np.asarray(data["measures"], dtype=float)
                 if measures.shape != (k, len(family.measure_names)):
-                    raise UTSDError(f"{source} is corrupt: measures have shape "
-                                    f"{measures.shape}, expected ({k}, "
-                                    f"{len(family.measure_names)})")
+                    raise UTSDError(
+                        f"{source} is corrupt: measures have shape "
+                        f"{measures.shape}, expected ({k}, "
+                        f"{len(family.measure_names)})"
+                    )
             if data.get("objective") is not None:
                 objective = np.asarray(data["objective"], dtype=float)
                 if objective.shape != (k,):
-                    raise UTSDError(f"{source} is corrupt: objective has {objective.size} "
-                                    f"values for {k} θ")
+                    raise UTSDError(
+                        f"{source} is corrupt: objective has {objective.size} values for {k} θ"
+                    )
             if list(data["measure_names"]) != list(family.measure_names):
-                raise UTSDError(f"{source} describes θ by {data['measure_names']}, but "
-                                f"{family.name} now measures {list(family.measure_names)}; "
-                                "rebuild it with `utsd validation-set`")
+                raise UTSDError(
+                    f"{source} describes θ by {data['measure_names']}, but "
+                    f"{family.name} now measures {list(family.measure_names)}; "
+                    "rebuild it with `utsd validation-set`"
+                )
             try:
                 config = QDConfig.from_dict(data["config"])
             except UTSDError as exc:
                 raise UTSDError(f"{source} is corrupt: {exc}") from None
-            return cls(method=method, thetas=thetas, config=config, seed=int(data["seed"]),
-                       family=expected, measure_names=list(data["measure_names"]),
-                       measure_bounds=[list(map(float, b)) for b in data["measure_bounds"]],
-                       measures=measures, objective=objective,
-                       coverage=_opt_float(data.get("coverage")),
-                       qd_score=_opt_float(data.get("qd_score")), archive=data.get("archive"))
+            return cls(
+                method=method,
+                thetas=thetas,
+                config=config,
+                seed=int(data["seed"]),
+                family=expected,
+                measure_names=list(data["measure_names"]),
+                measure_bounds=[list(map(float, b)) for b in data["measure_bounds"]],
+                measures=measures,
+                objective=objective,
+                coverage=_opt_float(data.get("coverage")),
+                qd_score=_opt_float(data.get("qd_score")),
+                archive=data.get("archive"),
+            )
         except UTSDError:
             raise
         except (KeyError, TypeError, ValueError) as exc:  # missing keys, non-numeric values
@@ -187,9 +224,14 @@ def _describe(signature: Any) -> str:
     return f"{signature.get('name')}({rest})"
 
 
-def build_validation_set(family: EnvFamily, method: str = "qd", config: QDConfig | None = None,
-                         seed: int = 0, progress: bool = False,
-                         policies: Sequence[PolicyFn] | None = None) -> ValidationSet:
+def build_validation_set(
+    family: EnvFamily,
+    method: str = "qd",
+    config: QDConfig | None = None,
+    seed: int = 0,
+    progress: bool = False,
+    policies: Sequence[PolicyFn] | None = None,
+) -> ValidationSet:
     """Train the reference policies, select θ by ``method`` and describe them in the grid.
 
     ``policies`` replaces the trained references (e.g. to build several methods' sets under the
@@ -206,23 +248,32 @@ def build_validation_set(family: EnvFamily, method: str = "qd", config: QDConfig
         thetas = uniform_thetas(family, config.size)
     refs = parse_references(config.references)
     train = policies is None
-    total = (sum(r.steps for r in refs) if train else 0) + \
-        (config.iterations if method == "qd" else 0)
-    with tqdm(total=total, desc=f"validation set ({method})", unit="step",
-              disable=not progress, leave=False) as bar:
+    total = (sum(r.steps for r in refs) if train else 0) + (
+        config.iterations if method == "qd" else 0
+    )
+    with tqdm(
+        total=total,
+        desc=f"validation set ({method})",
+        unit="step",
+        disable=not progress,
+        leave=False,
+    ) as bar:
         if train:
-            policies = train_references(family, refs, seed, config.chunk,
-                                        on_progress=lambda n: bar.update(n))
+            policies = train_references(
+                family, refs, seed, config.chunk, on_progress=lambda n: bar.update(n)
+            )
         evaluate = ReferenceEvaluator(family, policies, config.episodes, config.eval_seed)
         archive = None
         if method == "qd":
+
             def tick(row: dict[str, Any]) -> None:
                 bar.update(1)
                 bar.set_postfix(coverage=f"{row['coverage']:.3f}", qd=f"{row['qd_score']:.2f}")
 
             result = map_elites(family, evaluate, config, seed, on_iteration=tick)
-            idx = select_elites(result.thetas, result.objective, result.measures, config.size,
-                                family.measure_bounds)
+            idx = select_elites(
+                result.thetas, result.objective, result.measures, config.size, family.measure_bounds
+            )
             thetas = [family.validate(t) for t in result.thetas[idx]]
             measures, objective = result.measures[idx], result.objective[idx]
             order = np.lexsort(tuple(result.thetas.T[::-1]))
@@ -230,18 +281,28 @@ def build_validation_set(family: EnvFamily, method: str = "qd", config: QDConfig
                 "thetas": [family.theta_to_json(t) for t in result.thetas[order]],
                 "measures": result.measures[order].tolist(),
                 "objective": result.objective[order].tolist(),
-                "coverage": result.coverage, "qd_score": result.qd_score,
+                "coverage": result.coverage,
+                "qd_score": result.qd_score,
                 "unique_evaluations": evaluate.unique_evaluations,
                 "history": result.history,
             }
         else:
             objective, measures, _ = evaluate(np.stack(thetas))
     coverage, qd_score = set_statistics(family, config.grid, thetas, measures, objective)
-    return ValidationSet(method=method, thetas=thetas, config=config, seed=int(seed),
-                         family=family_signature(family), measure_names=list(family.measure_names),
-                         measure_bounds=[list(map(float, b)) for b in family.measure_bounds],
-                         measures=np.asarray(measures), objective=np.asarray(objective),
-                         coverage=coverage, qd_score=qd_score, archive=archive)
+    return ValidationSet(
+        method=method,
+        thetas=thetas,
+        config=config,
+        seed=int(seed),
+        family=family_signature(family),
+        measure_names=list(family.measure_names),
+        measure_bounds=[list(map(float, b)) for b in family.measure_bounds],
+        measures=np.asarray(measures),
+        objective=np.asarray(objective),
+        coverage=coverage,
+        qd_score=qd_score,
+        archive=archive,
+    )
 
 
 def save_validation_set(vset: ValidationSet, path: str | os.PathLike, family: EnvFamily) -> None:
@@ -258,23 +319,36 @@ def load_validation_set(path: str | os.PathLike, family: EnvFamily) -> Validatio
 
 def cache_key(family: EnvFamily, method: str, config: QDConfig, seed: int) -> str:
     """A hash of everything the set depends on: family settings, method, config and seed."""
-    blob = json.dumps({"family": family_signature(family), "method": method,
-                       "config": config.to_dict(), "seed": int(seed), "format": FORMAT},
-                      sort_keys=True)
+    blob = json.dumps(
+        {
+            "family": family_signature(family),
+            "method": method,
+            "config": config.to_dict(),
+            "seed": int(seed),
+            "format": FORMAT,
+        },
+        sort_keys=True,
+    )
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
 def default_cache_dir() -> Path:
     """``$UTSD_CACHE_DIR``, else ``~/.cache/utsd``; validation sets go to its
     ``validation_sets`` folder."""
-    root = os.environ.get("UTSD_CACHE_DIR") or os.path.join(os.path.expanduser("~"), ".cache",
-                                                             "utsd")
+    root = os.environ.get("UTSD_CACHE_DIR") or os.path.join(
+        os.path.expanduser("~"), ".cache", "utsd"
+    )
     return Path(root) / "validation_sets"
 
 
-def cached_validation_set(family: EnvFamily, method: str = "qd", config: QDConfig | None = None,
-                          seed: int = 0, cache_dir: str | os.PathLike | None = None,
-                          progress: bool = False) -> ValidationSet:
+def cached_validation_set(
+    family: EnvFamily,
+    method: str = "qd",
+    config: QDConfig | None = None,
+    seed: int = 0,
+    cache_dir: str | os.PathLike | None = None,
+    progress: bool = False,
+) -> ValidationSet:
     """Load the set for (family, method, config, seed) from the cache, or build and store it.
 
     A cache file that does not load (corrupt, or written by an older format) is rebuilt: the
@@ -303,8 +377,9 @@ def check_validation(family: EnvFamily, value: Any) -> None:
         explicit_thetas(family, value)
         return
     if not isinstance(value, str):
-        raise UTSDError(f"validation={value!r} must be default, qd, uniform, all, a path or a "
-                        "list of θ")
+        raise UTSDError(
+            f"validation={value!r} must be default, qd, uniform, all, a path or a list of θ"
+        )
     if value == "all":
         all_thetas(family)
     elif value not in ("default", "qd", "uniform"):
@@ -318,8 +393,12 @@ def explicit_thetas(family: EnvFamily, thetas: Any) -> list[Theta]:
     return [family.validate(t, bounds="any") for t in thetas]
 
 
-def resolve_validation(family: EnvFamily, value: Any, cache_dir: str | os.PathLike | None = None,
-                       progress: bool = False) -> list[Theta]:
+def resolve_validation(
+    family: EnvFamily,
+    value: Any,
+    cache_dir: str | os.PathLike | None = None,
+    progress: bool = False,
+) -> list[Theta]:
     """θ of a run's ``validation`` setting: ``default``, ``qd``, ``uniform``, ``all``, a path
     or a list of θ.
 
@@ -339,8 +418,9 @@ def resolve_validation(family: EnvFamily, value: Any, cache_dir: str | os.PathLi
         return all_thetas(family)
     if os.path.exists(value):
         return load_validation_set(value, family).thetas
-    raise UTSDError(f"validation {value!r}: choose default, qd, uniform, all, or the path of a "
-                    f"{FILENAME}")
+    raise UTSDError(
+        f"validation {value!r}: choose default, qd, uniform, all, or the path of a {FILENAME}"
+    )
 
 
 def plot_archive(vset: ValidationSet, path: str | os.PathLike) -> None:
@@ -356,8 +436,10 @@ def plot_archive(vset: ValidationSet, path: str | os.PathLike) -> None:
 
     if vset.measures is None or vset.objective is None:
         raise UTSDError("this validation set has no measures to plot (it was not evaluated)")
-    arc = vset.archive or {"measures": np.asarray(vset.measures).tolist(),
-                           "objective": np.asarray(vset.objective).tolist()}
+    arc = vset.archive or {
+        "measures": np.asarray(vset.measures).tolist(),
+        "objective": np.asarray(vset.objective).tolist(),
+    }
     bounds = np.asarray(vset.measure_bounds, float)
     grid = list(grid_dims(vset.config.grid, len(bounds)))
     m_all = np.asarray(arc["measures"], float).reshape(len(arc["objective"]), -1)
@@ -368,26 +450,45 @@ def plot_archive(vset: ValidationSet, path: str | os.PathLike) -> None:
         bounds, grid = np.vstack([bounds, [0.0, 1.0]]), grid + [1]
     bounds, grid = bounds[:2], grid[:2]
     span = bounds[:, 1] - bounds[:, 0]
-    cells = np.clip(((m_all[:, :2] - bounds[:, 0]) / span * grid).astype(int), 0,
-                    np.array(grid) - 1)
+    cells = np.clip(
+        ((m_all[:, :2] - bounds[:, 0]) / span * grid).astype(int), 0, np.array(grid) - 1
+    )
     heat = np.full((grid[1], grid[0]), np.nan)
     for (cx, cy), obj in zip(cells, o_all):
         heat[cy, cx] = obj if np.isnan(heat[cy, cx]) else max(heat[cy, cx], obj)
     fig, ax = plt.subplots(figsize=(6.4, 5.2))
-    img = ax.imshow(heat, origin="lower", cmap="viridis", aspect="auto", vmin=0.0,
-                    extent=(bounds[0, 0], bounds[0, 1], bounds[1, 0], bounds[1, 1]))
+    img = ax.imshow(
+        heat,
+        origin="lower",
+        cmap="viridis",
+        aspect="auto",
+        vmin=0.0,
+        extent=(bounds[0, 0], bounds[0, 1], bounds[1, 0], bounds[1, 1]),
+    )
     fig.colorbar(img, ax=ax, label="objective: std of reference scores")
-    ax.scatter(m_set[:, 0], m_set[:, 1], s=90, facecolors="none", edgecolors="red",
-               label="validation set")
+    ax.scatter(
+        m_set[:, 0], m_set[:, 1], s=90, facecolors="none", edgecolors="red", label="validation set"
+    )
     for theta, (x, y) in zip(vset.thetas, m_set[:, :2]):
-        ax.annotate(_theta_label(theta), (x, y), textcoords="offset points", xytext=(5, 5),
-                    color="red", fontsize=8)
+        ax.annotate(
+            _theta_label(theta),
+            (x, y),
+            textcoords="offset points",
+            xytext=(5, 5),
+            color="red",
+            fontsize=8,
+        )
     ax.set_xlabel(vset.measure_names[0])
     ax.set_ylabel(vset.measure_names[1] if len(vset.measure_names) > 1 else "")
-    cov = f"coverage {vset.archive['coverage']:.3f}" if vset.archive else \
-        f"set coverage {vset.coverage:.3f}"
-    ax.set_title(f"{vset.family.get('name')} validation set ({vset.method}, K={len(vset.thetas)}),"
-                 f" {cov}", fontsize=9)
+    cov = (
+        f"coverage {vset.archive['coverage']:.3f}"
+        if vset.archive
+        else f"set coverage {vset.coverage:.3f}"
+    )
+    ax.set_title(
+        f"{vset.family.get('name')} validation set ({vset.method}, K={len(vset.thetas)}), {cov}",
+        fontsize=9,
+    )
     ax.legend(loc="upper left", fontsize=8)
     fig.tight_layout()
     Path(path).parent.mkdir(parents=True, exist_ok=True)
@@ -402,7 +503,21 @@ def _theta_label(theta: Theta) -> str:
     return ",".join(f"{v:g}" for v in vals)
 
 
-__all__ = ["METHODS", "FILENAME", "HEATMAP", "ValidationSet", "build_validation_set",
-           "load_validation_set", "save_validation_set", "cached_validation_set",
-           "resolve_validation", "check_validation", "uniform_thetas", "all_thetas", "plot_archive", "cache_key",
-           "family_signature", "set_statistics"]
+__all__ = [
+    "METHODS",
+    "FILENAME",
+    "HEATMAP",
+    "ValidationSet",
+    "build_validation_set",
+    "load_validation_set",
+    "save_validation_set",
+    "cached_validation_set",
+    "resolve_validation",
+    "check_validation",
+    "uniform_thetas",
+    "all_thetas",
+    "plot_archive",
+    "cache_key",
+    "family_signature",
+    "set_statistics",
+]
