@@ -319,8 +319,8 @@ def worker_scaling(job: dict[str, Any], jobs: int) -> dict[str, Any]:
 def lockstep_worker_scaling(job: dict[str, Any], batches: int, population: int) -> dict[str, Any]:
     """Teacher episodes/hour of batched training rounds (``train-teacher`` with the batched
     backend): ``batches`` lockstep batches of ``population`` students, each a job for
-    ``_collect_lockstep_job`` acting with a fresh meta-teacher, on 1 and on 2 warm workers."""
-    from utsd.experiments.train import _collect_lockstep_job
+    ``lockstep_job`` acting with a fresh meta-teacher, on 1 and on 2 warm workers."""
+    from utsd.experiments.jobs import lockstep_job
     from utsd.teachers import make_teacher
 
     family = make_family(job["domain"])
@@ -340,7 +340,7 @@ def lockstep_worker_scaling(job: dict[str, Any], batches: int, population: int) 
             "teacher": "meta",
             "teacher_options": {},
             "policy_state": teacher.policy_state(),
-            "spec": parse_spec(job["student"], family.student_defaults).to_dict(),
+            "student": parse_spec(job["student"], family.student_defaults).to_dict(),
             "mdp": mdp,
             "validation_set": validation,
             "student_seeds": [derive_seed(b, "student", i) for i in range(population)],
@@ -353,7 +353,7 @@ def lockstep_worker_scaling(job: dict[str, Any], batches: int, population: int) 
         with ProcessExecutor(workers) as ex:
             list(ex.map(_warm_worker, [job] * workers))
             t = time.perf_counter()
-            list(ex.map(_collect_lockstep_job, jobs))
+            list(ex.map(lockstep_job, jobs))
             wall = time.perf_counter() - t
         out[f"workers_{workers}"] = {
             "wall_s": wall,
@@ -425,7 +425,7 @@ def ceiling(family, spec, population: int, repeats: int) -> dict[str, Any]:
             grads = ppo_gradients(
                 xb_mb, ab_mb, zeros, zeros + 1.0, zeros, pop.params, 0.2, 0.0, 0.5
             )
-            pop._apply_gradients(every, True, 0.5, pop._flat_grads(grads))
+            pop.apply_gradients(every, True, 0.5, pop.flat_gradients(grads))
 
     auto_update = _autograd_update(
         pop.params,
@@ -527,7 +527,7 @@ def dqn_ceiling(family, spec, population: int, repeats: int) -> dict[str, Any]:
         y = act_and_target()
         with torch.no_grad():
             grads = dqn_gradients(xb_mb, ab_mb, y, pop.params)
-            pop._apply_gradients(every, True, 10.0, pop._flat_grads(grads))
+            pop.apply_gradients(every, True, 10.0, pop.flat_gradients(grads))
 
     y_fixed = act_and_target()
     auto = _autograd_update(

@@ -13,17 +13,15 @@ from utsd.errors import UTSDError
 from utsd.experiments.run import RunConfig, execute_run
 from utsd.students import make_student, parse_spec
 from utsd.teacher_mdp import TeacherMDP, TeacherMDPConfig
+from utsd.validation.plot import plot_archive
 from utsd.validation.qd import QDConfig, informativeness, select_elites, solutions_to_thetas
 from utsd.validation.references import ReferenceSpec, parse_references
-from utsd.validation.sets import (
-    all_thetas,
-    build_validation_set,
+from utsd.validation.sets import all_thetas, build_validation_set, uniform_thetas
+from utsd.validation.store import (
     cached_validation_set,
     load_validation_set,
-    plot_archive,
     resolve_validation,
     save_validation_set,
-    uniform_thetas,
 )
 
 #: Small real reference students: an untrained PPO, a briefly trained PPO and DQN.

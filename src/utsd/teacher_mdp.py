@@ -73,6 +73,39 @@ class TeacherMDPConfig:
         return cls.from_dict({**family.defaults().mdp, **(overrides or {})})
 
 
+def step_info(
+    t: int,
+    sequence: Sequence[Theta],
+    enc: np.ndarray,
+    test: np.ndarray | None,
+    student_steps: int,
+) -> dict[str, Any]:
+    """The ``info`` of a teacher-MDP state: step t, the sequence so far, Enc(π), the student's
+    steps and (when measured) the test scores. Shared by :class:`TeacherMDP` and
+    :class:`~utsd.vec_teacher_mdp.VecTeacherMDP`."""
+    info: dict[str, Any] = {
+        "t": t,
+        "sequence": [theta.copy() for theta in sequence],
+        "validation_scores": enc.copy(),
+        "student_steps": student_steps,
+    }
+    if sequence:
+        info["theta"] = sequence[-1].copy()
+    if test is not None:
+        info["test_scores"] = test
+        info["test_score"] = float(np.mean(test))
+    return info
+
+
+def step_outcome(enc: np.ndarray, t: int, config: TeacherMDPConfig) -> tuple[float, bool, bool]:
+    """(reward, terminated, truncated) after step t with encoding Enc(π_t): the reward of eq. 5
+    (:func:`~utsd.validation.encoding.teacher_reward`), termination at competence on every
+    validation environment, truncation at the horizon H."""
+    reward = teacher_reward(enc, config.step_cost)
+    terminated = is_competent(enc, config.epsilon)
+    return reward, terminated, (not terminated) and t >= config.horizon
+
+
 class TeacherMDP(gym.Env):
     """A gymnasium env whose agent is the teacher and whose dynamics are a learning student.
 
@@ -116,18 +149,8 @@ class TeacherMDP(gym.Env):
         return encode(scores[:k]), (scores[k:] if with_test else None)
 
     def _info(self, enc: np.ndarray, test: np.ndarray | None) -> dict[str, Any]:
-        info: dict[str, Any] = {
-            "t": self._t,
-            "sequence": [t.copy() for t in self._sequence],
-            "validation_scores": enc.copy(),
-            "student_steps": self.student.steps_trained if self.student else 0,
-        }
-        if self._sequence:
-            info["theta"] = self._sequence[-1].copy()
-        if test is not None:
-            info["test_scores"] = test
-            info["test_score"] = float(np.mean(test))
-        return info
+        steps = self.student.steps_trained if self.student else 0
+        return step_info(self._t, self._sequence, enc, test, steps)
 
     # ----------------------------------------------------------------- gymnasium API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -152,7 +175,5 @@ class TeacherMDP(gym.Env):
         self._t += 1
         self._sequence.append(theta)
         enc, test = self.measure(self.student, self.config.track_test)
-        reward = teacher_reward(enc, self.config.step_cost)
-        terminated = is_competent(enc, self.config.epsilon)
-        truncated = (not terminated) and self._t >= self.config.horizon
+        reward, terminated, truncated = step_outcome(enc, self._t, self.config)
         return enc, reward, terminated, truncated, self._info(enc, test)

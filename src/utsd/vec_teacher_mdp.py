@@ -5,7 +5,8 @@ MDP i.
 One :meth:`VecTeacherMDP.step` trains every still-running member on its own θ in one batched
 ``learn`` call, then measures each member exactly as :class:`~utsd.teacher_mdp.TeacherMDP`
 does (validation + test in one batched rollout on the fixed ``eval_seed`` episodes), with the
-same reward, termination and truncation. A finished MDP's member is no longer trained; its
+same info, reward, termination and truncation (:func:`~utsd.teacher_mdp.step_info`,
+:func:`~utsd.teacher_mdp.step_outcome`). A finished MDP's member is no longer trained; its
 entries keep their last values until :meth:`reset`.
 """
 
@@ -19,8 +20,7 @@ import numpy as np
 from utsd.domains.base import EnvFamily, Theta
 from utsd.errors import UTSDError
 from utsd.students.batched_core import BatchedPopulation
-from utsd.teacher_mdp import TeacherMDP, TeacherMDPConfig
-from utsd.validation.encoding import is_competent, teacher_reward
+from utsd.teacher_mdp import TeacherMDP, TeacherMDPConfig, step_info, step_outcome
 
 
 class VecTeacherMDP:
@@ -55,18 +55,7 @@ class VecTeacherMDP:
     def _measure(self, i: int) -> tuple[np.ndarray, dict[str, Any]]:
         student = self.population.member(i)
         enc, test = self._mdp.measure(student, self.config.track_test)
-        info: dict[str, Any] = {
-            "t": int(self.t[i]),
-            "sequence": list(self.sequences[i]),
-            "validation_scores": enc.copy(),
-            "student_steps": student.steps_trained,
-        }
-        if self.sequences[i]:
-            info["theta"] = self.sequences[i][-1].copy()
-        if test is not None:
-            info["test_scores"] = test
-            info["test_score"] = float(np.mean(test))
-        return enc, info
+        return enc, step_info(int(self.t[i]), self.sequences[i], enc, test, student.steps_trained)
 
     def reset(self) -> tuple[np.ndarray, list[dict[str, Any]]]:
         """Measure every member as it is now and start every MDP at t = 0."""
@@ -99,8 +88,8 @@ class VecTeacherMDP:
         for i in running:
             self.t[i] += 1
             self._obs[i], infos[i] = self._measure(i)
-            rewards[i] = teacher_reward(self._obs[i], self.config.step_cost)
-            terminated[i] = is_competent(self._obs[i], self.config.epsilon)
-            truncated[i] = (not terminated[i]) and self.t[i] >= self.config.horizon
+            rewards[i], terminated[i], truncated[i] = step_outcome(
+                self._obs[i], int(self.t[i]), self.config
+            )
             self.done[i] = terminated[i] or truncated[i]
         return self._obs.copy(), rewards, terminated, truncated, infos

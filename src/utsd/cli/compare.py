@@ -26,7 +26,7 @@ def _table(results: dict) -> None:
     "--config",
     "config_path",
     type=click.Path(dir_okay=False),
-    help="YAML comparison config (e.g. configs/bitflip/compare.yaml); flags override.",
+    help="YAML comparison config (e.g. configs/<domain>/compare.yaml); flags override.",
 )
 @click.option("--domain", help="Environment family.")
 @click.option("--teachers", help="Comma-separated teachers (default: all).")

@@ -71,7 +71,7 @@ def verdict(results: dict) -> str:
     "--train-episodes",
     type=int,
     help="Teacher episodes (one student's whole sequence each) to train the "
-    "meta-teacher [default: the demo config's, 96 on bitflip].",
+    "meta-teacher [default: the demo config's].",
 )
 @click.option("--seeds", type=int, help="Independent seeds [default: the demo config's, 1].")
 @click.option(

@@ -22,7 +22,7 @@ from utsd.experiments.run import RunConfig, execute_run
     "--config",
     "config_path",
     type=click.Path(dir_okay=False),
-    help="YAML run config (e.g. configs/bitflip/run.yaml); flags override it.",
+    help="YAML run config (e.g. configs/<domain>/run.yaml); flags override it.",
 )
 @click.option("--domain", help=DOMAIN_HELP)
 @click.option(

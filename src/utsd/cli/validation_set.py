@@ -10,15 +10,10 @@ from utsd.cli.common import DOMAIN_HELP
 from utsd.domains import DEFAULT_DOMAIN, make_family
 from utsd.errors import UTSDError
 from utsd.runtime import setup_process
+from utsd.validation.plot import HEATMAP, plot_archive
 from utsd.validation.qd import DEFAULT_CELLS, QDConfig
-from utsd.validation.sets import (
-    FILENAME,
-    HEATMAP,
-    METHODS,
-    build_validation_set,
-    plot_archive,
-    save_validation_set,
-)
+from utsd.validation.sets import FILENAME, METHODS, build_validation_set
+from utsd.validation.store import save_validation_set
 
 
 def _parse_domain_options(items: tuple[str, ...]) -> dict:

@@ -17,7 +17,7 @@ from utsd.domains import DEFAULT_DOMAIN, EnvFamily, Theta, make_family
 from utsd.errors import UTSDError
 from utsd.runtime.config import dataclass_from_mapping, load_yaml_mapping
 from utsd.teacher_mdp import TeacherMDPConfig
-from utsd.validation.sets import check_validation, resolve_validation
+from utsd.validation.store import check_validation, resolve_validation
 
 P = TypeVar("P", bound="ExperimentProtocol")
 

@@ -160,8 +160,8 @@ class BatchedPopulation(abc.ABC):
     ``learn(thetas, steps)`` trains member i on ``thetas[i]`` (``None``: leave member i alone);
     ``member(i)`` is member i behind the :class:`~utsd.students.base.Student` protocol.
     Subclasses compute their gradients themselves (no autograd graph: the weights are views of
-    one buffer) and apply them with ``_apply_gradients(idx, full, max_norm,
-    self._flat_grads(grads))``. Subclasses set ``adam_eps`` (and ``param_groups``) and implement
+    one buffer) and apply them with ``apply_gradients(idx, full, max_norm,
+    self.flat_gradients(grads))``. Subclasses set ``adam_eps`` (and ``param_groups``) and implement
     :meth:`_init_member`, :meth:`_train`,
     :meth:`policy` and :meth:`value_fn`.
     """
@@ -265,12 +265,12 @@ class BatchedPopulation(abc.ABC):
         """Step the active members' envs with ``actions`` (k, E)."""
         return self.envs.step(active, actions)
 
-    def _apply_gradients(
+    def apply_gradients(
         self, idx: torch.Tensor, full: bool, max_grad_norm: float, grads: torch.Tensor
     ) -> None:
         """Per-member gradient clipping and one Adam step on the members ``idx``.
 
-        ``grads`` is (k, groups, P) in the layout of the weight buffer (:meth:`_flat_grads`),
+        ``grads`` is (k, groups, P) in the layout of the weight buffer (:meth:`flat_gradients`),
         one row per member of ``idx``; clipping and Adam are then a few calls on whole buffers.
         """
         with torch.no_grad():
@@ -313,7 +313,7 @@ class BatchedPopulation(abc.ABC):
             for dst, src in zip(flat, rows):
                 dst[idx] = src
 
-    def _flat_grads(self, grads: Sequence[torch.Tensor]) -> torch.Tensor:
+    def flat_gradients(self, grads: Sequence[torch.Tensor]) -> torch.Tensor:
         """Per-parameter gradients (each shaped like its parameter, k members) in the weight
         buffer's (k, groups, P) layout."""
         return torch.cat([g.reshape(g.shape[0], self.param_groups, -1) for g in grads], dim=-1)

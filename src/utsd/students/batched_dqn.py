@@ -409,7 +409,7 @@ class DQNPopulation(BatchedPopulation):
                 target_w = [t[idx] for t in self.target]
                 y = dqn_targets(rewards, dones, q_forward(next_obs, target_w), h.gamma)
                 grads = dqn_gradients(obs, actions, y, self._member_params(learners))
-            self._apply_gradients(idx, full, h.max_grad_norm, self._flat_grads(grads))
+            self.apply_gradients(idx, full, h.max_grad_norm, self.flat_gradients(grads))
 
     # ----------------------------------------------------------------- acting
     def _q(self, i: int):

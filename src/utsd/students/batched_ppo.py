@@ -415,7 +415,7 @@ class PPOPopulation(BatchedPopulation):
                         h.ent_coef,
                         h.vf_coef,
                     )
-                    self._apply_gradients(idx_t, full, h.max_grad_norm, self._flat_grads(grads))
+                    self.apply_gradients(idx_t, full, h.max_grad_norm, self.flat_gradients(grads))
 
     # ----------------------------------------------------------------- acting
     def _tower(self, i: int, tower: int) -> PolicyFn:

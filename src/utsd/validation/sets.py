@@ -1,4 +1,5 @@
-"""Validation sets: construction by method, ``validation_set.json``, caching and the heat-map.
+"""Validation sets: construction by method (``validation_set.json``, caching and the run
+setting are in :mod:`utsd.validation.store`, the heat-map in :mod:`utsd.validation.plot`).
 
 Methods (the ablation switch ``--validation``):
 
@@ -10,19 +11,13 @@ Methods (the ablation switch ``--validation``):
 
 :func:`build_validation_set` also evaluates ``uniform`` and ``all`` sets under the same
 reference policies, so their measures, objective, coverage and QD-score in the same behaviour
-grid are comparable with the QD set's. :func:`resolve_validation` turns a run's ``validation``
-setting (``default``, a method, or a path to ``validation_set.json``) into θ; ``qd`` sets are
-built once and cached, keyed by the family's settings, the builder config and the seed.
+grid are comparable with the QD set's.
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
-import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -30,11 +25,9 @@ from tqdm.auto import tqdm
 
 from utsd.domains.base import EnvFamily, PolicyFn, Theta
 from utsd.errors import UTSDError, unknown_name
-from utsd.runtime.rundir import read_json, write_json_atomic
 from utsd.validation.qd import (
     QDConfig,
     ReferenceEvaluator,
-    grid_dims,
     make_archive,
     map_elites,
     select_elites,
@@ -44,7 +37,6 @@ from utsd.validation.references import parse_references, train_references
 METHODS = ("qd", "uniform", "all")
 FORMAT = "utsd.validation_set/1"
 FILENAME = "validation_set.json"
-HEATMAP = "archive.png"
 #: ``all`` refuses families with more integer θ than this.
 MAX_ALL = 4096
 
@@ -305,219 +297,8 @@ def build_validation_set(
     )
 
 
-def save_validation_set(vset: ValidationSet, path: str | os.PathLike, family: EnvFamily) -> None:
-    write_json_atomic(path, vset.to_json(family))
-
-
-def load_validation_set(path: str | os.PathLike, family: EnvFamily) -> ValidationSet:
-    """Load ``validation_set.json`` (or a directory holding one), checked against ``family``."""
-    path = Path(path)
-    if path.is_dir():
-        path = path / FILENAME
-    return ValidationSet.from_json(read_json(path), family, str(path))
-
-
-def cache_key(family: EnvFamily, method: str, config: QDConfig, seed: int) -> str:
-    """A hash of everything the set depends on: family settings, method, config and seed."""
-    blob = json.dumps(
-        {
-            "family": family_signature(family),
-            "method": method,
-            "config": config.to_dict(),
-            "seed": int(seed),
-            "format": FORMAT,
-        },
-        sort_keys=True,
-    )
-    return hashlib.sha256(blob.encode()).hexdigest()[:16]
-
-
-def default_cache_dir() -> Path:
-    """``$UTSD_CACHE_DIR``, else ``~/.cache/utsd``; validation sets go to its
-    ``validation_sets`` folder."""
-    root = os.environ.get("UTSD_CACHE_DIR") or os.path.join(
-        os.path.expanduser("~"), ".cache", "utsd"
-    )
-    return Path(root) / "validation_sets"
-
-
-def cached_validation_set(
-    family: EnvFamily,
-    method: str = "qd",
-    config: QDConfig | None = None,
-    seed: int = 0,
-    cache_dir: str | os.PathLike | None = None,
-    progress: bool = False,
-) -> ValidationSet:
-    """Load the set for (family, method, config, seed) from the cache, or build and store it.
-
-    A cache file that does not load (corrupt, or written by an older format) is rebuilt: the
-    cache holds derived data only.
-    """
-    config = (config or QDConfig()).for_family(family)
-    folder = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    path = folder / f"{family.name}-{method}-{cache_key(family, method, config, seed)}.json"
-    if path.exists():
-        try:
-            return load_validation_set(path, family)
-        except UTSDError:
-            pass
-    vset = build_validation_set(family, method, config, seed, progress=progress)
-    save_validation_set(vset, path, family)
-    return vset
-
-
-def check_validation(family: EnvFamily, value: Any) -> None:
-    """Reject a bad ``validation`` setting before anything is trained or written.
-
-    Names are checked against the family (``all`` needs integer θ); a path is loaded and
-    checked, so a corrupt or mismatched file fails here. ``qd`` is only built when used.
-    """
-    if isinstance(value, (list, tuple)):
-        explicit_thetas(family, value)
-        return
-    if not isinstance(value, str):
-        raise UTSDError(
-            f"validation={value!r} must be default, qd, uniform, all, a path or a list of θ"
-        )
-    if value == "all":
-        all_thetas(family)
-    elif value not in ("default", "qd", "uniform"):
-        resolve_validation(family, value)
-
-
 def explicit_thetas(family: EnvFamily, thetas: Any) -> list[Theta]:
     """A validation set given as a list of θ, each checked against the family."""
     if not thetas:
         raise UTSDError("the validation set is empty")
     return [family.validate(t, bounds="any") for t in thetas]
-
-
-def resolve_validation(
-    family: EnvFamily,
-    value: Any,
-    cache_dir: str | os.PathLike | None = None,
-    progress: bool = False,
-) -> list[Theta]:
-    """θ of a run's ``validation`` setting: ``default``, ``qd``, ``uniform``, ``all``, a path
-    or a list of θ.
-
-    ``qd`` uses the default builder config and seed 0, so every run of a family shares one
-    cached set; ``uniform`` has the default size K; a path loads ``validation_set.json``.
-    """
-    if isinstance(value, (list, tuple)):
-        return explicit_thetas(family, value)
-    value = str(value)
-    if value == "default":
-        return family.default_validation_set()
-    if value == "qd":
-        return cached_validation_set(family, "qd", cache_dir=cache_dir, progress=progress).thetas
-    if value == "uniform":
-        return uniform_thetas(family, QDConfig().size)
-    if value == "all":
-        return all_thetas(family)
-    if os.path.exists(value):
-        return load_validation_set(value, family).thetas
-    raise UTSDError(
-        f"validation {value!r}: choose default, qd, uniform, all, or the path of a {FILENAME}"
-    )
-
-
-def plot_archive(vset: ValidationSet, path: str | os.PathLike) -> None:
-    """Heat-map of the archive's objective over the behaviour grid; the set's θ are circled.
-
-    Families with more than two measures are shown over their first two (the cell keeps the
-    largest objective of the elites projected onto it).
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    if vset.measures is None or vset.objective is None:
-        raise UTSDError("this validation set has no measures to plot (it was not evaluated)")
-    arc = vset.archive or {
-        "measures": np.asarray(vset.measures).tolist(),
-        "objective": np.asarray(vset.objective).tolist(),
-    }
-    bounds = np.asarray(vset.measure_bounds, float)
-    grid = list(grid_dims(vset.config.grid, len(bounds)))
-    m_all = np.asarray(arc["measures"], float).reshape(len(arc["objective"]), -1)
-    o_all = np.asarray(arc["objective"], float)
-    m_set = np.asarray(vset.measures, float)
-    if m_all.shape[1] == 1:  # one measure: a single row of cells
-        m_all, m_set = np.c_[m_all, np.zeros(len(m_all))], np.c_[m_set, np.zeros(len(m_set))]
-        bounds, grid = np.vstack([bounds, [0.0, 1.0]]), grid + [1]
-    bounds, grid = bounds[:2], grid[:2]
-    span = bounds[:, 1] - bounds[:, 0]
-    cells = np.clip(
-        ((m_all[:, :2] - bounds[:, 0]) / span * grid).astype(int), 0, np.array(grid) - 1
-    )
-    heat = np.full((grid[1], grid[0]), np.nan)
-    for (cx, cy), obj in zip(cells, o_all):
-        heat[cy, cx] = obj if np.isnan(heat[cy, cx]) else max(heat[cy, cx], obj)
-    fig, ax = plt.subplots(figsize=(6.4, 5.2))
-    img = ax.imshow(
-        heat,
-        origin="lower",
-        cmap="viridis",
-        aspect="auto",
-        vmin=0.0,
-        extent=(bounds[0, 0], bounds[0, 1], bounds[1, 0], bounds[1, 1]),
-    )
-    fig.colorbar(img, ax=ax, label="objective: std of reference scores")
-    ax.scatter(
-        m_set[:, 0], m_set[:, 1], s=90, facecolors="none", edgecolors="red", label="validation set"
-    )
-    for theta, (x, y) in zip(vset.thetas, m_set[:, :2]):
-        ax.annotate(
-            _theta_label(theta),
-            (x, y),
-            textcoords="offset points",
-            xytext=(5, 5),
-            color="red",
-            fontsize=8,
-        )
-    ax.set_xlabel(vset.measure_names[0])
-    ax.set_ylabel(vset.measure_names[1] if len(vset.measure_names) > 1 else "")
-    cov = (
-        f"coverage {vset.archive['coverage']:.3f}"
-        if vset.archive
-        else f"set coverage {vset.coverage:.3f}"
-    )
-    ax.set_title(
-        f"{vset.family.get('name')} validation set ({vset.method}, K={len(vset.thetas)}), {cov}",
-        fontsize=9,
-    )
-    ax.legend(loc="upper left", fontsize=8)
-    fig.tight_layout()
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(path).with_name(f".{Path(path).name}.tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    os.replace(tmp, path)
-
-
-def _theta_label(theta: Theta) -> str:
-    vals = np.asarray(theta, float).reshape(-1)
-    return ",".join(f"{v:g}" for v in vals)
-
-
-__all__ = [
-    "METHODS",
-    "FILENAME",
-    "HEATMAP",
-    "ValidationSet",
-    "build_validation_set",
-    "load_validation_set",
-    "save_validation_set",
-    "cached_validation_set",
-    "resolve_validation",
-    "check_validation",
-    "uniform_thetas",
-    "all_thetas",
-    "plot_archive",
-    "cache_key",
-    "family_signature",
-    "set_statistics",
-]
