@@ -4,8 +4,8 @@
 :class:`~utsd.students.batched_ppo.PPOPopulation` or
 :class:`~utsd.students.batched_dqn.DQNPopulation`, both on the shared mechanics of
 :mod:`utsd.students.batched_core`. Each learns like the stable-baselines3 algorithm of the same
-spec (tests/test_students_batched.py) and trains a whole population in the torch calls SB3 spends
-on one student.
+spec (tests/students/test_students_batched.py) and trains a whole population in the torch calls
+SB3 spends on one student.
 """
 
 from __future__ import annotations

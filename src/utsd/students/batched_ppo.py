@@ -6,7 +6,7 @@ the population mechanics (stacked weights, per-member Adam, environments, persis
 whole population, and the backward pass is derived by hand (:func:`ppo_gradients`).
 
 The algorithm follows SB3's ``PPO`` with an ``MlpPolicy`` step for step, so a member learns like
-an SB3 student of the same spec (tested in distribution in tests/test_students_batched.py):
+an SB3 student of the same spec (tested in distribution in tests/students/test_students_batched.py):
 
 - separate policy and value towers with the spec's hidden sizes and tanh, orthogonal
   initialization with gains √2 (hidden), 0.01 (policy head), 1 (value head), zero biases;

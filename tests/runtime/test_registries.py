@@ -84,8 +84,9 @@ def test_a_student_backend_of_our_own_is_one_registry_line(tmp_path, bitflip):
         with pytest.raises(UTSDError, match="not 'ppo'"):
             check_student(bitflip, parse_spec("ppo"), "constant")
         # every command takes it: a whole run with the human sequence
-        cfg = RunConfig(teacher="human", student="constant", student_backend="constant",
-                        mdp=dict(TINY))
+        cfg = RunConfig(
+            teacher="human", student="constant", student_backend="constant", mdp=dict(TINY)
+        )
         summary = execute_run(cfg, str(tmp_path / "run"), progress=False)
         assert summary["sequence"] == [1, 2] and summary["student_steps"] == 128
     finally:
@@ -120,8 +121,11 @@ def test_a_teacher_of_our_own_is_one_registry_line(tmp_path):
 
 
 def test_a_learning_teacher_is_checked_against_the_protocol_once(bitflip):
-    with pytest.raises(UTSDError, match="missing build, episode_record, learn_from, load, "
-                                        "load_policy_state, policy_state, save"):
+    with pytest.raises(
+        UTSDError,
+        match="missing build, episode_record, learn_from, load, "
+        "load_policy_state, policy_state, save",
+    ):
         register_teacher("half", HalfLearning)
     assert "half" not in TEACHERS
     for name in ("meta", "single-task", "paired", "minimax"):
