@@ -187,16 +187,14 @@ def test_one_run_per_teacher_reproduces(record, tmp_path):
 
 
 def _tree(root: Path) -> dict[str, str | None]:
-    """Every file (its SHA-256) and directory (None) under runs/ and train/ of ``root``, and
-    its config.yaml."""
-    out: dict[str, str | None] = {
-        "config.yaml": hashlib.sha256((root / "config.yaml").read_bytes()).hexdigest()
+    """Every file (its SHA-256) and directory (None) under ``root``: the runs, the trained
+    teachers, the config and the report with its figures."""
+    return {
+        str(path.relative_to(root)): (
+            hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
+        )
+        for path in sorted(root.rglob("*"))
     }
-    for sub in ("runs", "train"):
-        for path in sorted((root / sub).rglob("*")):
-            rel = str(path.relative_to(root))
-            out[rel] = hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
-    return out
 
 
 @pytest.mark.slow

@@ -91,6 +91,26 @@ def training_summary(root: str, window: int = TRAINING_WINDOW) -> dict[str, Any]
     return out
 
 
+def runs_machine(root: str, stats: dict[str, Any], n_runs: int) -> dict[str, Any]:
+    """The machine the runs were made on: this one, unless ``root/results.json`` already
+    describes exactly these runs (same count, same per-teacher statistics), in which case its
+    machine is kept, so a report rebuilt elsewhere stays as it was."""
+    try:
+        with open(os.path.join(root, "results.json")) as fh:
+            previous = json.load(fh)
+    except (OSError, ValueError):
+        previous = None
+    if (
+        isinstance(previous, dict)
+        and isinstance(previous.get("machine"), dict)
+        and previous.get("runs") == n_runs
+        and json.dumps(previous.get("teachers"), sort_keys=True)
+        == json.dumps(json.loads(json.dumps(stats)), sort_keys=True)
+    ):
+        return previous["machine"]
+    return machine_description()
+
+
 def _order(stats: dict[str, Any], preferred: list[str] | None) -> dict[str, Any]:
     names = [n for n in (preferred or []) if n in stats] + sorted(set(stats) - set(preferred or []))
     return {n: stats[n] for n in names}
@@ -132,7 +152,7 @@ def build_report(root: str, reps: int = 2000) -> dict[str, Any]:
         "teachers": stats,
         "rliable": intervals,
         "config": config,
-        "machine": machine_description(),
+        "machine": runs_machine(root, stats, len(runs)),
         "figures": {k: os.path.relpath(v, root) for k, v in paths.items()},
         "runs": len(runs),
         "training": training_summary(root),
