@@ -26,6 +26,9 @@ from utsd.runtime.config import dataclass_from_mapping
 from utsd.students.base import Student
 from utsd.validation.encoding import encode, is_competent, teacher_reward
 
+#: Upper bounds of the integer settings: a typo of a few zeros is refused, not run for days.
+LIMITS = {"budget": 100_000_000, "horizon": 10_000, "eval_episodes": 100_000}
+
 
 @dataclasses.dataclass
 class TeacherMDPConfig:
@@ -46,14 +49,22 @@ class TeacherMDPConfig:
     step_cost: float = 0.2
 
     def __post_init__(self) -> None:
-        for key in ("budget", "horizon", "eval_episodes"):
+        for key, most in LIMITS.items():
             val = getattr(self, key)
             if not isinstance(val, (int, np.integer)) or isinstance(val, bool) or val < 1:
                 raise UTSDError(f"{key}={val!r} must be a positive integer")
+            if val > most:
+                raise UTSDError(f"{key}={val} is beyond any sensible protocol (at most {most:,})")
+        for key in ("epsilon", "step_cost"):
+            val = getattr(self, key)
+            if isinstance(val, bool) or not isinstance(val, (int, float, np.floating)):
+                raise UTSDError(f"{key}={val!r} must be a number")
         if not 0.0 <= float(self.epsilon) < 1.0:
             raise UTSDError(f"epsilon={self.epsilon!r} must lie in [0, 1)")
-        if not float(self.step_cost) >= 0.0:
-            raise UTSDError(f"step_cost={self.step_cost!r} must be a non-negative number")
+        if not (float(self.step_cost) >= 0.0 and np.isfinite(self.step_cost)):
+            raise UTSDError(f"step_cost={self.step_cost!r} must be a finite non-negative number")
+        if isinstance(self.eval_seed, bool) or not isinstance(self.eval_seed, (int, np.integer)):
+            raise UTSDError(f"eval_seed={self.eval_seed!r} must be an integer")
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> TeacherMDPConfig:

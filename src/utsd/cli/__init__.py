@@ -10,17 +10,73 @@ from utsd.errors import UTSDError
 
 
 class UTSDGroup(click.Group):
-    """A click group that turns :class:`UTSDError` into a one-line error and exit code 2."""
+    """A click group that turns every failure into one line on stderr and a non-zero exit.
+
+    A :class:`UTSDError` (bad input) prints its message and exits 2; an interruption exits 130;
+    anything unexpected — a bug, or an error of a library below — prints one line naming the
+    exception and where its full traceback was written (``error.log`` in the command's
+    ``--out`` directory when it exists, else a file in the system's temporary directory), and
+    exits 1.
+    """
+
+    def main(self, args=None, *rest, **kwargs):
+        self._argv = list(sys.argv[1:] if args is None else args)
+        return super().main(args, *rest, **kwargs)
 
     def invoke(self, ctx: click.Context):
         try:
             return super().invoke(ctx)
         except UTSDError as exc:
-            click.echo(f"error: {exc}", err=True)
+            click.echo(f"error: {' '.join(str(exc).split())}", err=True)
             sys.exit(2)
         except KeyboardInterrupt:
             click.echo("interrupted; finished files are kept", err=True)
             sys.exit(130)
+        except (click.exceptions.Exit, click.exceptions.Abort, click.ClickException):
+            raise
+        except Exception as exc:  # the last guard: never a traceback on the terminal
+            log = write_traceback(exc, out_dir_of(getattr(self, "_argv", sys.argv[1:])))
+            what = str(exc).splitlines()[0] if str(exc) else ""
+            click.echo(
+                f"error: unexpected {type(exc).__name__}{': ' + what if what else ''} "
+                f"(full traceback in {log})",
+                err=True,
+            )
+            sys.exit(1)
+
+
+def out_dir_of(args: list[str]) -> str | None:
+    """The ``--out`` directory of a command line, if it names an existing directory."""
+    import os
+
+    for i, arg in enumerate(args):
+        value = args[i + 1] if arg == "--out" and i + 1 < len(args) else None
+        if arg.startswith("--out="):
+            value = arg.split("=", 1)[1]
+        if value and os.path.isdir(value):
+            return value
+    return None
+
+
+def write_traceback(exc: BaseException, out_dir: str | None) -> str:
+    """Write ``exc``'s traceback to ``out_dir/error.log`` (or a temporary file); its path."""
+    import os
+    import tempfile
+    import traceback
+
+    text = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+    try:
+        if out_dir is not None and os.access(out_dir, os.W_OK):
+            path = os.path.join(out_dir, "error.log")
+            with open(path, "w") as fh:
+                fh.write(text)
+            return path
+    except OSError:
+        pass
+    fd, path = tempfile.mkstemp(prefix="utsd-error-", suffix=".log")
+    with os.fdopen(fd, "w") as fh:
+        fh.write(text)
+    return path
 
 
 @click.group(cls=UTSDGroup, context_settings={"help_option_names": ["-h", "--help"]})

@@ -69,6 +69,16 @@ from utsd.experiments.run import RunConfig, execute_run
     help="Run directory for config.yaml and summary.json.",
 )
 @click.option("--overwrite", is_flag=True, help="Replace an earlier run in --out.")
+@click.option(
+    "--resume",
+    is_flag=True,
+    help="Keep a finished run in --out (print it) and start an unfinished one again.",
+)
+@click.option(
+    "--untrained",
+    is_flag=True,
+    help="Let a learning teacher without --teacher-checkpoint act with its untrained policy.",
+)
 @click.option("--progress/--no-progress", default=True, help="Show a progress bar.")
 def run(
     config_path,
@@ -87,6 +97,8 @@ def run(
     teacher_option_items,
     out,
     overwrite,
+    resume,
+    untrained,
     progress,
 ):
     """Run one training sequence for one student and write OUT/summary.json."""
@@ -108,12 +120,14 @@ def run(
         config.student_backend = student_backend
     if teacher_checkpoint is not None:
         config.teacher_checkpoint = teacher_checkpoint
+    if untrained:
+        config.untrained = True
     config.teacher_options.update(teacher_options_from(teacher_option_items))
     if sequence is not None:
         if config.teacher not in ("human", "fixed"):
             raise UTSDError("--sequence applies to the fixed teacher only")
         config.teacher_options["sequence"] = parse_sequence(sequence)
-    summary = execute_run(config, out, overwrite=overwrite, progress=progress)
+    summary = execute_run(config, out, overwrite=overwrite, progress=progress, resume=resume)
     print_sequence_table(summary)
     click.echo(
         f"sequence length {summary['sequence_length']} "

@@ -116,9 +116,9 @@ def train_teacher_cmd(
             domain=domain or DEFAULT_DOMAIN,
             teacher=teacher or "meta",
             population=population,
-            seed=seed or 0,
+            seed=0 if seed is None else seed,
             student_backend=student_backend or "auto",
-            batch_students=batch_students or 16,
+            batch_students=16 if batch_students is None else batch_students,
             teacher_options=teacher_options_from(teacher_option_items),
         )
         for key, val in mdp_flags.items():

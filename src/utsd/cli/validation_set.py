@@ -24,7 +24,10 @@ def _parse_domain_options(items: tuple[str, ...]) -> dict:
         key, sep, raw = item.partition("=")
         if not sep or not key:
             raise UTSDError(f"--domain-opt {item!r} must look like key=value")
-        options[key.strip()] = yaml.safe_load(raw)
+        try:
+            options[key.strip()] = yaml.safe_load(raw)
+        except yaml.YAMLError:
+            raise UTSDError(f"--domain-opt {item!r}: VALUE is not valid YAML") from None
     return options
 
 

@@ -22,19 +22,18 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import shutil
 from collections.abc import Callable, Mapping
 from typing import Any
 
-import yaml
 from tqdm.auto import tqdm
 
 from utsd.errors import UTSDError
 from utsd.experiments.jobs import SUMMARY_EXTRAS, sequence_job
 from utsd.experiments.protocol import ExperimentProtocol
 from utsd.runtime import derive_seed, prepare_run_dir, setup_process
-from utsd.runtime.executor import default_workers, make_executor
-from utsd.runtime.rundir import write_yaml_atomic
+from utsd.runtime.config import load_yaml_mapping
+from utsd.runtime.executor import check_workers, default_workers, make_executor
+from utsd.runtime.rundir import finish_run_dir, write_yaml_atomic
 from utsd.students import StudentSpec, check_student, parse_spec
 from utsd.students.population import load_population
 from utsd.teachers import is_trainable, make_teacher
@@ -83,6 +82,9 @@ class CompareConfig(ExperimentProtocol):
             raise UTSDError(f"seeds={self.seeds!r} must be a positive integer")
         if not self.teachers:
             raise UTSDError("no teachers to compare")
+        duplicates = sorted({t for t in self.teachers if self.teachers.count(t) > 1})
+        if duplicates:
+            raise UTSDError(f"teachers named more than once: {', '.join(duplicates)}")
         family = self.make_family()
         self.check(family)
         for name in self.teachers:
@@ -92,6 +94,8 @@ class CompareConfig(ExperimentProtocol):
             raise UTSDError(f"teacher_options for teachers not compared: {', '.join(unknown)}")
         for spec in self.held_out_specs(family):
             check_student(family, spec)
+        if any(trainable(t) and t not in self.teacher_checkpoints for t in self.teachers):
+            load_population(family, "train", self.population)  # fail now, not after hours
         train_keys = {
             "episodes",
             "workers",
@@ -294,11 +298,11 @@ def run_comparison(
     from utsd.report.build import build_report
 
     config.validate()
+    check_workers(workers)
     now = json.loads(json.dumps(config.to_dict()))
     unchanged = False
     if resume and os.path.isfile(os.path.join(root, "config.yaml")):
-        with open(os.path.join(root, "config.yaml")) as fh:
-            earlier = yaml.safe_load(fh)
+        earlier = load_yaml_mapping(os.path.join(root, "config.yaml"), "comparison config")
         if not resumable(earlier, now):
             raise UTSDError(
                 f"{root} holds a comparison with a different config; resume it with "
@@ -306,10 +310,10 @@ def run_comparison(
             )
         unchanged = {**json.loads(json.dumps(CompareConfig().to_dict())), **earlier} == now
     else:
-        prepare_run_dir(root, overwrite=overwrite)
-        if overwrite:  # replacing an earlier comparison: its runs and trained teachers go too
-            for sub in ("runs", "train", "figures"):
-                shutil.rmtree(os.path.join(root, sub), ignore_errors=True)
+        if resume and overwrite:
+            raise UTSDError("--resume continues a comparison and --overwrite replaces it: give one")
+        # overwrite removes only what utsd wrote there (runs, trained teachers, report...)
+        prepare_run_dir(root, overwrite=overwrite, kind="compare")
     if not unchanged:  # a record resumed as it was keeps its file as written
         write_yaml_atomic(os.path.join(root, "config.yaml"), config.to_dict())
     family = config.make_family()
@@ -370,4 +374,6 @@ def run_comparison(
             bar.set_postfix(
                 last=f"len {res['sequence_length']} score {res['final_test_score']:.2f}"
             )
-    return build_report(root)
+    results = build_report(root)
+    finish_run_dir(root, "compare")
+    return results

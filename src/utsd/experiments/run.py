@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -21,7 +22,7 @@ from utsd.errors import UTSDError
 from utsd.experiments.protocol import ExperimentProtocol
 from utsd.runtime import derive_seed, prepare_run_dir, setup_process, write_json_atomic
 from utsd.runtime.checkpoint import resolve_checkpoint
-from utsd.runtime.rundir import write_yaml_atomic
+from utsd.runtime.rundir import finish_run_dir, read_json, read_manifest, write_yaml_atomic
 from utsd.students import Student, StudentSpec, check_student, make_student, parse_spec
 from utsd.teacher_mdp import TeacherMDP, TeacherMDPConfig
 from utsd.teachers import Teacher, TeachingContext, Transition, make_teacher
@@ -38,6 +39,9 @@ class RunConfig(ExperimentProtocol):
     teacher_checkpoint: str | None = None
     #: Student backend, a name of :data:`utsd.students.STUDENT_BACKENDS` (``sb3``, ``batched``).
     student_backend: str = "sb3"
+    #: A learning teacher without a checkpoint acts with its untrained initial policy only
+    #: when asked (an ablation); otherwise that is refused.
+    untrained: bool = False
 
     def resolve(self) -> ResolvedRun:
         """Build and validate every part before anything is written or trained."""
@@ -55,6 +59,11 @@ class RunConfig(ExperimentProtocol):
                     "checkpoint; use --teacher meta (or another trainable teacher)"
                 )
             teacher.load(str(resolve_checkpoint(self.teacher_checkpoint)))
+        elif teacher.trainable and not self.untrained:
+            raise UTSDError(
+                f"teacher {self.teacher!r} learns across students: give --teacher-checkpoint "
+                "(utsd train-teacher --out DIR), or --untrained to run its untrained policy"
+            )
         return ResolvedRun(self, family, spec, self.mdp_config(family), teacher)
 
 
@@ -210,11 +219,24 @@ def teaching_context(
 
 
 def execute_run(
-    config: RunConfig, out: str, overwrite: bool = False, progress: bool = True
+    config: RunConfig,
+    out: str,
+    overwrite: bool = False,
+    progress: bool = True,
+    resume: bool = False,
 ) -> dict[str, Any]:
-    """``utsd run``: resolve, refuse a used directory, run, and write config + summary."""
+    """``utsd run``: resolve, refuse a used directory, run, and write config + summary.
+
+    A run that did not finish (interrupted, or failed) is simply started again by the same
+    command; ``resume`` returns a finished run's summary instead of refusing its directory.
+    """
+    if resume and overwrite:
+        raise UTSDError("--resume keeps a finished run and --overwrite replaces it: give one")
     resolved = config.resolve()
-    out_dir = prepare_run_dir(out, overwrite)
+    manifest = read_manifest(out)
+    if resume and manifest is not None and manifest.get("complete"):
+        return read_json(Path(out) / "summary.json")
+    out_dir = prepare_run_dir(out, overwrite, kind="run", retry=True)
     setup_process()
     validation_set = config.validation_set(resolved.family, progress=progress)
     write_yaml_atomic(
@@ -239,4 +261,5 @@ def execute_run(
         progress=progress,
     )
     write_json_atomic(out_dir / "summary.json", summary)
+    finish_run_dir(out_dir, "run")
     return summary

@@ -49,6 +49,7 @@ from utsd.runtime import (
 )
 from utsd.runtime.checkpoint import CHECKPOINTS, LATEST, resolve_checkpoint
 from utsd.runtime.executor import default_workers, make_executor
+from utsd.runtime.rundir import finish_run_dir
 from utsd.students import check_student, make_student
 from utsd.students.population import Population, load_population
 from utsd.teacher_mdp import TeacherMDPConfig
@@ -174,7 +175,7 @@ class TeacherTrainer:
         return self.out / "metrics.jsonl"
 
     def start(self) -> None:
-        prepare_run_dir(self.out)
+        prepare_run_dir(self.out, kind="train")
         write_yaml_atomic(
             self.out / "config.yaml", {**self.config.to_dict(), "mdp": dataclasses.asdict(self.mdp)}
         )
@@ -362,6 +363,7 @@ class TeacherTrainer:
                     last_ckpt = self.episodes_done
         if last_ckpt != self.episodes_done or not (self.out / CHECKPOINTS / LATEST).is_file():
             self.checkpoint()
+        finish_run_dir(self.out, "train")
         return {
             "episodes_done": self.episodes_done,
             "teacher_steps": self.teacher_steps,

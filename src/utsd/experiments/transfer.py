@@ -29,7 +29,8 @@ from utsd.experiments.jobs import sequence_job
 from utsd.experiments.protocol import ExperimentProtocol
 from utsd.runtime import derive_seed, prepare_run_dir, write_json_atomic, write_text_atomic
 from utsd.runtime.checkpoint import checkpoint_kind, resolve_checkpoint
-from utsd.runtime.executor import make_executor
+from utsd.runtime.executor import check_workers, make_executor
+from utsd.runtime.rundir import finish_run_dir
 from utsd.students.population import load_population
 from utsd.teachers import make_teacher
 
@@ -134,6 +135,7 @@ def run_transfer(
     """``utsd transfer``: every (student, seed) run, written to ``out``; returns the results."""
     if not isinstance(config.seeds, int) or config.seeds < 1:
         raise UTSDError(f"--seeds {config.seeds!r} must be a positive integer")
+    check_workers(config.workers)
     teacher_name = config.resolve_teacher()
     family = config.make_family()
     config.check(family)
@@ -147,7 +149,7 @@ def run_transfer(
     population = load_population(family, config.students, config.population)
     mdp = config.mdp_config(family)
     validation = config.validation_set(family, progress=progress)
-    out_dir = prepare_run_dir(out, overwrite)
+    out_dir = prepare_run_dir(out, overwrite, kind="transfer")
     jobs = []
     for i, spec in enumerate(population.members):
         for s in range(config.seeds):
@@ -197,4 +199,5 @@ def run_transfer(
     }
     write_json_atomic(out_dir / "results.json", results)
     write_text_atomic(out_dir / "curves.csv", curves_csv(done))
+    finish_run_dir(out_dir, "transfer")
     return results

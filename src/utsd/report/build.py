@@ -12,6 +12,7 @@ import yaml
 
 from utsd.report import figures
 from utsd.report.aggregate import aggregate, load_runs, rliable_intervals
+from utsd.runtime.config import load_yaml_mapping
 from utsd.runtime.rundir import write_json_atomic, write_text_atomic
 
 
@@ -121,8 +122,7 @@ def build_report(root: str, reps: int = 2000) -> dict[str, Any]:
     config: dict[str, Any] = {}
     cfg_path = os.path.join(root, "config.yaml")
     if os.path.isfile(cfg_path):
-        with open(cfg_path) as fh:
-            config = yaml.safe_load(fh) or {}
+        config = load_yaml_mapping(cfg_path, "comparison config")
     runs = load_runs(root)
     domain = runs[0]["domain"]
     horizon = int(

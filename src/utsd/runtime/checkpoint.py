@@ -2,9 +2,11 @@
 
 A checkpoint directory holds ``tensors.safetensors`` (network weights, optimizer moments, replay
 buffers: named numpy arrays) and ``meta.json`` (hyper-parameters, counters, the format version
-and the names and shapes of the tensors). Nothing is ever pickled, so loading a checkpoint cannot
-run code. Both files are written to temporary siblings and renamed into place, ``meta.json``
-last, so an interrupted save leaves the previous checkpoint readable.
+and the names and shapes of the tensors, and the SHA-256 of the tensor file). Nothing is ever
+pickled, so loading a checkpoint cannot run code. Both files are written to temporary siblings
+and renamed into place, ``meta.json`` last, so an interrupted save leaves the previous checkpoint
+readable. Loading verifies the checksum (a checkpoint written before checksums existed has none)
+and refuses non-finite weights, so a damaged file is detected, not run.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from safetensors import SafetensorError
 from safetensors.numpy import load_file, save_file
 
 from utsd.errors import UTSDError
-from utsd.runtime.rundir import read_json, write_json_atomic
+from utsd.runtime.rundir import read_json, umask_mode, write_json_atomic
 
 TENSORS = "tensors.safetensors"
 META = "meta.json"
@@ -38,13 +40,26 @@ def save_checkpoint(
     os.close(fd)
     try:
         save_file(arrays, tmp)
+        os.chmod(tmp, umask_mode())
+        digest = file_sha256(tmp)
         os.replace(tmp, path / TENSORS)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
     shapes = {k: list(v.shape) for k, v in arrays.items()}
-    write_json_atomic(path / META, {"format": FORMAT, "shapes": shapes, **meta})
+    write_json_atomic(path / META, {"format": FORMAT, "shapes": shapes, "sha256": digest, **meta})
+
+
+def file_sha256(path: str | os.PathLike) -> str:
+    """SHA-256 of a file's bytes (hex)."""
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
 
 
 def load_checkpoint(
@@ -66,10 +81,23 @@ def load_checkpoint(
         )
     if kind is not None and meta.get("kind") != kind:
         raise UTSDError(f"{path} holds a {meta.get('kind')!r} checkpoint, not {kind!r}")
+    digest = meta.get("sha256")
+    if digest is not None and file_sha256(path / TENSORS) != digest:
+        raise UTSDError(f"{path / TENSORS} is damaged: its SHA-256 does not match {META}")
     try:
         tensors = load_file(str(path / TENSORS))
     except (SafetensorError, OSError, ValueError) as exc:
         raise UTSDError(f"{path / TENSORS} is corrupt: {exc}") from None
+    bad = sorted(
+        k
+        for k, v in tensors.items()
+        if np.issubdtype(v.dtype, np.floating) and not np.all(np.isfinite(v))
+    )
+    if bad:
+        raise UTSDError(
+            f"{path / TENSORS} holds non-finite values in {', '.join(bad[:5])}"
+            + (f" and {len(bad) - 5} more" if len(bad) > 5 else "")
+        )
     shapes = meta.get("shapes", {})
     if set(shapes) != set(tensors) or any(
         list(tensors[k].shape) != list(s) for k, s in shapes.items()

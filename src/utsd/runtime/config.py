@@ -22,7 +22,10 @@ def load_yaml_mapping(path: str | os.PathLike, what: str = "config file") -> dic
         try:
             data = yaml.safe_load(fh) or {}
         except yaml.YAMLError as exc:
-            raise UTSDError(f"{what} {path} is not valid YAML: {exc}") from None
+            mark = getattr(exc, "problem_mark", None)
+            where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
+            problem = getattr(exc, "problem", None) or "cannot parse"
+            raise UTSDError(f"{what} {path} is not valid YAML{where}: {problem}") from None
     if not isinstance(data, Mapping):
         raise UTSDError(f"{what} {path} must hold a mapping")
     return dict(data)

@@ -58,8 +58,13 @@ def _exit_with_parent(parent: int, interval: float = 1.0) -> None:
 
 
 def _worker_init(parent: int | None = None) -> None:
+    import signal
+
     from utsd.runtime.seeding import setup_process
 
+    # Ctrl-C reaches every process of the terminal's group: the parent stops the pool, so a
+    # worker ignores it instead of printing a traceback of its own.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     setup_process(1)
     if parent is not None:
         _exit_with_parent(parent)
@@ -113,7 +118,18 @@ def default_workers() -> int:
     )
 
 
+def check_workers(workers: int | None) -> None:
+    """Refuse a worker count that is not a positive integer (None: one per core)."""
+    from utsd.errors import UTSDError
+
+    if workers is not None and (
+        not isinstance(workers, int) or isinstance(workers, bool) or workers < 1
+    ):
+        raise UTSDError(f"workers={workers!r} must be a positive integer")
+
+
 def make_executor(workers: int | None = None) -> Executor:
     """A serial executor for one worker, local processes for more (default: one per core)."""
+    check_workers(workers)
     n = default_workers() if workers is None else int(workers)
     return SerialExecutor() if n <= 1 else ProcessExecutor(n)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import importlib
 import inspect
+import math
 from typing import Any
 
 import numpy as np
@@ -32,6 +33,15 @@ ALGORITHMS = {
     "sac": "stable_baselines3:SAC",
     "td3": "stable_baselines3:TD3",
     "ddpg": "stable_baselines3:DDPG",
+}
+#: Hyper-parameters that are probabilities or discount factors.
+UNIT_INTERVAL = {
+    "gamma",
+    "gae_lambda",
+    "exploration_fraction",
+    "exploration_initial_eps",
+    "exploration_final_eps",
+    "tau",
 }
 #: SB3 constructor arguments a spec may not set (utsd owns them).
 RESERVED = {
@@ -101,6 +111,10 @@ def check_sb3_hyper(algo: str, hyper: dict[str, Any]) -> None:
                 f"student key {key}={val!r} for {algo}: expected a "
                 f"{type(default).__name__} like {default!r}"
             )
+        if isinstance(val, float) and not math.isfinite(val):
+            raise UTSDError(f"student key {key}={val!r} for {algo} must be finite")
+        if key in UNIT_INTERVAL and isinstance(val, (int, float)) and not 0.0 <= val <= 1.0:
+            raise UTSDError(f"student key {key}={val!r} for {algo} must lie in [0, 1]")
 
 
 def check_sb3_spec(family: EnvFamily, spec: StudentSpec) -> None:

@@ -26,6 +26,7 @@ typo is rejected, by name, before anything is trained.
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 from collections.abc import Callable, Mapping
 from typing import Any
@@ -56,7 +57,12 @@ class StudentSpec:
             raise UTSDError(f"student algo={self.algo!r} must be a name such as ppo, dqn, a2c")
         if not self.net or any((not isinstance(h, int)) or h < 1 for h in self.net):
             raise UTSDError(f"student net={self.net!r}: hidden sizes must be positive integers")
-        if not (isinstance(self.lr, (int, float)) and self.lr > 0):
+        if not (
+            isinstance(self.lr, (int, float))
+            and not isinstance(self.lr, bool)
+            and math.isfinite(self.lr)
+            and self.lr > 0
+        ):
             raise UTSDError(f"student lr={self.lr!r} must be a positive number")
         for key in ("pretrain", "n_envs"):
             val = getattr(self, key)
