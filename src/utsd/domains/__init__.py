@@ -8,12 +8,16 @@ from typing import Any
 from utsd.domains.base import EnvFamily, RolloutResult, Theta
 from utsd.domains.bitflip import BitFlipEnv, BitFlipFamily, BitFlipVecEnv, bitflip_score
 from utsd.domains.defaults import FamilyDefaults
+from utsd.domains.lunar import LunarFamily
+from utsd.domains.maze import MazeFamily
 from utsd.errors import UTSDError
 from utsd.runtime.registry import Registry
 
 #: Families by name; ``package.module:Class`` also works wherever a domain is named.
 FAMILIES: Registry[EnvFamily] = Registry("domain", allow_import=True)
 FAMILIES.register("bitflip", BitFlipFamily)
+FAMILIES.register("lunar", LunarFamily)
+FAMILIES.register("minigrid", MazeFamily)
 
 #: The domain of commands that are given none (``utsd demo``, ``utsd run``).
 DEFAULT_DOMAIN = "bitflip"
@@ -40,6 +44,8 @@ __all__ = [
     "BitFlipEnv",
     "BitFlipFamily",
     "BitFlipVecEnv",
+    "LunarFamily",
+    "MazeFamily",
     "bitflip_score",
     "DEFAULT_DOMAIN",
     "FAMILIES",

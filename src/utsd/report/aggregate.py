@@ -91,6 +91,11 @@ def aggregate(runs: list[dict[str, Any]], horizon: int | None = None) -> dict[st
             "competent_fraction": float(
                 np.mean([r["terminated"] for v in seeds.values() for r in v])
             ),
+            # the mean length above counts a run that never became competent as H
+            "competent_runs": int(sum(r["terminated"] for v in seeds.values() for r in v)),
+            "sequence_length_competent_mean": _mean_or_none(
+                [r["sequence_length"] for v in seeds.values() for r in v if r["terminated"]]
+            ),
             "curve_mean": curves.mean(axis=0).tolist(),
             "curve_se": (curves.std(axis=0, ddof=1) / np.sqrt(n)).tolist()
             if n > 1
@@ -103,6 +108,10 @@ def aggregate(runs: list[dict[str, Any]], horizon: int | None = None) -> dict[st
             "typical_sequence": _typical_sequence([r for v in seeds.values() for r in v]),
         }
     return out
+
+
+def _mean_or_none(values: list[float]) -> float | None:
+    return float(np.mean(values)) if values else None
 
 
 def _student_key(summary: dict[str, Any]) -> str:

@@ -12,6 +12,7 @@ import yaml
 
 from utsd.report import figures
 from utsd.report.aggregate import aggregate, load_runs, rliable_intervals
+from utsd.report.paired import detected, paired_against, reference_teacher
 from utsd.runtime.config import load_yaml_mapping
 from utsd.runtime.rundir import write_json_atomic, write_text_atomic
 
@@ -92,6 +93,17 @@ def training_summary(root: str, window: int = TRAINING_WINDOW) -> dict[str, Any]
     return out
 
 
+def _fingerprint(stats: Any) -> str:
+    """What identifies the runs behind per-teacher statistics (not the report's format)."""
+    keys = ("seeds", "runs", "score_matrix", "sequence_length_mean", "students")
+    if not isinstance(stats, dict):
+        return ""
+    return json.dumps(
+        {t: {k: s.get(k) for k in keys} for t, s in stats.items() if isinstance(s, dict)},
+        sort_keys=True,
+    )
+
+
 def runs_machine(root: str, stats: dict[str, Any], n_runs: int) -> dict[str, Any]:
     """The machine the runs were made on: this one, unless ``root/results.json`` already
     describes exactly these runs (same count, same per-teacher statistics), in which case its
@@ -105,8 +117,7 @@ def runs_machine(root: str, stats: dict[str, Any], n_runs: int) -> dict[str, Any
         isinstance(previous, dict)
         and isinstance(previous.get("machine"), dict)
         and previous.get("runs") == n_runs
-        and json.dumps(previous.get("teachers"), sort_keys=True)
-        == json.dumps(json.loads(json.dumps(stats)), sort_keys=True)
+        and _fingerprint(previous.get("teachers")) == _fingerprint(json.loads(json.dumps(stats)))
     ):
         return previous["machine"]
     return machine_description()
@@ -146,6 +157,7 @@ def build_report(root: str, reps: int = 2000) -> dict[str, Any]:
             intervals, os.path.join(fig_dir, "aggregate.png"), domain
         ),
     }
+    reference = reference_teacher(list(stats))
     results = {
         "domain": domain,
         "horizon": horizon,
@@ -156,10 +168,41 @@ def build_report(root: str, reps: int = 2000) -> dict[str, Any]:
         "figures": {k: os.path.relpath(v, root) for k, v in paths.items()},
         "runs": len(runs),
         "training": training_summary(root),
+        "paired": {"reference": reference, "against": paired_against(runs, list(stats), reference)},
     }
     write_json_atomic(os.path.join(root, "results.json"), results)
     write_text_atomic(os.path.join(root, "report.md"), render_markdown(results))
     return results
+
+
+def _interval(iv: dict[str, float] | None, digits: int) -> str:
+    if iv is None:
+        return "—"
+    text = f"{iv['mean']:+.{digits}f} [{iv['low']:+.{digits}f}, {iv['high']:+.{digits}f}]"
+    return text if detected(iv) else text + ": no difference detected"
+
+
+def paired_lines(paired: dict[str, Any] | None) -> list[str]:
+    """The table of paired differences against the reference teacher."""
+    if not paired or not paired.get("against"):
+        return []
+    ref = paired["reference"]
+    lines = [
+        "",
+        f"Paired differences against {ref} (runs pair by seed and held-out student: per seed "
+        f"the mean over students of teacher − {ref}, then the mean over seeds with a 95% "
+        "Student-t interval; an interval that spans zero is no difference detected):",
+        "",
+        f"| teacher − {ref} | sequence length [95% CI] | final test score [95% CI] | seeds |",
+        "| --- | --- | --- | --- |",
+    ]
+    for name, d in paired["against"].items():
+        n = (d.get("sequence_length") or {}).get("n", 0)
+        lines.append(
+            f"| {name} | {_interval(d.get('sequence_length'), 2)} | "
+            f"{_interval(d.get('final_test_score'), 3)} | {n} |"
+        )
+    return lines
 
 
 def render_markdown(results: dict[str, Any]) -> str:
@@ -173,18 +216,23 @@ def render_markdown(results: dict[str, Any]) -> str:
         "is competent on every validation env (H if never).",
         "",
         "| teacher | seeds | sequence length | final normalized test score | competent runs "
-        "| IQM [95% CI] | optimality gap [95% CI] | paper's length |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| length of competent runs | IQM [95% CI] | optimality gap [95% CI] | paper's length |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for name, s in results["teachers"].items():
         iv = results["rliable"][name]
+        competent = s.get("sequence_length_competent_mean")
         lines.append(
             f"| {name} | {len(s['seeds'])} | {s['sequence_length_mean']:.2f} ± "
             f"{s['sequence_length_sd']:.2f} | {s['final_test_mean']:.3f} ± {s['final_test_sd']:.3f}"
-            f" | {100 * s['competent_fraction']:.0f}% | {iv['iqm']:.3f} [{iv['iqm_low']:.3f}, "
-            f"{iv['iqm_high']:.3f}] | {iv['optimality_gap']:.3f} [{iv['optimality_gap_low']:.3f}, "
-            f"{iv['optimality_gap_high']:.3f}] | {paper.get(name, '—')} |"
+            f" | {s.get('competent_runs', '?')}/{s['runs']} "
+            f"({100 * s['competent_fraction']:.0f}%) | "
+            f"{'—' if competent is None else f'{competent:.2f}'} | {iv['iqm']:.3f} "
+            f"[{iv['iqm_low']:.3f}, {iv['iqm_high']:.3f}] | {iv['optimality_gap']:.3f} "
+            f"[{iv['optimality_gap_low']:.3f}, {iv['optimality_gap_high']:.3f}] | "
+            f"{paper.get(name, '—')} |"
         )
+    lines += paired_lines(results.get("paired"))
     lines += ["", "Typical sequences (the run with the median length):", ""]
     for name, s in results["teachers"].items():
         lines.append(f"- {name}: {s['typical_sequence']}")

@@ -157,11 +157,11 @@ def prepare_run_dir(
             raise UTSDError(f"output directory {path} holds {what}")
         done = bool(manifest.get("complete"))
         if not overwrite and not (retry and not done):
-            state = "a finished" if done else "an unfinished"
+            state = "finished" if done else "not finished"
             hint = "pass --overwrite" if done else "pass --resume to continue it, or --overwrite"
             raise UTSDError(
-                f"output directory {path} holds {state} {manifest.get('kind', 'run')}"
-                f"; choose another --out or {hint}"
+                f"output directory {path} holds an earlier {manifest.get('kind', 'run')} run "
+                f"({state}); choose another --out or {hint}"
             )
         _clear_own_entries(path)
     try:
