@@ -129,7 +129,7 @@ def test_resume_before_the_first_checkpoint_starts_from_episode_zero(trained, tm
 
 def test_train_refuses_a_used_directory_and_untrainable_teachers(trained, tmp_path, population):
     out, config, _ = trained
-    with pytest.raises(UTSDError, match="earlier run"):
+    with pytest.raises(UTSDError, match="earlier training"):
         train_teacher(config, out, progress=False)
     with pytest.raises(UTSDError, match="does not learn"):
         train_teacher(

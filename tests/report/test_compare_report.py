@@ -64,7 +64,7 @@ def test_compare_writes_results_report_and_figures(tmp_path):
     assert json.loads((out / "results.json").read_text())["teachers"] == results["teachers"]
     # a finished comparison is not silently overwritten
     res = CliRunner().invoke(main, ["compare", *TINY, "--out", str(out)])
-    assert res.exit_code == 2 and "earlier compare run (finished)" in res.output
+    assert res.exit_code == 2 and "earlier comparison (finished)" in res.output
 
 
 def test_resume_after_kill_does_not_redo_finished_runs(tmp_path):

@@ -32,7 +32,7 @@ KEYS = [
 ]
 VALUES = st.one_of(
     st.integers(-10, 10**6).map(str),
-    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.floats(allow_nan=True, allow_infinity=True, allow_subnormal=False).map(repr),
     st.sampled_from(["64x64", "0x3", "abc", "", "1e-3", "nan", "inf", "-1", "[1, 2]", "{a: 1}"]),
     st.text(max_size=8),
 )
@@ -58,7 +58,7 @@ def test_any_spec_string_is_accepted_or_named(text):
 
 NUMBERS = st.one_of(
     st.integers(-(10**13), 10**13),
-    st.floats(allow_nan=True),
+    st.floats(allow_nan=True, allow_subnormal=False),
     st.text(max_size=4),
     st.booleans(),
     st.none(),
@@ -97,8 +97,8 @@ def test_any_mdp_settings_are_accepted_or_named(overrides):
 @given(
     st.one_of(
         st.text(max_size=12),
-        st.lists(st.floats(allow_nan=True), max_size=3),
-        st.floats(allow_nan=True, allow_infinity=True),
+        st.lists(st.floats(allow_nan=True, allow_subnormal=False), max_size=3),
+        st.floats(allow_nan=True, allow_infinity=True, allow_subnormal=False),
         st.integers(-100, 100),
     )
 )

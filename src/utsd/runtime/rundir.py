@@ -82,6 +82,8 @@ def read_json(path: str | os.PathLike) -> Any:
         raise UTSDError(f"{path} is corrupt (not valid JSON: {exc})") from None
 
 
+#: How the kinds of run directory are named in messages.
+KIND_LABELS = {"run": "run", "train": "training", "compare": "comparison", "transfer": "transfer"}
 #: The manifest utsd writes into every directory it creates: what it is and whether it finished.
 MANIFEST = ".utsd-run.json"
 #: Entries of a run directory that utsd writes (``--overwrite`` removes these and nothing else).
@@ -159,9 +161,10 @@ def prepare_run_dir(
         if not overwrite and not (retry and not done):
             state = "finished" if done else "not finished"
             hint = "pass --overwrite" if done else "pass --resume to continue it, or --overwrite"
+            what = KIND_LABELS.get(str(manifest.get("kind")), "run")
             raise UTSDError(
-                f"output directory {path} holds an earlier {manifest.get('kind', 'run')} run "
-                f"({state}); choose another --out or {hint}"
+                f"output directory {path} holds an earlier {what} ({state}); choose another "
+                f"--out or {hint}"
             )
         _clear_own_entries(path)
     try:

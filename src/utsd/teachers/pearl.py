@@ -6,9 +6,10 @@ the meta-RL problem (paper §"Context-based Student Embedding"). The teacher kee
 - a replay buffer of all its teacher transitions (s, a, r, s′) — the RL batches;
 - a recent-context buffer of its last ``context_episodes`` episodes — the context c.
 
-A context encoder maps every transition c_n to a Gaussian factor N(μ_n, σ_n²); their product is
-the posterior q_φ(z|c) (:func:`product_of_gaussians`), pulled towards N(0, I) by a KL term of
-weight ``kl_weight`` (the information bottleneck). SAC's actor and twin critics see [s ‖ z]. The
+It is composed of a SAC learner (``sac_heads.SAC``) and a context encoder (``context.py``). The
+encoder maps every transition c_n to a Gaussian factor N(μ_n, σ_n²); their product is the
+posterior q_φ(z|c) (:func:`product_of_gaussians`), pulled towards N(0, I) by a KL term of weight
+``kl_weight`` (the information bottleneck). SAC's actor and twin critics see [s ‖ z]. The
 critics' Bellman loss trains the encoder through z; the actor and the temperature see z
 detached, as in the reference.
 
@@ -27,25 +28,53 @@ the encoder in training is a random subset of 0..``context_batch`` transitions o
 context, so the policy is trained on the small contexts it meets early in an episode with a new
 student; transitions in the context include s′; discrete SAC with automatic entropy tuning
 instead of a fixed α.
+
+The episode records, the training protocol of ``utsd train-teacher`` and the checkpoints are
+the SAC teachers' shared plumbing (``sac_teacher.py``).
 """
 
 from __future__ import annotations
 
-import collections
 import dataclasses
 from typing import Any
 
 import numpy as np
 import torch
-from torch import nn
-from torch.nn import functional as F
 
+from utsd.domains.base import EnvFamily
 from utsd.errors import UTSDError
-from utsd.teachers.replay import ReplayBuffer
-from utsd.teachers.sac_heads import SACConfig, load_optimizer_arrays, mlp
-from utsd.teachers.single_task import SingleTaskTeacher, to_batch
+from utsd.teachers.base import LearningTeacher, TeachingContext, Transition
+from utsd.teachers.context import (
+    ContextEncoder,
+    StudentContexts,
+    context_dim,
+    context_rows,
+    context_subset,
+    kl_to_standard_normal,
+    posterior_sample,
+    product_of_gaussians,
+    reparameterized_sample,
+)
+from utsd.teachers.replay import ReplayBuffer, TaskBuffers
+from utsd.teachers.sac_heads import SAC, SACConfig
+from utsd.teachers.sac_teacher import (
+    FULL,
+    SACCheckpoints,
+    SACParts,
+    as_action,
+    check_can_learn,
+    check_size,
+    mean_logs,
+    read_meta,
+    sac_meta,
+    stack_rows,
+    student_key,
+    to_batch,
+    transition_row,
+)
 
-VAR_MIN = 1e-7
+__all__ = ["PEARLConfig", "PEARLTeacher", "kl_to_standard_normal", "product_of_gaussians"]
+
 EVAL_LATENTS = ("sample", "mean")
 
 
@@ -85,213 +114,182 @@ class PEARLConfig(SACConfig):
             )
 
 
-def product_of_gaussians(mu: torch.Tensor, var: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Posterior of independent Gaussian factors N(μ_n, σ_n²) over the context axis (−2):
-
-    σ² = 1 / Σ_n σ_n⁻², μ = σ² Σ_n μ_n / σ_n² (PEARL §4.1, q_φ(z|c) ∝ Π_n Ψ_φ(z|c_n)).
-    """
-    var = var.clamp_min(VAR_MIN)
-    post_var = 1.0 / (1.0 / var).sum(dim=-2)
-    post_mu = post_var * (mu / var).sum(dim=-2)
-    return post_mu, post_var
+#: Options that only change how a trained teacher acts: given when the teacher is made, they
+#: override the values saved in a checkpoint it then loads.
+ACTING_OPTIONS = ("eval_latent",)
 
 
-def posterior_sample(mu: np.ndarray, var: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """z ~ N(μ, σ²) (PEARL's posterior sampling, Rakelly et al. 2019, §4.2)."""
-    return (mu + np.sqrt(var) * rng.standard_normal(mu.shape)).astype(np.float32)
-
-
-def kl_to_standard_normal(mu: torch.Tensor, var: torch.Tensor) -> torch.Tensor:
-    """KL(N(μ, diag σ²) ‖ N(0, I)) = ½ Σ_d (σ_d² + μ_d² − 1 − log σ_d²), the information
-    bottleneck of PEARL eq. 3."""
-    return 0.5 * (var + mu.pow(2) - 1.0 - torch.log(var)).sum(-1)
-
-
-class ContextEncoder(nn.Module):
-    """Ψ_φ(z | c_n): one Gaussian factor per context transition c_n = (s, a, r, s′)."""
-
-    def __init__(self, context_dim: int, latent_dim: int, hidden: tuple[int, ...]):
-        super().__init__()
-        self.latent_dim = latent_dim
-        self.net = mlp(context_dim, hidden, 2 * latent_dim)
-
-    def posterior(self, context: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """(μ, σ²) of q_φ(z|c) for a context of shape (N, context_dim); N = 0 gives the prior."""
-        if context.shape[0] == 0:
-            return torch.zeros(self.latent_dim), torch.ones(self.latent_dim)
-        mu, raw = self.net(context).chunk(2, dim=-1)
-        return product_of_gaussians(mu, F.softplus(raw))
-
-
-def context_rows(record: dict[str, np.ndarray]) -> np.ndarray:
-    """Context transitions c_n = [s ‖ a ‖ r ‖ s′] of an episode record."""
-    return np.concatenate(
-        [record["obs"], record["act"], record["rew"][:, None], record["next_obs"]], axis=1
-    ).astype(np.float32)
-
-
-class PEARLTeacher(SingleTaskTeacher):
+class PEARLTeacher(SACCheckpoints, LearningTeacher):
     """The meta-teacher: SAC conditioned on a latent student embedding z ~ q_φ(z|c)."""
 
     name = "meta"
     kind = "meta"
-    config_cls = PEARLConfig
-    acting_options = ("eval_latent",)
+    trainable = True
+    policy_checkpoints = True
 
-    def __init__(self, family, **options: Any):
-        super().__init__(family, **options)
+    def __init__(self, family: EnvFamily, **options: Any):
+        self.family = family
+        self.cfg = PEARLConfig(**options)
+        self._acting = {k: getattr(self.cfg, k) for k in ACTING_OPTIONS if k in options}
+        self.space = family.teacher_action_space
+        self.training = False
+        self.obs_dim: int | None = None
+        self.sac: SAC | None = None
+        self.encoder: ContextEncoder | None = None
+        #: Per student: its replay buffer and its recent context (made by :meth:`build`).
         self.buffers: dict[str, ReplayBuffer] = {}
-        self.contexts: dict[str, collections.deque] = {}
+        self.contexts: dict = {}
+        self.episodes_learned = 0
+        self.updates = 0
+        self._actor_only = False
+        #: Loaded from a policy-only checkpoint: it acts (and adapts its context) but has no
+        #: critics, optimizers or replay to learn with.
+        self.policy_only = False
+        self._rows: list[tuple] = []
+        self._task = ""
+        self._rng = np.random.default_rng(self.cfg.seed)
 
-    # ----------------------------------------------------------------- building
-    def _cond_dim(self) -> int:
-        return self.cfg.latent_dim
+    def _build(self, obs_dim: int) -> None:
+        self.obs_dim = int(obs_dim)
+        with torch.random.fork_rng():
+            torch.manual_seed(self.cfg.seed)
+            self.sac = SAC(self.obs_dim, self.cfg.latent_dim, self.space, self.cfg)
+            width = context_dim(self.obs_dim, self.sac.head.act_dim)
+            self.encoder = ContextEncoder(width, self.cfg.latent_dim, self.cfg.encoder_hidden)
+            self.enc_opt = torch.optim.Adam(self.encoder.parameters(), lr=self.cfg.lr)
+        self.buffers = TaskBuffers(self.obs_dim, self.sac.head.act_dim, self.cfg.buffer_size)
+        self.contexts = StudentContexts(self.cfg.context_episodes, width)
 
-    def _build_extra(self) -> None:
-        ctx_dim = 2 * self.obs_dim + self.sac.head.act_dim + 1
-        self.encoder = ContextEncoder(ctx_dim, self.cfg.latent_dim, self.cfg.encoder_hidden)
-        self.enc_opt = torch.optim.Adam(self.encoder.parameters(), lr=self.cfg.lr)
-        self.buffers, self.contexts = {}, {}
+    def build(self, obs_dim: int) -> None:
+        """Create the networks for a validation set of ``obs_dim`` environments (once)."""
+        if self.sac is None:
+            self._build(obs_dim)
+        else:
+            check_size(self.name, self.obs_dim, obs_dim)
 
     # ----------------------------------------------------------------- acting
-    def current_context(self) -> np.ndarray:
-        """The student's recent context plus this episode's transitions so far."""
-        parts = list(self.contexts.get(self._task, ()))
-        if self._rows:
-            parts.append(context_rows(self.episode_record()))
-        if not parts:
-            return np.zeros((0, 2 * self.obs_dim + self.sac.head.act_dim + 1), np.float32)
-        return np.concatenate(parts, axis=0)
-
-    def posterior(self) -> tuple[np.ndarray, np.ndarray]:
-        """(μ, σ²) of q_φ(z|c) for the current student, re-inferred from the current context."""
-        with torch.no_grad():
-            mu, var = self.encoder.posterior(torch.as_tensor(self.current_context()))
-        return mu.numpy(), var.numpy()
-
-    def begin(self, ctx) -> None:
+    def begin(self, ctx: TeachingContext) -> None:
         super().begin(ctx)
+        self.build(len(ctx.validation_set))
+        self._task = student_key(ctx)
+        self._rows = []
         self._eval_rng = ctx.rng
 
+    def posterior(self) -> tuple[np.ndarray, np.ndarray]:
+        """(μ, σ²) of q_φ(z|c) for the current student, re-inferred from its recent context
+        plus this episode's transitions so far."""
+        current = [context_rows(self.episode_record())] if self._rows else []
+        with torch.no_grad():
+            context = torch.as_tensor(self.contexts.rows(self._task, current))
+            mu, var = self.encoder.posterior(context)
+        return mu.numpy(), var.numpy()
+
     def _latent(self) -> np.ndarray:
+        """z for the next action: sampled from the posterior (with the teacher's generator in
+        training, the run's otherwise), or its mean with ``eval_latent="mean"``."""
         mu, var = self.posterior()
         if self.training:
-            rng = self._rng
-        elif self.cfg.eval_latent == "mean":
+            return posterior_sample(mu, var, self._rng)
+        if self.cfg.eval_latent == "mean":
             return mu
-        else:
-            rng = self._eval_rng
-        return posterior_sample(mu, var, rng)
+        return posterior_sample(mu, var, self._eval_rng)
+
+    def act(self, obs: np.ndarray, info: dict[str, Any]) -> Any:
+        return as_action(self.sac.act(obs, self._latent(), deterministic=not self.training)[0])
+
+    def observe(self, transition: Transition) -> None:
+        feat = self.sac.features(np.asarray(transition.action))[0]
+        self._rows.append(transition_row(transition, feat))
+
+    def episode_record(self) -> dict[str, Any]:
+        """The last episode's transitions, as plain arrays (picklable, for worker processes)."""
+        return {"task": self._task, **stack_rows(self._rows, self.sac.head.act_dim, self.obs_dim)}
+
+    def end(self) -> dict[str, float]:
+        """Keep the episode as the student's context (also when not training); learn from it."""
+        if self._actor_only:
+            return {}
+        record = self.episode_record()
+        self.contexts.remember(record)
+        if not self.training:
+            return {}
+        return self.learn_from([record], remember=False)
 
     # ----------------------------------------------------------------- learning
-    def _remember(self, record: dict[str, Any]) -> None:
-        if len(record["rew"]) == 0:
-            return
-        dq = self.contexts.setdefault(
-            record["task"], collections.deque(maxlen=self.cfg.context_episodes)
-        )
-        dq.append(context_rows(record))
-
-    def _store(self, record: dict[str, Any]) -> None:
-        if len(record["rew"]) == 0:
-            return
-        buf = self.buffers.get(record["task"])
-        if buf is None:
-            buf = self.buffers[record["task"]] = ReplayBuffer(
-                self.obs_dim, self.sac.head.act_dim, self.cfg.buffer_size
-            )
-        buf.add(record["obs"], record["act"], record["rew"], record["next_obs"], record["done"])
-
-    def _sample_context(self, task: str) -> torch.Tensor:
-        rows = (
-            np.concatenate(list(self.contexts[task]), axis=0)
-            if self.contexts.get(task)
-            else np.zeros((0, 2 * self.obs_dim + self.sac.head.act_dim + 1), np.float32)
-        )
-        k = int(self._rng.integers(0, min(len(rows), self.cfg.context_batch) + 1))
-        return torch.as_tensor(rows[self._rng.choice(len(rows), size=k, replace=False)])
+    def learn_from(self, records: list[dict[str, Any]], remember: bool = True) -> dict[str, float]:
+        """Store episodes collected anywhere (this process or workers) as context and replay
+        of their students and take ``updates_per_episode`` gradient steps per episode."""
+        check_can_learn(self.name, self.sac is not None, self.policy_only)
+        for rec in records:
+            if remember:
+                self.contexts.remember(rec)
+            self.buffers.add(rec)
+        self.episodes_learned += len(records)
+        logs = []
+        for _ in range(self.cfg.updates_per_episode * len(records)):
+            logs.append(self._update())
+            self.updates += 1
+        return mean_logs(logs, self.updates)
 
     def _update(self) -> dict[str, float]:
+        """One PEARL step: a meta-batch of students, a posterior sample z from a random subset
+        of each one's context, the critic loss + KL through the encoder, actor and temperature
+        steps with z detached."""
         tasks = sorted(self.buffers)
         chosen = [tasks[i] for i in self._rng.integers(0, len(tasks), size=self.cfg.meta_batch)]
         per_task = max(1, self.cfg.batch_size // self.cfg.meta_batch)
         zs, kls, rows = [], [], []
         for task in chosen:
-            mu, var = self.encoder.posterior(self._sample_context(task))
-            zs.append((mu + var.sqrt() * torch.randn_like(mu)).expand(per_task, -1))
+            context = context_subset(self.contexts.rows(task), self.cfg.context_batch, self._rng)
+            mu, var = self.encoder.posterior(context)
+            zs.append(reparameterized_sample(mu, var).expand(per_task, -1))
             kls.append(kl_to_standard_normal(mu, var))
             rows.append(self.buffers[task].sample(per_task, self._rng))
         batch = to_batch({k: np.concatenate([r[k] for r in rows]) for k in rows[0]})
         z = torch.cat(zs)
         kl = torch.stack(kls).sum()  # summed over the meta-batch, as in the reference
         critic = self.sac.critic_loss(batch, z)
-        self.sac.q_opt.zero_grad()
-        self.enc_opt.zero_grad()
-        (critic + self.cfg.kl_weight * kl).backward()
-        self.sac.q_opt.step()
-        self.enc_opt.step()
+        self.sac.critic_step(critic + self.cfg.kl_weight * kl, self.enc_opt)
         logs = self.sac.policy_step(batch["obs"], z)
         self.sac.update_targets()
         return {"critic_loss": critic.item(), "kl": kl.item() / len(chosen), **logs}
 
     # ----------------------------------------------------------------- persistence
-    def _modules(self) -> dict[str, nn.Module]:
-        return {**self.sac.modules(), "encoder": self.encoder}
-
-    def _optimizers(self) -> dict[str, torch.optim.Optimizer]:
-        return {**self.sac.optimizers(), "enc_opt": self.enc_opt}
-
-    def _task_order(self) -> list[str]:
+    def _tasks(self) -> list[str]:
         return sorted(set(self.buffers) | set(self.contexts))
 
-    def _acting_modules(self) -> dict[str, nn.Module]:
-        return {**super()._acting_modules(), "encoder": self.encoder}
-
-    def _context_arrays(self) -> dict[str, np.ndarray]:
-        arrays: dict[str, np.ndarray] = {}
-        for i, task in enumerate(self._task_order()):
-            if self.contexts.get(task):
-                arrays[f"context.{i}"] = np.concatenate(list(self.contexts[task]), axis=0)
-        return arrays
-
-    def _buffer_arrays(self) -> dict[str, np.ndarray]:
-        arrays: dict[str, np.ndarray] = {}
-        for i, task in enumerate(self._task_order()):
-            if task in self.buffers:
-                arrays.update(self.buffers[task].to_arrays(f"replay.{i}"))
-        return arrays
+    def _parts(self) -> SACParts:
+        tasks = self._tasks()
+        return SACParts(
+            modules={**self.sac.modules(), "encoder": self.encoder},
+            acting={"head.actor": self.sac.head.actor, "encoder": self.encoder},
+            optimizers={**self.sac.optimizers(), "enc_opt": self.enc_opt},
+            log_alpha=self.sac.log_alpha,
+            replay=lambda: self.buffers.to_arrays(tasks),
+            context=self.contexts.to_arrays(tasks),
+        )
 
     def _meta(self) -> dict[str, Any]:
-        tasks = self._task_order()
+        tasks = self._tasks()
         return {
-            **super()._meta(),
+            **sac_meta(self),
             "tasks": tasks,
-            "context_lengths": [[len(e) for e in self.contexts.get(t, ())] for t in tasks],
+            "context_lengths": self.contexts.lengths(tasks),
             "buffered": [t in self.buffers for t in tasks],
         }
 
-    def _restore_extra(
-        self, arrays: dict[str, np.ndarray], meta: dict[str, Any], full: bool
-    ) -> None:
-        if full:
-            load_optimizer_arrays(self.enc_opt, arrays, "enc_opt")
+    def _restore(self, arrays: dict[str, np.ndarray], meta: dict[str, Any], mode: str) -> None:
+        self.cfg, obs_dim = read_meta(meta, self.family, PEARLConfig, self._acting)
+        self._rng = np.random.default_rng([self.cfg.seed, int(meta.get("updates", 0))])
+        self._build(obs_dim)
+        self._parts().load(arrays, mode)
         try:
             tasks, lengths = list(meta["tasks"]), list(meta["context_lengths"])
             buffered = list(meta["buffered"])
         except KeyError as exc:
             raise UTSDError(f"meta-teacher checkpoint lacks {exc}") from None
-        for i, (task, lens) in enumerate(zip(tasks, lengths)):
-            if lens:
-                rows = arrays.get(f"context.{i}")
-                if rows is None or len(rows) != sum(lens):
-                    raise UTSDError(
-                        f"meta-teacher checkpoint: context of {task!r} is missing "
-                        "or does not match its metadata"
-                    )
-                dq = self.contexts[task] = collections.deque(maxlen=self.cfg.context_episodes)
-                for part in np.split(rows, np.cumsum(lens)[:-1]):
-                    dq.append(part)
-            if full and buffered[i]:
-                self.buffers[task] = ReplayBuffer.from_arrays(
-                    arrays, f"replay.{i}", self.cfg.buffer_size
-                )
+        self.contexts.restore(arrays, tasks, lengths)
+        if mode == FULL:
+            self.buffers.restore(arrays, tasks, buffered)
+        self.episodes_learned = int(meta.get("episodes_learned", 0))
+        self.updates = int(meta.get("updates", 0))

@@ -69,3 +69,34 @@ class ReplayBuffer:
         keep = slice(max(0, len(rows["rew"]) - capacity), None)
         buf.add(*(rows[f][keep] for f in FIELDS))
         return buf
+
+
+class TaskBuffers(dict):
+    """Task → its own :class:`ReplayBuffer` (PEARL's per-student replay), made on first use."""
+
+    def __init__(self, obs_dim: int, act_dim: int, capacity: int):
+        super().__init__()
+        self.obs_dim, self.act_dim, self.capacity = int(obs_dim), int(act_dim), int(capacity)
+
+    def add(self, record: dict) -> None:
+        """Append an episode record to its student's buffer (an empty one is skipped)."""
+        if len(record["rew"]) == 0:
+            return
+        buf = self.get(record["task"])
+        if buf is None:
+            buf = self[record["task"]] = ReplayBuffer(self.obs_dim, self.act_dim, self.capacity)
+        buf.add(*(record[f] for f in FIELDS))
+
+    def to_arrays(self, tasks: list[str]) -> dict[str, np.ndarray]:
+        """``replay.{i}.*``: the buffer of ``tasks[i]``, for students with one."""
+        arrays: dict[str, np.ndarray] = {}
+        for i, task in enumerate(tasks):
+            if task in self:
+                arrays.update(self[task].to_arrays(f"replay.{i}"))
+        return arrays
+
+    def restore(self, arrays: dict[str, np.ndarray], tasks: list[str], buffered: list) -> None:
+        """Inverse of :meth:`to_arrays`; ``buffered[i]`` says whether ``tasks[i]`` has one."""
+        for i, task in enumerate(tasks):
+            if buffered[i]:
+                self[task] = ReplayBuffer.from_arrays(arrays, f"replay.{i}", self.capacity)

@@ -8,9 +8,11 @@ the single-task teacher). The action space picks the head:
   π(·|x) over all actions, each critic outputs Q(x, ·), and expectations over actions are exact;
 - ``Box`` → :class:`GaussianHead`, a tanh-squashed Gaussian actor with critics Q(x, a).
 
-The critic loss is returned, not stepped, so PEARL can add its KL term and back-propagate the
-Bellman error into the context encoder through z (Rakelly et al. 2019, §4.2); the policy step
-always sees z detached.
+:meth:`SAC.update` is one whole update (critics, actor and temperature, targets), the
+single-task teacher's. For PEARL the critic loss is returned, not stepped
+(:meth:`SAC.critic_loss`, :meth:`SAC.critic_step`), so it can add its KL term and
+back-propagate the Bellman error into the context encoder through z (Rakelly et al. 2019,
+§4.2); the policy step always sees z detached.
 """
 
 from __future__ import annotations
@@ -238,6 +240,24 @@ class SAC:
         q1, q2 = self.head.q(obs, batch["act"])
         return F.mse_loss(q1, y) + F.mse_loss(q2, y)
 
+    def critic_step(self, loss: torch.Tensor, *also: torch.optim.Optimizer) -> None:
+        """One gradient step of the critics on ``loss``, and of the optimizers ``also`` (PEARL's
+        encoder, which its KL term and the Bellman error through z train)."""
+        optimizers = (self.q_opt, *also)
+        for opt in optimizers:
+            opt.zero_grad()
+        loss.backward()
+        for opt in optimizers:
+            opt.step()
+
+    def update(self, batch: dict[str, torch.Tensor], z: torch.Tensor | None) -> dict[str, float]:
+        """One SAC update on ``batch``: critics, actor and temperature, target networks."""
+        critic = self.critic_loss(batch, z)
+        self.critic_step(critic)
+        logs = self.policy_step(batch["obs"], z)
+        self.update_targets()
+        return {"critic_loss": critic.item(), **logs}
+
     def policy_step(self, obs: torch.Tensor, z: torch.Tensor | None) -> dict[str, float]:
         """One actor step and one temperature step; z is detached (the encoder learns from the
         critic only)."""
@@ -265,46 +285,3 @@ class SAC:
 
     def optimizers(self) -> dict[str, torch.optim.Optimizer]:
         return {"q_opt": self.q_opt, "pi_opt": self.pi_opt, "alpha_opt": self.alpha_opt}
-
-
-def module_arrays(module: nn.Module, prefix: str) -> dict[str, np.ndarray]:
-    """A module's parameters and buffers as named numpy arrays."""
-    return {
-        f"{prefix}.{k}": v.detach().cpu().numpy().copy() for k, v in module.state_dict().items()
-    }
-
-
-def load_module_arrays(module: nn.Module, arrays: dict[str, np.ndarray], prefix: str) -> None:
-    """Inverse of :func:`module_arrays`; a missing or mis-shaped tensor raises UTSDError."""
-    state = {}
-    for key, ref in module.state_dict().items():
-        name = f"{prefix}.{key}"
-        if name not in arrays or tuple(arrays[name].shape) != tuple(ref.shape):
-            raise UTSDError(
-                f"checkpoint tensor {name} is missing or has the wrong shape "
-                "(a checkpoint of a different network)"
-            )
-        state[key] = torch.as_tensor(arrays[name])
-    module.load_state_dict(state)
-
-
-def optimizer_arrays(opt: torch.optim.Optimizer, prefix: str) -> dict[str, np.ndarray]:
-    """Adam's per-parameter moments and step counts as named arrays (hyper-parameters come from
-    the config, so they are not stored)."""
-    out = {}
-    for idx, state in opt.state_dict()["state"].items():
-        for key, val in state.items():
-            out[f"{prefix}.{idx}.{key}"] = torch.as_tensor(val).detach().cpu().numpy().copy()
-    return out
-
-
-def load_optimizer_arrays(
-    opt: torch.optim.Optimizer, arrays: dict[str, np.ndarray], prefix: str
-) -> None:
-    state: dict[int, dict[str, torch.Tensor]] = {}
-    for name, val in arrays.items():
-        if name.startswith(prefix + "."):
-            idx, key = name[len(prefix) + 1 :].split(".", 1)
-            state.setdefault(int(idx), {})[key] = torch.as_tensor(val)
-    current = opt.state_dict()
-    opt.load_state_dict({"state": state, "param_groups": current["param_groups"]})

@@ -13,8 +13,10 @@ arrays of each kind of saved state:
 - ``FULL`` (``save``): everything, with optimizer moments, log α and the replay buffers, so
   training resumes from it.
 
-Checkpoints are safetensors tensors + JSON metadata (:mod:`utsd.runtime.checkpoint`), never
-pickle.
+:class:`SACCheckpoints` turns that description (``_parts()``), the teacher's metadata
+(``_meta()``) and its ``_restore(arrays, meta, mode)`` into the protocol's ``policy_state`` /
+``load_policy_state`` and ``save`` / ``load``. Checkpoints are safetensors tensors + JSON
+metadata (:mod:`utsd.runtime.checkpoint`), never pickle.
 """
 
 from __future__ import annotations

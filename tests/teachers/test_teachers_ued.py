@@ -13,7 +13,7 @@ from utsd.students import make_student, parse_spec
 from utsd.teacher_mdp import TeacherMDPConfig
 from utsd.teachers import TEACHERS, TeachingContext, Transition, make_teacher
 from utsd.teachers.accel import edit_level
-from utsd.teachers.adversary import AdversaryPolicy, AdversaryTeacher, action_spec
+from utsd.teachers.adversary import AdversaryTeacher
 from utsd.teachers.level_sampler import (
     LevelBuffer,
     LevelBufferConfig,
@@ -31,6 +31,7 @@ from utsd.teachers.regret import (
     positive_value_loss,
     trajectories_from_steps,
 )
+from utsd.teachers.reinforce import AdversaryPolicy, action_spec
 
 TINY = "ppo:n_envs=2,n_steps=32,batch_size=32,n_epochs=1"
 TINY_MDP = TeacherMDPConfig(budget=256, horizon=3, eval_episodes=10)
@@ -344,6 +345,7 @@ def test_utsd_run_with_a_ued_teacher_reports_its_costs(tmp_path, name):
             "--eval-episodes",
             "5",
             "--no-progress",
+            "--untrained",
             "--student",
             TINY,
         ],
