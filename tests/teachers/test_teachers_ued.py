@@ -209,7 +209,18 @@ def _run(bitflip, name, seed=0, teacher=None, **options):
 
 
 @pytest.mark.parametrize("name", ["plr", "accel"])
-def test_level_replay_teachers_run_a_sequence_and_count_evaluations(bitflip, name):
+def test_level_replay_teachers_run_a_sequence_and_count_evaluations(bitflip, name, monkeypatch):
+    from utsd.teachers.level_sampler import LevelBuffer
+
+    replayed = []
+    sample_replay = LevelBuffer.sample_replay
+
+    def recording(self, rng):
+        idx = sample_replay(self, rng)
+        replayed.append(bitflip.theta_to_json(self.thetas[idx]))
+        return idx
+
+    monkeypatch.setattr(LevelBuffer, "sample_replay", recording)
     _, summary = _run(bitflip, name)
     lr = summary["level_replay"]
     assert summary["sequence_length"] == 3
@@ -217,8 +228,8 @@ def test_level_replay_teachers_run_a_sequence_and_count_evaluations(bitflip, nam
     assert lr["replays"] == 3 and lr["new_levels"] >= 2  # min fill 0.5 of capacity 4
     assert summary["evaluation_only_rollouts"] == lr["new_levels"] + lr["edits"] + lr["replays"]
     assert summary["evaluation_only_env_steps"] > 0
-    buffered = {row["theta"] for row in lr["buffer"]}
-    assert set(summary["sequence"]) <= buffered | set(range(1, 13))
+    # PLR⊥: the student trains only on replayed levels, every one scored before it was trained on
+    assert summary["sequence"] == replayed
     assert (lr["edits"] == 3) == (name == "accel")
 
 

@@ -87,6 +87,7 @@ def main() -> None:
 
 from utsd.cli import compare as _compare  # noqa: E402
 from utsd.cli import demo as _demo  # noqa: E402
+from utsd.cli import design as _design  # noqa: E402
 from utsd.cli import run as _run  # noqa: E402
 from utsd.cli import train_teacher as _train_teacher  # noqa: E402
 from utsd.cli import transfer as _transfer  # noqa: E402
@@ -100,5 +101,6 @@ main.add_command(_compare.compare)
 main.add_command(_compare.report)
 main.add_command(_validation_set.validation_set)
 main.add_command(_demo.demo)
+main.add_command(_design.design)
 
 __all__ = ["main"]

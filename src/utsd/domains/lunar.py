@@ -25,14 +25,14 @@ the lander came to rest (Box2D put it to sleep) without its body touching the gr
 the screen, with its centre between the flags (|x| ≤ 0.2). Coming to rest elsewhere is
 ``landed`` (in the rollout's extras), not a success.
 
-**Normalized score** of an episode with return R: s = clip((R − R₀) / (R* − R₀), 0, 1) with
-R* = 200 (gymnasium's "solved" return) and R₀ = −200, about the mean return of a uniformly
-random policy on the stock env (our measurement: −179 discrete over 217 episodes, −206
-continuous over 89), and s = 0 for an episode that crashed (a crash is a failure however good
-its approach). The score of θ is the mean over episodes. It rewards getting close before a student ever lands
-(hovering near the pad scores ~0.4–0.7) and only landings reach ~1; raw returns would be
-useless as a mean, since spinning landers with strong side engines reach returns near −3700,
-and random returns vary from −100 to −850 across the test range, hence one fixed R₀.
+**Normalized score** of an episode with return R: s = clip((R − R₀) / (R* − R₀), 0, 1) with R* =
+200 (gymnasium's "solved" return) and R₀ = −200, about the mean return of a uniformly random
+policy on the stock env (our measurement: −179 discrete over 217 episodes, −206 continuous over
+89), and s = 0 for an episode that crashed (a crash is a failure however good its approach). The
+score of θ is the mean over episodes. It rewards getting close before a student ever lands
+(hovering near the pad scores ~0.4–0.7) and only landings reach ~1; raw returns would be useless
+as a mean, since spinning landers with strong side engines reach returns near −3700, and random
+returns vary from −100 to −850 across the test range, hence one fixed R₀.
 
 **Evaluation**: 20 greedy episodes per validation and test θ (``configs/lunar/family.yaml``),
 episodes up to 1000 steps: a measurement of 6 validation + 20 test θ is 520 episodes, up to

@@ -1,0 +1,153 @@
+"""``utsd design``: ask/tell from the command line, one step per call, state in a directory."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+
+from utsd.cli.common import teacher_options_from
+from utsd.errors import UTSDError
+
+
+def parse_scores(text: str) -> list[float]:
+    """``0.1,0.7,...`` as floats; a value that is not a number is a one-line UTSDError."""
+    values = []
+    for i, raw in enumerate(text.replace(";", ",").split(","), start=1):
+        try:
+            values.append(float(raw.strip()))
+        except ValueError:
+            raise UTSDError(f"--scores: value {i} ({raw.strip()!r}) is not a number") from None
+    return values
+
+
+def _show(theta) -> str:
+    return json.dumps(theta)
+
+
+def _report(session, session_dir: str) -> None:
+    horizon = session.config.horizon
+    again = f"utsd design --session {session_dir} --scores S1,...,S{len(session.validation_set)}"
+    if session.initial_scores is None:
+        click.echo(f"session {session_dir}: teacher {session.teacher_name}, not started")
+        click.echo("measure the student before any training on the validation θ (in order):")
+        click.echo("  " + " ".join(_show(t) for t in session.validation_set))
+        click.echo(f"then run: {again}")
+        return
+    if session.done:
+        why = (
+            f"the student is competent (every score ≥ {1 - session.config.epsilon:g})"
+            if session.terminated
+            else f"the horizon H = {horizon} is reached"
+        )
+        click.echo(f"done after {session.t} environment(s): {why}")
+        click.echo("sequence: " + " ".join(_show(t) for t in session.sequence))
+        return
+    theta = session.ask()
+    click.echo(f"step {session.t + 1}/{horizon}: train the student on θ = {_show(theta)}")
+    click.echo("then measure it on the validation θ (in order):")
+    click.echo("  " + " ".join(_show(t) for t in session.validation_set))
+    click.echo(f"and run: {again}")
+
+
+@click.command("design")
+@click.option(
+    "--session",
+    "session_dir",
+    required=True,
+    type=click.Path(file_okay=False),
+    help="Session directory (session.json and the teacher's checkpoint); created by the first "
+    "call, continued by the next ones.",
+)
+@click.option(
+    "--teacher-checkpoint",
+    type=click.Path(),
+    help="Starting a session: a trained teacher (utsd train-teacher --out DIR or a checkpoint); "
+    "its kind comes from its meta.json. [default: none; give it or --teacher]",
+)
+@click.option(
+    "--teacher",
+    help="Starting a session without a checkpoint: a teacher that learns nothing (human, "
+    "fixed, dr). [default: human, when no --teacher-checkpoint is given]",
+)
+@click.option(
+    "--teacher-option",
+    "teacher_option_items",
+    multiple=True,
+    metavar="KEY=VALUE",
+    help="Teacher option of a new session, KEY=VALUE (repeatable; VALUE as YAML), e.g. "
+    "eval_latent=mean or sequence=[1,3,5]. [default: none]",
+)
+@click.option(
+    "--domain",
+    help="Environment family of a new session: a domain name or package.module:Class. "
+    "[default: the checkpoint's family, else bitflip]",
+)
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the session.")
+@click.option(
+    "--validation",
+    default="default",
+    show_default=True,
+    help="Validation set of a new session: default, uniform, all, qd, or a "
+    "validation_set.json path.",
+)
+@click.option(
+    "--horizon",
+    type=int,
+    help="Maximum sequence length H of a new session. [default: the domain's]",
+)
+@click.option(
+    "--epsilon",
+    type=float,
+    help="Competence threshold of a new session: every score ≥ 1−ε. [default: the domain's]",
+)
+@click.option(
+    "--scores",
+    help="The student's normalized scores in [0, 1] on the validation θ, in order, e.g. "
+    "0.1,0.7,1: the initial ones first, then after each θ. [default: none, just print the "
+    "next step]",
+)
+def design(
+    session_dir: str,
+    teacher_checkpoint: str | None,
+    teacher: str | None,
+    teacher_option_items: tuple[str, ...],
+    domain: str | None,
+    seed: int,
+    validation: str,
+    horizon: int | None,
+    epsilon: float | None,
+    scores: str | None,
+) -> None:
+    """Design a training sequence for a student trained outside utsd, one step per call.
+
+    The first call starts a session in --session (with --teacher-checkpoint or --teacher) and
+    prints the validation θ to measure the untrained student on; each call with --scores
+    records a measurement and prints the next θ to train on, until the session is done.
+    """
+    from utsd.experiments.design import SESSION_FILE, load_session, load_teacher
+
+    path = Path(session_dir)
+    if (path / SESSION_FILE).is_file():
+        session = load_session(path, domain=domain)
+        if teacher_checkpoint is not None or teacher is not None:
+            given = teacher or "a checkpoint"
+            if teacher is not None and teacher != session.teacher_name:
+                raise UTSDError(
+                    f"session {session_dir} is taught by {session.teacher_name!r}, not {given!r}; "
+                    "drop --teacher to continue it, or give a new --session"
+                )
+    else:
+        if teacher_checkpoint is not None and teacher is not None:
+            raise UTSDError("give --teacher-checkpoint or --teacher, not both")
+        source = teacher_checkpoint if teacher_checkpoint is not None else (teacher or "human")
+        owner = load_teacher(source, domain=domain, **teacher_options_from(teacher_option_items))
+        mdp = {k: v for k, v in (("horizon", horizon), ("epsilon", epsilon)) if v is not None}
+        session = owner.start(seed=seed, validation_set=validation, mdp=mdp)
+    if scores is not None:
+        session.tell(parse_scores(scores))
+    if session.initial_scores is not None and not session.done:
+        session.ask()  # saved as the pending θ, so the next call replays it
+    session.save(path)
+    _report(session, session_dir)
