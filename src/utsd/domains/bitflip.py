@@ -31,10 +31,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-from stable_baselines3.common.vec_env import VecEnv
 
 from utsd.domains.base import EnvFamily, PolicyFn, RolloutResult, Theta
 from utsd.domains.population_vec import PopulationStep, PopulationVecEnv
+from utsd.domains.vector import CoreVecEnv
 from utsd.errors import UTSDError
 
 REST_BITS = ("random", "zeros")
@@ -212,13 +212,13 @@ class BitFlipEnv(gym.Env):
         return f"current {''.join(map(str, c))}\ntarget  {''.join(map(str, g))}"
 
 
-class BitFlipVecEnv(VecEnv):
+class BitFlipVecEnv(CoreVecEnv):
     """A natively batched SB3 ``VecEnv`` of Bit-Flipping envs with per-env m and auto-reset."""
 
     def __init__(self, family: BitFlipFamily, thetas: Sequence[Theta], seed: int | None = None):
         self.family = family
         m = np.array([int(family.validate(t, bounds="any")[0]) for t in thetas], dtype=np.int64)
-        self.core = BitFlipCore(
+        core = BitFlipCore(
             family.n_bits,
             m,
             family.max_steps,
@@ -226,10 +226,7 @@ class BitFlipVecEnv(VecEnv):
             family.xor_features,
             family.rest_bits,
         )
-        self.render_mode = None
-        super().__init__(len(m), family.observation_space, family.action_space)
-        self._actions: np.ndarray | None = None
-        self._returns = np.zeros(len(m))
+        super().__init__(core, len(m), family.observation_space, family.action_space)
 
     def set_thetas(self, thetas: Sequence[Theta]) -> np.ndarray:
         """Give every env a new m (one θ per env) and start new episodes."""
@@ -239,53 +236,9 @@ class BitFlipVecEnv(VecEnv):
         self.core.m[:] = m
         return self.reset()
 
-    def reset(self) -> np.ndarray:
-        self.core.reset_idx(np.arange(self.num_envs))
-        self._returns[:] = 0.0
-        return self.core.obs()
-
     def seed(self, seed: int | None = None) -> list[int | None]:
         self.core.rng = np.random.default_rng(seed)
         return [seed] * self.num_envs
-
-    def step_async(self, actions: np.ndarray) -> None:
-        self._actions = actions
-
-    def step_wait(self):
-        core = self.core
-        reward, term, trunc = core.step(self._actions)
-        self._returns += reward
-        done = term | trunc
-        obs = core.obs()
-        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
-        idx = np.flatnonzero(done)
-        if idx.size:
-            for i in idx:
-                infos[i] = {
-                    "terminal_observation": obs[i].copy(),
-                    "TimeLimit.truncated": bool(trunc[i]),
-                    "is_success": bool(term[i]),
-                    "episode": {"r": float(self._returns[i]), "l": int(core.t[i])},
-                }
-            core.reset_idx(idx)
-            self._returns[idx] = 0.0
-            obs[idx] = core.obs()[idx]
-        return obs, reward, done, infos
-
-    def close(self) -> None:
-        pass
-
-    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
-        return [getattr(self, attr_name)] * len(list(self._get_indices(indices)))
-
-    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
-        setattr(self, attr_name, value)
-
-    def env_method(self, method_name: str, *args, indices=None, **kwargs) -> list[Any]:
-        raise AttributeError(f"BitFlipVecEnv has no per-env method {method_name!r}")
-
-    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
-        return [False] * len(list(self._get_indices(indices)))
 
 
 class BitFlipPopulationVec(PopulationVecEnv):

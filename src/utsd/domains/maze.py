@@ -60,10 +60,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-from stable_baselines3.common.vec_env import VecEnv
 
 from utsd.domains.base import EnvFamily, PolicyFn, RolloutResult, Theta
 from utsd.domains.population_vec import PopulationStep, PopulationVecEnv
+from utsd.domains.vector import CoreVecEnv
 from utsd.errors import UTSDError
 
 #: Interior side length: mazes are SIZE × SIZE cells inside a wall border.
@@ -525,17 +525,14 @@ def render_maze(walls: np.ndarray, agent: Sequence[int], direction: int, goal: S
     return "\n".join(rows)
 
 
-class MazeVecEnv(VecEnv):
+class MazeVecEnv(CoreVecEnv):
     """A natively batched SB3 ``VecEnv`` of numpy mazes, one θ per env, with auto-reset."""
 
     def __init__(self, family: MazeFamily, thetas: Sequence[Theta], seed: int | None = None):
         self.family = family
         index = family.indices(thetas)
-        self.core = MazeCore(family.all_mazes, index, family.max_steps)
-        self.render_mode = None
-        super().__init__(len(index), family.observation_space, family.action_space)
-        self._actions: np.ndarray | None = None
-        self._returns = np.zeros(len(index))
+        core = MazeCore(family.all_mazes, index, family.max_steps)
+        super().__init__(core, len(index), family.observation_space, family.action_space)
 
     def set_thetas(self, thetas: Sequence[Theta]) -> np.ndarray:
         """Move every env to a new maze (one θ per env) and start new episodes."""
@@ -545,52 +542,8 @@ class MazeVecEnv(VecEnv):
         self.core.maze[:] = index
         return self.reset()
 
-    def reset(self) -> np.ndarray:
-        self.core.reset_idx(np.arange(self.num_envs))
-        self._returns[:] = 0.0
-        return self.core.obs()
-
     def seed(self, seed: int | None = None) -> list[int | None]:
         return [seed] * self.num_envs  # the mazes have no randomness
-
-    def step_async(self, actions: np.ndarray) -> None:
-        self._actions = actions
-
-    def step_wait(self):
-        core = self.core
-        reward, term, trunc = core.step(self._actions)
-        self._returns += reward
-        done = term | trunc
-        obs = core.obs()
-        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
-        idx = np.flatnonzero(done)
-        if idx.size:
-            for i in idx:
-                infos[i] = {
-                    "terminal_observation": obs[i].copy(),
-                    "TimeLimit.truncated": bool(trunc[i]),
-                    "is_success": bool(term[i]),
-                    "episode": {"r": float(self._returns[i]), "l": int(core.t[i])},
-                }
-            core.reset_idx(idx)
-            self._returns[idx] = 0.0
-            obs[idx] = core.obs(idx)
-        return obs, reward, done, infos
-
-    def close(self) -> None:
-        pass
-
-    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
-        return [getattr(self, attr_name)] * len(list(self._get_indices(indices)))
-
-    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
-        setattr(self, attr_name, value)
-
-    def env_method(self, method_name: str, *args, indices=None, **kwargs) -> list[Any]:
-        raise AttributeError(f"MazeVecEnv has no per-env method {method_name!r}")
-
-    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
-        return [False] * len(list(self._get_indices(indices)))
 
 
 class MazePopulationVec(PopulationVecEnv):

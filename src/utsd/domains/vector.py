@@ -1,16 +1,17 @@
-"""The default vectorized env of a family: stable-baselines3's ``DummyVecEnv`` of single envs.
+"""Vectorized envs of families (stable-baselines3's ``VecEnv`` API): the default
+``DummyVecEnv`` of single envs, and :class:`CoreVecEnv` over a natively batched numpy state.
 
-Imported only where a vector env is built from single envs (the core family interface in
-:mod:`utsd.domains.base` does not import stable-baselines3).
+The core family interface in :mod:`utsd.domains.base` does not import stable-baselines3; only
+this module does.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from stable_baselines3.common.vec_env import DummyVecEnv
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from utsd.errors import UTSDError
 
@@ -39,3 +40,65 @@ class ThetaDummyVecEnv(DummyVecEnv):
         self.envs = [self.family.make_env(t) for t in thetas]
         self.seed(int(self._rng.integers(2**31 - 1)))
         return self.reset()
+
+
+class CoreVecEnv(VecEnv):
+    """An SB3 ``VecEnv`` over a family's batched numpy state ``core``, with auto-reset.
+
+    The core holds every env's state in arrays and offers ``reset_idx(rows)``,
+    ``step(actions) -> (reward, terminated, truncated)`` (arrays over envs), ``obs(rows=None)``
+    and the step counters ``t``. A finished episode's info has ``terminal_observation``,
+    ``TimeLimit.truncated``, ``is_success`` (terminated: reaching the goal) and SB3's
+    ``episode``. Subclasses build the core and implement ``set_thetas`` and ``seed``.
+    """
+
+    def __init__(self, core: Any, num_envs: int, observation_space, action_space):
+        self.core = core
+        self.render_mode = None
+        super().__init__(num_envs, observation_space, action_space)
+        self._actions: np.ndarray | None = None
+        self._returns = np.zeros(num_envs)
+
+    def reset(self) -> np.ndarray:
+        self.core.reset_idx(np.arange(self.num_envs))
+        self._returns[:] = 0.0
+        return self.core.obs()
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = actions
+
+    def step_wait(self):
+        core = self.core
+        reward, term, trunc = core.step(self._actions)
+        self._returns += reward
+        done = term | trunc
+        obs = core.obs()
+        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        idx = np.flatnonzero(done)
+        if idx.size:
+            for i in idx:
+                infos[i] = {
+                    "terminal_observation": obs[i].copy(),
+                    "TimeLimit.truncated": bool(trunc[i]),
+                    "is_success": bool(term[i]),
+                    "episode": {"r": float(self._returns[i]), "l": int(core.t[i])},
+                }
+            core.reset_idx(idx)
+            self._returns[idx] = 0.0
+            obs[idx] = core.obs(idx)
+        return obs, reward, done, infos
+
+    def close(self) -> None:
+        pass
+
+    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        return [getattr(self, attr_name)] * len(list(self._get_indices(indices)))
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        setattr(self, attr_name, value)
+
+    def env_method(self, method_name: str, *args, indices=None, **kwargs) -> list[Any]:
+        raise AttributeError(f"{type(self).__name__} has no per-env method {method_name!r}")
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        return [False] * len(list(self._get_indices(indices)))
