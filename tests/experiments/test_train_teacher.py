@@ -395,3 +395,51 @@ def test_two_workers_collect_one_lockstep_batch_each(tmp_path, population):
     teacher = make_teacher("meta", make_family("bitflip"))
     teacher.load(str(resolve_checkpoint(tmp_path / "lock2")))
     assert teacher.updates == 4 * TINY["updates_per_episode"]
+
+
+@pytest.mark.parametrize(
+    "teacher, backend",
+    [("meta", "sb3"), ("single-task", "sb3"), ("paired", "sb3"), ("meta", "batched")],
+)
+def test_resume_is_bit_identical_to_an_uninterrupted_training(
+    tmp_path, population, teacher, backend
+):
+    """Stopped after a checkpoint and resumed, a training ends where the uninterrupted one
+    ends: the same metric rows (losses included) and the same weights, bit for bit."""
+    from utsd.runtime.checkpoint import load_checkpoint
+
+    options = TINY if teacher in ("meta", "single-task") else {}
+    if teacher == "single-task":
+        options = {k: v for k, v in TINY.items() if k != "encoder_hidden"}
+
+    def config(episodes: int) -> TrainConfig:
+        return TrainConfig(
+            episodes=episodes,
+            workers=1,
+            checkpoint_every=2,
+            seed=5,
+            teacher=teacher,
+            teacher_options=options,
+            population=population,
+            mdp=TINY_MDP,
+            student_backend=backend,
+            batch_students=2,
+        )
+
+    whole, part = tmp_path / "whole", tmp_path / "part"
+    train_teacher(config(4), whole, progress=False)
+    train_teacher(config(2), part, progress=False)  # "killed" after the checkpoint at 2
+    train_teacher(config(4), part, resume=True, progress=False)
+
+    def rows(out):
+        return [
+            {k: v for k, v in json.loads(line).items() if k != "wall_seconds"}
+            for line in (out / "metrics.jsonl").read_text().splitlines()
+        ]
+
+    assert rows(part) == rows(whole) and len(rows(whole)) == 4
+    a, _ = load_checkpoint(resolve_checkpoint(whole))
+    b, _ = load_checkpoint(resolve_checkpoint(part))
+    assert sorted(a) == sorted(b)
+    for name in a:
+        assert np.array_equal(a[name], b[name]), name

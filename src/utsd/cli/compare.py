@@ -11,6 +11,34 @@ from utsd.errors import UTSDError
 from utsd.experiments.compare import CompareConfig, run_comparison
 
 
+def executor_options(f):
+    """``--executor`` and ``--address``: where a command's jobs run (process pool or Ray)."""
+    f = click.option(
+        "--address",
+        default=None,
+        help="Ray cluster to join with --executor ray: auto (the cluster started on this node "
+        "with `ray start`) or HOST:PORT [default: start a local Ray with this machine's cores].",
+    )(f)
+    return click.option(
+        "--executor",
+        default=None,
+        metavar="process|ray",
+        help="Where jobs run: process (local worker processes) or ray (Ray tasks on a local "
+        'Ray or a cluster; pip install -e ".[ray]") [default: process].',
+    )(f)
+
+
+def apply_executor(config, executor: str | None, address: str | None) -> None:
+    """Set ``config.executor``/``config.address`` from the flags given and check them."""
+    from utsd.runtime.executor import check_executor
+
+    if executor is not None:
+        config.executor = executor
+    if address is not None:
+        config.address = address
+    check_executor(config.executor, config.address)
+
+
 def _table(results: dict) -> None:
     click.echo(f"{'teacher':<12} {'seeds':>5} {'length':>13} {'final test':>14} {'IQM':>6}")
     for name, s in results["teachers"].items():
@@ -43,6 +71,7 @@ def _table(results: dict) -> None:
 @click.option("--eval-episodes", type=int, help="Evaluation episodes per env.")
 @click.option("--train-episodes", type=int, help="Teacher-training episodes for learning teachers.")
 @click.option("--workers", type=int, help="Parallel worker processes (default: one per core).")
+@executor_options
 @click.option(
     "--teacher-checkpoint",
     "teacher_checkpoints",
@@ -86,6 +115,8 @@ def compare(
     eval_episodes,
     train_episodes,
     workers,
+    executor,
+    address,
     teacher_checkpoints,
     teacher_option_items,
     teacher_step_costs,
@@ -138,6 +169,7 @@ def compare(
             raise UTSDError(f"--teacher-step-cost {item!r}: write NAME=C, e.g. meta=0.2")
     if workers is not None:
         config.train.setdefault("workers", workers)
+    apply_executor(config, executor, address)
     results = run_comparison(
         config, out, workers=workers, resume=resume, overwrite=overwrite, progress=progress
     )

@@ -6,7 +6,7 @@ import os
 
 import click
 
-from utsd.cli.compare import _table
+from utsd.cli.compare import _table, apply_executor, executor_options
 from utsd.domains import DEFAULT_DOMAIN, make_family
 from utsd.experiments.compare import CompareConfig, run_comparison
 from utsd.students import parse_spec
@@ -79,11 +79,13 @@ def verdict(results: dict) -> str:
     type=int,
     help="Worker processes for the runs (default: one per core); training uses one.",
 )
+@executor_options
 @click.option("--resume", is_flag=True, help="Continue an interrupted demo in --out.")
 @click.option("--overwrite", is_flag=True, help="Replace an earlier demo in --out.")
-def demo(domain, out, train_episodes, seeds, workers, resume, overwrite):
+def demo(domain, out, train_episodes, seeds, workers, executor, address, resume, overwrite):
     """Train a small meta-teacher and compare it with the human sequence and DR."""
     config = demo_config(domain, train_episodes, seeds)
+    apply_executor(config, executor, address)
     students = (
         ", ".join(parse_spec(s).label if not isinstance(s, str) else s for s in config.students)
         if isinstance(config.students, list)

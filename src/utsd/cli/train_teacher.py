@@ -5,6 +5,7 @@ from __future__ import annotations
 import click
 
 from utsd.cli.common import DOMAIN_HELP, TRAINABLE_NAMES, teacher_option_flag, teacher_options_from
+from utsd.cli.compare import apply_executor, executor_options
 from utsd.domains import DEFAULT_DOMAIN
 from utsd.errors import UTSDError
 from utsd.experiments.train import TrainConfig, load_train_config, train_teacher
@@ -34,6 +35,7 @@ from utsd.experiments.train import TrainConfig, load_train_config, train_teacher
     default=None,
     help="Worker processes collecting episodes (default: one per core).",
 )
+@executor_options
 @click.option("--checkpoint-every", type=int, default=None, help="Episodes between checkpoints.")
 @click.option("--resume", is_flag=True, help="Continue the run in --out from its last checkpoint.")
 @click.option("--budget", type=int, help="Student steps per environment (B).")
@@ -69,6 +71,8 @@ def train_teacher_cmd(
     out,
     episodes,
     workers,
+    executor,
+    address,
     checkpoint_every,
     resume,
     budget,
@@ -131,6 +135,7 @@ def train_teacher_cmd(
     ):
         if val is not None:
             setattr(config, key, val)
+    apply_executor(config, executor, address)
     config.__post_init__()
     result = train_teacher(config, out, resume=resume, progress=progress)
     click.echo(

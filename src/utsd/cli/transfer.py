@@ -5,6 +5,7 @@ from __future__ import annotations
 import click
 
 from utsd.cli.common import DOMAIN_HELP, teacher_option_flag, teacher_options_from
+from utsd.cli.compare import apply_executor, executor_options
 from utsd.domains import DEFAULT_DOMAIN
 from utsd.experiments.transfer import TransferConfig, run_transfer
 
@@ -37,6 +38,7 @@ from utsd.experiments.transfer import TransferConfig, run_transfer
 @click.option("--horizon", type=int, help="Maximum sequence length (H).")
 @click.option("--eval-episodes", type=int, help="Evaluation episodes per validation/test env.")
 @click.option("--workers", type=int, default=None, help="Worker processes (default: one per core).")
+@executor_options
 @teacher_option_flag
 @click.option(
     "--out",
@@ -58,6 +60,8 @@ def transfer(
     horizon,
     eval_episodes,
     workers,
+    executor,
+    address,
     teacher_option_items,
     out,
     overwrite,
@@ -81,6 +85,7 @@ def transfer(
         workers=workers,
         teacher_options=teacher_options_from(teacher_option_items),
     )
+    apply_executor(config, executor, address)
     results = run_transfer(config, out, overwrite=overwrite, progress=progress)
     click.echo(f"{'student':<28} {'length':>12} {'final test':>12} {'competent':>9}")
     for label, agg in results["per_student"].items():

@@ -32,7 +32,7 @@ from utsd.experiments.jobs import SUMMARY_EXTRAS, sequence_job
 from utsd.experiments.protocol import ExperimentProtocol
 from utsd.runtime import derive_seed, prepare_run_dir, setup_process
 from utsd.runtime.config import load_yaml_mapping
-from utsd.runtime.executor import check_workers, default_workers, make_executor
+from utsd.runtime.executor import check_executor, check_workers, executor_workers, make_executor
 from utsd.runtime.rundir import finish_run_dir, write_yaml_atomic
 from utsd.students import StudentSpec, check_student, parse_spec
 from utsd.students.population import load_population
@@ -66,6 +66,11 @@ class CompareConfig(ExperimentProtocol):
     #: protocol every teacher is measured on (budget, horizon, ε, evaluation, validation and
     #: students) stays the same for all.
     teacher_mdp: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
+    #: Where trainings and runs execute: "process" (local worker processes) or "ray" (Ray tasks
+    #: on a local Ray, or on the cluster at ``address``, e.g. "auto"). Results do not depend on
+    #: it, so a comparison may be resumed with another.
+    executor: str = "process"
+    address: str | None = None
 
     @property
     def seed_range(self) -> range:
@@ -80,6 +85,7 @@ class CompareConfig(ExperimentProtocol):
         """Check everything before any run starts."""
         if not isinstance(self.seeds, int) or isinstance(self.seeds, bool) or self.seeds < 1:
             raise UTSDError(f"seeds={self.seeds!r} must be a positive integer")
+        check_executor(self.executor, self.address)
         if not self.teachers:
             raise UTSDError("no teachers to compare")
         duplicates = sorted({t for t in self.teachers if self.teachers.count(t) > 1})
@@ -227,6 +233,8 @@ def train_for_comparison(
         validation=validation_set,
         mdp=config.mdp_for(teacher),
         seed=seed,
+        executor=config.executor,
+        address=config.address,
         **config.train,
     )
     started = os.path.isfile(os.path.join(out, "config.yaml"))
@@ -267,6 +275,8 @@ def resumable(earlier: dict[str, Any], now: dict[str, Any]) -> bool:
         "students",
         "seeds",
     )
+    # where jobs run does not change their results
+    added += ("executor", "address")
     # keys that a comparison written before they existed did not store hold their defaults
     earlier = {**json.loads(json.dumps(CompareConfig().to_dict())), **earlier}
     same = all(earlier.get(k) == now.get(k) for k in set(earlier) | set(now) if k not in added)
@@ -328,7 +338,7 @@ def run_comparison(
                 checkpoints[(teacher, k)] = checkpoint_for(config.teacher_checkpoints[teacher], k)
             else:
                 to_train.append((teacher, k, os.path.join(root, "train", teacher, f"seed{k}")))
-    n_workers = default_workers() if workers is None else int(workers)
+    n_workers = executor_workers(workers, config.executor, config.address)
     if (
         train_fn is None
         and n_workers > 1
@@ -348,7 +358,8 @@ def run_comparison(
             for t, k, out in to_train
         ]
         with tqdm(total=len(jobs), desc="train teachers", disable=not progress) as bar:
-            for i, ckpt in make_executor(n_workers).map(train_job, jobs):
+            trainers = make_executor(n_workers, config.executor, config.address)
+            for i, ckpt in trainers.map(train_job, jobs):
                 checkpoints[to_train[i][:2]] = ckpt
                 bar.update(1)
     else:
@@ -361,7 +372,7 @@ def run_comparison(
             )
     jobs = plan_runs(config, root, checkpoints, validation_set)
     todo = [j for j in jobs if not os.path.isfile(os.path.join(j["out"], "summary.json"))]
-    executor = make_executor(workers)
+    executor = make_executor(workers, config.executor, config.address)
     with tqdm(
         total=len(jobs),
         initial=len(jobs) - len(todo),

@@ -48,7 +48,7 @@ from utsd.runtime import (
     write_yaml_atomic,
 )
 from utsd.runtime.checkpoint import CHECKPOINTS, LATEST, resolve_checkpoint
-from utsd.runtime.executor import default_workers, make_executor
+from utsd.runtime.executor import check_executor, executor_workers, make_executor
 from utsd.runtime.rundir import finish_run_dir
 from utsd.students import check_student, make_student
 from utsd.students.population import Population, load_population
@@ -89,6 +89,10 @@ class TrainConfig(ExperimentProtocol):
     teacher_options: dict[str, Any] = dataclasses.field(default_factory=dict)
     episodes: int = 320
     workers: int | None = None
+    #: Where collection jobs run: "process" (local worker processes) or "ray" (Ray tasks on a
+    #: local Ray, or on the cluster at ``address``, e.g. "auto").
+    executor: str = "process"
+    address: str | None = None
     checkpoint_every: int = 10
     #: "sb3": one SB3 student per episode (serial or in worker processes); "batched": each
     #: round of ``batch_students`` episodes is split into one lockstep batch per worker, whose
@@ -112,6 +116,7 @@ class TrainConfig(ExperimentProtocol):
                 raise UTSDError(f"{key}={val!r} must be a positive integer")
         if self.workers is not None and (not isinstance(self.workers, int) or self.workers < 1):
             raise UTSDError(f"workers={self.workers!r} must be a positive integer")
+        check_executor(self.executor, self.address)
 
 
 def _one_episode(job: dict[str, Any]) -> list[dict[str, Any]]:
@@ -158,7 +163,7 @@ class TeacherTrainer:
                 f"trainable teacher ({', '.join(trainable_teachers())})"
             )
         self.teacher: LearningTeacher = teacher
-        self.workers = config.workers or default_workers()
+        self.workers = executor_workers(config.workers, config.executor, config.address)
         #: The backend in use (``auto`` resolved for this family and population).
         self.backend = resolve_train_backend(
             self.family, self.population, config.student_backend, self.teacher
@@ -335,8 +340,6 @@ class TeacherTrainer:
 
     def train(self, progress: bool = True) -> dict[str, Any]:
         setup_process()
-        # Exploration noise of in-process episodes, reproducible from the seed and the counter.
-        torch.manual_seed(derive_seed(self.config.seed, "torch", self.episodes_done))
         self.teacher.training = True
         total = self.config.episodes
         start = time.perf_counter()
@@ -348,9 +351,14 @@ class TeacherTrainer:
             disable=not progress,
         )
         last_ckpt = self.episodes_done
-        with bar, make_executor(self.workers) as executor:
+        executor = make_executor(self.workers, self.config.executor, self.config.address)
+        with bar, executor:
             while self.episodes_done < total:
                 batch_start = time.perf_counter()
+                # Exploration noise of in-process episodes and the updates' sampling noise,
+                # seeded per round from the counter: a training resumed from a checkpoint
+                # draws exactly what the uninterrupted one drew.
+                torch.manual_seed(derive_seed(self.config.seed, "torch", self.episodes_done))
                 eps, summaries = self.collect(executor)
                 wall = (time.perf_counter() - batch_start) / len(eps)
                 for ep, summary in zip(eps, summaries):

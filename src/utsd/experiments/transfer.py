@@ -29,7 +29,7 @@ from utsd.experiments.jobs import sequence_job
 from utsd.experiments.protocol import ExperimentProtocol
 from utsd.runtime import derive_seed, prepare_run_dir, write_json_atomic, write_text_atomic
 from utsd.runtime.checkpoint import checkpoint_kind, resolve_checkpoint
-from utsd.runtime.executor import check_workers, make_executor
+from utsd.runtime.executor import check_executor, check_workers, make_executor
 from utsd.runtime.rundir import finish_run_dir
 from utsd.students.population import load_population
 from utsd.teachers import make_teacher
@@ -46,6 +46,9 @@ class TransferConfig(ExperimentProtocol):
     students: str = "heldout"
     seeds: int = 5
     workers: int | None = None
+    #: "process" (local worker processes) or "ray" (Ray tasks; ``address``: a cluster to join).
+    executor: str = "process"
+    address: str | None = None
 
     def resolve_teacher(self) -> str:
         """The teacher name: the checkpoint's kind, or the name given for a baseline."""
@@ -136,6 +139,7 @@ def run_transfer(
     if not isinstance(config.seeds, int) or config.seeds < 1:
         raise UTSDError(f"--seeds {config.seeds!r} must be a positive integer")
     check_workers(config.workers)
+    check_executor(config.executor, config.address)
     teacher_name = config.resolve_teacher()
     family = config.make_family()
     config.check(family)
@@ -171,7 +175,7 @@ def run_transfer(
             )
     start = time.perf_counter()
     runs: list[dict[str, Any] | None] = [None] * len(jobs)
-    with make_executor(config.workers) as executor:
+    with make_executor(config.workers, config.executor, config.address) as executor:
         for idx, res in tqdm(
             executor.map(_transfer_job, jobs),
             total=len(jobs),

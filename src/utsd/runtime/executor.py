@@ -2,8 +2,9 @@
 parallel worker processes.
 
 The interface is one method, ``map(fn, jobs)``, yielding ``(index, result)`` as jobs finish, so
-a Ray or cluster backend can plug in without touching teachers or experiments. ``fn`` and the
-jobs must be picklable (module-level functions, plain data).
+the Ray backend (:mod:`utsd.runtime.ray_executor`, ``executor="ray"``) plugs in without touching
+teachers or experiments. ``fn`` and the jobs must be picklable (module-level functions, plain
+data).
 """
 
 from __future__ import annotations
@@ -128,8 +129,46 @@ def check_workers(workers: int | None) -> None:
         raise UTSDError(f"workers={workers!r} must be a positive integer")
 
 
-def make_executor(workers: int | None = None) -> Executor:
-    """A serial executor for one worker, local processes for more (default: one per core)."""
+EXECUTORS = ("process", "ray")
+
+
+def check_executor(executor: str, address: str | None = None) -> None:
+    """Refuse an unknown executor, and an address for anything but Ray."""
+    from utsd.errors import UTSDError
+
+    if executor not in EXECUTORS:
+        raise UTSDError(f"unknown executor {executor!r}; choose one of: {', '.join(EXECUTORS)}")
+    if address is not None and executor != "ray":
+        raise UTSDError("--address is the Ray cluster to join: give it with --executor ray")
+    if address is not None and (not isinstance(address, str) or not address):
+        raise UTSDError(f"address={address!r} must be 'auto' or HOST:PORT")
+
+
+def executor_workers(
+    workers: int | None, executor: str = "process", address: str | None = None
+) -> int:
+    """The number of workers: ``workers``, or one per core (of the Ray cluster when joining
+    one)."""
     check_workers(workers)
-    n = default_workers() if workers is None else int(workers)
+    check_executor(executor, address)
+    if workers is not None:
+        return int(workers)
+    if executor == "ray" and address is not None:
+        from utsd.runtime.ray_executor import cluster_workers
+
+        return cluster_workers(address)
+    return default_workers()
+
+
+def make_executor(
+    workers: int | None = None, executor: str = "process", address: str | None = None
+) -> Executor:
+    """A serial executor for one worker, local processes for more (default: one per core);
+    with ``executor="ray"``, Ray tasks on a local Ray or the cluster at ``address``."""
+    n = executor_workers(workers, executor, address)
+    if executor == "ray":
+        from utsd.runtime.ray_executor import RayExecutor, import_ray
+
+        import_ray()
+        return RayExecutor(n, address)
     return SerialExecutor() if n <= 1 else ProcessExecutor(n)

@@ -229,6 +229,9 @@ class PEARLTeacher(SACCheckpoints, LearningTeacher):
         for _ in range(self.cfg.updates_per_episode * len(records)):
             logs.append(self._update())
             self.updates += 1
+        # the sampling stream after an update is a function of (seed, updates), as after a
+        # load: a resumed training samples exactly what the uninterrupted one sampled
+        self._rng = np.random.default_rng([self.cfg.seed, self.updates])
         return mean_logs(logs, self.updates)
 
     def _update(self) -> dict[str, float]:

@@ -117,6 +117,9 @@ class SingleTaskTeacher(SACCheckpoints, LearningTeacher):
             batch = to_batch(self.buffer.sample(self.cfg.batch_size, self._rng))
             logs.append(self.sac.update(batch, None))
             self.updates += 1
+        # the sampling stream after an update is a function of (seed, updates), as after a
+        # load: a resumed training samples exactly what the uninterrupted one sampled
+        self._rng = np.random.default_rng([self.cfg.seed, self.updates])
         return mean_logs(logs, self.updates)
 
     # ----------------------------------------------------------------- persistence
