@@ -158,3 +158,36 @@ def test_files_get_the_users_umask(tmp_path):
         os.umask(old)
     for name in ("summary.json", "config.yaml"):
         assert stat.S_IMODE((out / name).stat().st_mode) == 0o644
+
+
+def test_more_bad_inputs_are_named(tmp_path):
+    """An impossible --out, bad report options, and a population that does not exist, found
+    before any teacher is trained."""
+    blocker = tmp_path / "a-file"
+    blocker.write_text("x")
+    result = CliRunner().invoke(main, ["run", *TINY, "--out", str(blocker / "sub")])
+    _check_one_line_error(result)
+    assert "cannot create output directory" in result.stderr
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    for args, needle in (
+        (["report", str(empty), "--reps", "0"], "--reps"),
+        (["report", str(empty)], "no run summaries"),
+        (
+            [
+                "compare",
+                "--teachers",
+                "human,meta",
+                "--population",
+                "nope",
+                *TINY,
+                "--out",
+                str(tmp_path / "cmp"),
+            ],
+            "no population 'nope'",
+        ),
+    ):
+        result = CliRunner().invoke(main, args)
+        _check_one_line_error(result)
+        assert needle in result.stderr
+    assert not (tmp_path / "cmp").exists()

@@ -154,3 +154,20 @@ def test_compare_killed_and_resumed_ends_like_an_uninterrupted_run(tmp_path):
                 for s in (a, b):
                     s.pop("wall_seconds")
                 assert a == b, mine
+
+
+@pytest.mark.slow
+def test_demo_killed_and_resumed_ends_like_an_uninterrupted_run(tmp_path):
+    demo = ["demo", "--train-episodes", "2", "--seeds", "1", "--workers", "2"]
+    whole = tmp_path / "whole"
+    _finish(demo, whole, resume=False)
+    for k, moment in enumerate(np.random.default_rng(2).uniform(10.0, 60.0, size=2)):
+        out = tmp_path / f"killed{k}"
+        _no_orphans(_kill_after(demo, out, float(moment)))
+        _no_temporary_files(out)
+        _finish(demo, out, resume=(out / "config.yaml").is_file())
+        a = json.loads((whole / "results.json").read_text())["teachers"]
+        b = json.loads((out / "results.json").read_text())["teachers"]
+        for stats in (*a.values(), *b.values()):
+            stats.pop("wall_seconds")
+        assert a == b

@@ -193,6 +193,8 @@ def report(directory, reps):
     """Rebuild results.json, report.md and figures/ from the run directories in DIRECTORY."""
     from utsd.report.build import build_report
 
+    if reps < 1:
+        raise UTSDError(f"--reps {reps} must be a positive number of bootstrap resamples")
     results = build_report(directory, reps=reps)
     _table(results)
     click.echo(f"wrote {os.path.join(directory, 'report.md')}")
