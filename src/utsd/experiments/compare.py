@@ -100,7 +100,7 @@ class CompareConfig(ExperimentProtocol):
             raise UTSDError(f"teacher_options for teachers not compared: {', '.join(unknown)}")
         for spec in self.held_out_specs(family):
             check_student(family, spec)
-        if any(trainable(t) and t not in self.teacher_checkpoints for t in self.teachers):
+        if any(is_trainable(t) and t not in self.teacher_checkpoints for t in self.teachers):
             load_population(family, "train", self.population)  # fail now, not after hours
         train_keys = {
             "episodes",
@@ -127,7 +127,7 @@ class CompareConfig(ExperimentProtocol):
                 )
             self.mdp_config(family, self.mdp_for(name))
         for name, path in self.teacher_checkpoints.items():
-            if name not in self.teachers or not trainable(name):
+            if name not in self.teachers or not is_trainable(name):
                 raise UTSDError(f"teacher_checkpoints: {name!r} is not a compared learning teacher")
             for k in self.seed_range:
                 checkpoint_for(path, k)
@@ -150,10 +150,6 @@ def checkpoint_for(path: str, seed: int) -> str:
     if "{" in rest or "}" in rest:
         raise UTSDError(f"teacher checkpoint {path!r}: the only placeholder is {{seed}}")
     return str(resolve_checkpoint(path.replace("{seed}", str(seed))))
-
-
-def trainable(name: str) -> bool:
-    return is_trainable(name)
 
 
 def run_job(job: dict[str, Any]) -> dict[str, Any]:
@@ -332,7 +328,7 @@ def run_comparison(
     ]
     checkpoints: dict[tuple[str, int], str] = {}
     to_train = []
-    for teacher in filter(trainable, config.teachers):
+    for teacher in filter(is_trainable, config.teachers):
         for k in config.seed_range:
             if teacher in config.teacher_checkpoints:
                 checkpoints[(teacher, k)] = checkpoint_for(config.teacher_checkpoints[teacher], k)
