@@ -38,6 +38,19 @@ def teacher_option_flag(f):
     )(f)
 
 
+def tensorboard_flag(where: str = "OUT/tensorboard/", auto: bool = True):
+    """``--tensorboard/--no-tensorboard``: TensorBoard logs (the optional tensorboard extra);
+    ``auto``: on by default when the extra is installed, else off by default."""
+    default = "on when the tensorboard extra is installed" if auto else "no-tensorboard"
+    return click.option(
+        "--tensorboard/--no-tensorboard",
+        default=None if auto else False,
+        show_default=False,
+        help=f"Write TensorBoard logs to {where} (view: tensorboard --logdir DIR) "
+        f"[default: {default}].",
+    )
+
+
 def parse_option(
     item: str, flag: str = "--teacher-option", example: str = "eval_latent=mean"
 ) -> tuple[str, Any]:

@@ -6,7 +6,7 @@ import os
 
 import click
 
-from utsd.cli.common import per_teacher_options_from
+from utsd.cli.common import per_teacher_options_from, tensorboard_flag
 from utsd.errors import UTSDError
 from utsd.experiments.compare import CompareConfig, run_comparison
 
@@ -101,6 +101,7 @@ def _table(results: dict) -> None:
 )
 @click.option("--resume", is_flag=True, help="Skip finished runs in --out and continue.")
 @click.option("--overwrite", is_flag=True, help="Replace an earlier comparison in --out.")
+@tensorboard_flag("each training's tensorboard/ under OUT/train/", auto=False)
 @click.option("--progress/--no-progress", default=True, help="Show progress bars.")
 def compare(
     config_path,
@@ -123,6 +124,7 @@ def compare(
     out,
     resume,
     overwrite,
+    tensorboard,
     progress,
 ):
     """Run every teacher on the same held-out students and seeds; write results and a report."""
@@ -171,7 +173,13 @@ def compare(
         config.train.setdefault("workers", workers)
     apply_executor(config, executor, address)
     results = run_comparison(
-        config, out, workers=workers, resume=resume, overwrite=overwrite, progress=progress
+        config,
+        out,
+        workers=workers,
+        resume=resume,
+        overwrite=overwrite,
+        progress=progress,
+        tensorboard=tensorboard,
     )
     _table(results)
     click.echo(

@@ -12,6 +12,7 @@ from utsd.cli.common import (
     print_sequence_table,
     teacher_option_flag,
     teacher_options_from,
+    tensorboard_flag,
 )
 from utsd.errors import UTSDError
 from utsd.experiments.run import RunConfig, execute_run
@@ -79,6 +80,7 @@ from utsd.experiments.run import RunConfig, execute_run
     is_flag=True,
     help="Let a learning teacher without --teacher-checkpoint act with its untrained policy.",
 )
+@tensorboard_flag()
 @click.option("--progress/--no-progress", default=True, help="Show a progress bar.")
 def run(
     config_path,
@@ -99,6 +101,7 @@ def run(
     overwrite,
     resume,
     untrained,
+    tensorboard,
     progress,
 ):
     """Run one training sequence for one student and write OUT/summary.json."""
@@ -127,7 +130,9 @@ def run(
         if config.teacher not in ("human", "fixed"):
             raise UTSDError("--sequence applies to the fixed teacher only")
         config.teacher_options["sequence"] = parse_sequence(sequence)
-    summary = execute_run(config, out, overwrite=overwrite, progress=progress, resume=resume)
+    summary = execute_run(
+        config, out, overwrite=overwrite, progress=progress, resume=resume, tensorboard=tensorboard
+    )
     print_sequence_table(summary)
     click.echo(
         f"sequence length {summary['sequence_length']} "

@@ -4,7 +4,13 @@ from __future__ import annotations
 
 import click
 
-from utsd.cli.common import DOMAIN_HELP, TRAINABLE_NAMES, teacher_option_flag, teacher_options_from
+from utsd.cli.common import (
+    DOMAIN_HELP,
+    TRAINABLE_NAMES,
+    teacher_option_flag,
+    teacher_options_from,
+    tensorboard_flag,
+)
 from utsd.cli.compare import apply_executor, executor_options
 from utsd.domains import DEFAULT_DOMAIN
 from utsd.errors import UTSDError
@@ -63,6 +69,7 @@ from utsd.experiments.train import TrainConfig, load_train_config, train_teacher
     "lockstep batch per worker (default 16).",
 )
 @teacher_option_flag
+@tensorboard_flag()
 @click.option("--progress/--no-progress", default=True, help="Show a progress bar.")
 def train_teacher_cmd(
     domain,
@@ -84,6 +91,7 @@ def train_teacher_cmd(
     student_backend,
     batch_students,
     teacher_option_items,
+    tensorboard,
     progress,
 ):
     """Train a teacher (e.g. the PEARL meta-teacher) and write checkpoints into OUT."""
@@ -137,7 +145,7 @@ def train_teacher_cmd(
             setattr(config, key, val)
     apply_executor(config, executor, address)
     config.__post_init__()
-    result = train_teacher(config, out, resume=resume, progress=progress)
+    result = train_teacher(config, out, resume=resume, progress=progress, tensorboard=tensorboard)
     click.echo(
         f"trained {result['episodes_done']} episodes ({result['teacher_steps']} teacher "
         f"steps) in {result['wall_seconds']:.1f} s; checkpoint {result['checkpoint']}"

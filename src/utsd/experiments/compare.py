@@ -212,10 +212,12 @@ def train_for_comparison(
     resume: bool,
     validation_set: list[Any],
     progress: bool = False,
+    tensorboard: bool = False,
 ) -> str:
     """Train ``teacher`` with seed ``seed`` on the training population; return its checkpoint.
 
-    With ``resume`` a finished training is reused and an interrupted one continues.
+    With ``resume`` a finished training is reused and an interrupted one continues;
+    ``tensorboard`` writes the training's ``tensorboard/`` logs.
     """
     from utsd.experiments.train import TrainConfig, train_teacher
     from utsd.runtime.checkpoint import resolve_checkpoint
@@ -242,7 +244,9 @@ def train_for_comparison(
                 return str(resolve_checkpoint(out))
             except UTSDError:
                 pass
-    train_teacher(train_cfg, out, resume=resume and started, progress=progress)
+    train_teacher(
+        train_cfg, out, resume=resume and started, progress=progress, tensorboard=tensorboard
+    )
     return str(resolve_checkpoint(out))
 
 
@@ -256,6 +260,7 @@ def train_job(job: dict[str, Any]) -> str:
         job["out"],
         job["resume"],
         job["validation_set"],
+        tensorboard=job.get("tensorboard", False),
     )
 
 
@@ -299,8 +304,10 @@ def run_comparison(
     overwrite: bool = False,
     progress: bool = True,
     train_fn: TrainFn | None = None,
+    tensorboard: bool = False,
 ) -> dict[str, Any]:
-    """Train what needs training, run every job, and build the report."""
+    """Train what needs training, run every job, and build the report. ``tensorboard``: the
+    trainings (``root/train/<teacher>/seed<k>/``) write TensorBoard logs."""
     from utsd.report.build import build_report
 
     config.validate()
@@ -350,6 +357,7 @@ def run_comparison(
                 "out": out,
                 "resume": resume,
                 "validation_set": validation_set,
+                "tensorboard": tensorboard,
             }
             for t, k, out in to_train
         ]
@@ -359,12 +367,13 @@ def run_comparison(
                 checkpoints[to_train[i][:2]] = ckpt
                 bar.update(1)
     else:
+        extra = {} if train_fn else {"tensorboard": tensorboard}
         train_fn = train_fn or train_for_comparison
         for teacher, k, out in tqdm(
             to_train, desc="train teachers", disable=not progress or not to_train
         ):
             checkpoints[(teacher, k)] = train_fn(
-                config, teacher, k, out, resume, validation_set, progress=progress
+                config, teacher, k, out, resume, validation_set, progress=progress, **extra
             )
     jobs = plan_runs(config, root, checkpoints, validation_set)
     todo = [j for j in jobs if not os.path.isfile(os.path.join(j["out"], "summary.json"))]

@@ -23,6 +23,7 @@ from utsd.experiments.protocol import ExperimentProtocol
 from utsd.runtime import derive_seed, prepare_run_dir, setup_process, write_json_atomic
 from utsd.runtime.checkpoint import resolve_checkpoint
 from utsd.runtime.rundir import finish_run_dir, read_json, read_manifest, write_yaml_atomic
+from utsd.runtime.tensorboard import log_run, resolve_tensorboard
 from utsd.students import Student, StudentSpec, check_student, make_student, parse_spec
 from utsd.teacher_mdp import TeacherMDP, TeacherMDPConfig
 from utsd.teachers import Teacher, TeachingContext, Transition, make_teacher
@@ -224,15 +225,19 @@ def execute_run(
     overwrite: bool = False,
     progress: bool = True,
     resume: bool = False,
+    tensorboard: bool | None = False,
 ) -> dict[str, Any]:
     """``utsd run``: resolve, refuse a used directory, run, and write config + summary.
 
     A run that did not finish (interrupted, or failed) is simply started again by the same
     command; ``resume`` returns a finished run's summary instead of refusing its directory.
+    ``tensorboard`` writes the run's curves to ``out/tensorboard/`` (None: when the extra is
+    installed).
     """
     if resume and overwrite:
         raise UTSDError("--resume keeps a finished run and --overwrite replaces it: give one")
     resolved = config.resolve()
+    tensorboard = resolve_tensorboard(tensorboard)
     manifest = read_manifest(out)
     if resume and manifest is not None and manifest.get("complete"):
         return read_json(Path(out) / "summary.json")
@@ -261,5 +266,7 @@ def execute_run(
         progress=progress,
     )
     write_json_atomic(out_dir / "summary.json", summary)
+    if tensorboard:
+        log_run(out_dir, summary)
     finish_run_dir(out_dir, "run")
     return summary

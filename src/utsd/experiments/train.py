@@ -50,6 +50,7 @@ from utsd.runtime import (
 from utsd.runtime.checkpoint import CHECKPOINTS, LATEST, resolve_checkpoint
 from utsd.runtime.executor import check_executor, executor_workers, make_executor
 from utsd.runtime.rundir import finish_run_dir
+from utsd.runtime.tensorboard import TrainingLog, closing_log, resolve_tensorboard
 from utsd.students import check_student, make_student
 from utsd.students.population import Population, load_population
 from utsd.teacher_mdp import TeacherMDPConfig
@@ -148,9 +149,13 @@ def sequence_summary(
 class TeacherTrainer:
     """The generic train-teacher loop over one training directory."""
 
-    def __init__(self, config: TrainConfig, out: str | os.PathLike):
+    def __init__(
+        self, config: TrainConfig, out: str | os.PathLike, tensorboard: bool | None = None
+    ):
         self.config = config
         self.out = Path(out)
+        #: Write ``out/tensorboard/`` (None: when the tensorboard extra is installed).
+        self.tensorboard = resolve_tensorboard(tensorboard)
         self.family = config.make_family()
         config.check(self.family)
         self.population = load_population(self.family, "train", config.population)
@@ -352,7 +357,12 @@ class TeacherTrainer:
         )
         last_ckpt = self.episodes_done
         executor = make_executor(self.workers, self.config.executor, self.config.address)
-        with bar, executor:
+        board = (
+            TrainingLog(self.out, self.episodes_done, self.teacher_steps)
+            if self.tensorboard and self.episodes_done < total
+            else None
+        )
+        with bar, executor, closing_log(board):
             while self.episodes_done < total:
                 batch_start = time.perf_counter()
                 # Exploration noise of in-process episodes and the updates' sampling noise,
@@ -363,6 +373,8 @@ class TeacherTrainer:
                 wall = (time.perf_counter() - batch_start) / len(eps)
                 for ep, summary in zip(eps, summaries):
                     row = self._log(ep, summary, wall)
+                    if board is not None:
+                        board.episode(row, summary)
                 self.episodes_done += len(eps)
                 bar.update(len(eps))
                 bar.set_postfix(ret=f"{row['return']:.2f}", len=row["sequence_length"])
@@ -449,10 +461,16 @@ def load_train_config(out: str | os.PathLike) -> TrainConfig:
 
 
 def train_teacher(
-    config: TrainConfig, out: str | os.PathLike, *, resume: bool = False, progress: bool = True
+    config: TrainConfig,
+    out: str | os.PathLike,
+    *,
+    resume: bool = False,
+    progress: bool = True,
+    tensorboard: bool | None = None,
 ) -> dict[str, Any]:
-    """``utsd train-teacher``: start (or resume) training in ``out``; return the loop's totals."""
-    trainer = TeacherTrainer(config, out)
+    """``utsd train-teacher``: start (or resume) training in ``out``; return the loop's totals.
+    ``tensorboard``: write ``out/tensorboard/`` (None: when the extra is installed)."""
+    trainer = TeacherTrainer(config, out, tensorboard=tensorboard)
     if resume:
         trainer.resume()
         write_yaml_atomic(

@@ -101,6 +101,7 @@ OWN_ENTRIES = frozenset(
         "train",
         "figures",
         "checkpoints",
+        "tensorboard",
         "error.log",
     }
 )
