@@ -19,6 +19,26 @@ class UTSDGroup(click.Group):
     exits 1.
     """
 
+    def add_command(self, cmd: click.Command, name: str | None = None) -> None:
+        """Register ``cmd`` with every option's default shown in its ``--help``."""
+        for param in cmd.params:
+            if isinstance(param, click.Option) and param.show_default is None:
+                param.show_default = True
+        super().add_command(cmd, name)
+
+    def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        """The command list with each command's whole summary (its help's first paragraph),
+        wrapped rather than cut off."""
+        rows = []
+        for name in self.list_commands(ctx):
+            cmd = self.get_command(ctx, name)
+            if cmd is not None and not cmd.hidden:
+                summary = cmd.short_help or (cmd.help or "").split("\n\n")[0]
+                rows.append((name, " ".join(summary.split())))
+        if rows:
+            with formatter.section("Commands"):
+                formatter.write_dl(rows)
+
     def main(self, args=None, *rest, **kwargs):
         self._argv = list(sys.argv[1:] if args is None else args)
         return super().main(args, *rest, **kwargs)
@@ -79,7 +99,10 @@ def write_traceback(exc: BaseException, out_dir: str | None) -> str:
     return path
 
 
-@click.group(cls=UTSDGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(
+    cls=UTSDGroup,
+    context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100},
+)
 @click.version_option(package_name="utsd")
 def main() -> None:
     """utsd — design short, efficient training sequences for RL students."""

@@ -23,8 +23,19 @@ TRAINABLE_NAMES = ", ".join(n for n in TEACHERS.names() if is_trainable(n))
 BACKEND_NAMES = STUDENT_BACKENDS.names()
 
 TEACHER_OPTION_HELP = (
-    "Teacher option KEY=VALUE (repeatable; VALUE as YAML), e.g. eval_latent=mean or kl_weight=0.2."
+    "Teacher option KEY=VALUE (repeatable; VALUE as YAML), e.g. eval_latent=mean or "
+    "kl_weight=0.2 [default: the teacher's own]."
 )
+#: Where the defaults of the protocol's numbers come from.
+DOMAIN_DEFAULT = "[default: the domain's, configs/<domain>/family.yaml]"
+
+
+def config_default(fallback: str = "the domain's") -> str:
+    """The default of a flag that overrides a ``--config`` file."""
+    return f"[default: --config's, else {fallback}]"
+
+
+CONFIG_DEFAULT = config_default()
 
 
 def teacher_option_flag(f):
@@ -36,6 +47,25 @@ def teacher_option_flag(f):
         metavar="KEY=VALUE",
         help=TEACHER_OPTION_HELP,
     )(f)
+
+
+def mdp_options(default: str = CONFIG_DEFAULT, epsilon: bool = True):
+    """``--budget``, ``--horizon``, ``--epsilon`` (unless ``epsilon=False``) and
+    ``--eval-episodes``: the protocol's numbers, each showing where its default comes from."""
+
+    def decorate(f):
+        options = [
+            ("--budget", int, "Student steps per environment (B)"),
+            ("--horizon", int, "Maximum sequence length (H)"),
+            ("--epsilon", float, "Competence threshold: every validation score ≥ 1−ε"),
+            ("--eval-episodes", int, "Evaluation episodes per validation/test env"),
+        ]
+        for flag, kind, text in reversed(options):
+            if flag != "--epsilon" or epsilon:
+                f = click.option(flag, type=kind, help=f"{text} {default}.")(f)
+        return f
+
+    return decorate
 
 
 def tensorboard_flag(where: str = "OUT/tensorboard/", auto: bool = True):

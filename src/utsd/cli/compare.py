@@ -6,7 +6,14 @@ import os
 
 import click
 
-from utsd.cli.common import per_teacher_options_from, tensorboard_flag
+from utsd.cli.common import (
+    TEACHER_NAMES,
+    config_default,
+    mdp_options,
+    per_teacher_options_from,
+    tensorboard_flag,
+)
+from utsd.domains import DEFAULT_DOMAIN
 from utsd.errors import UTSDError
 from utsd.experiments.compare import CompareConfig, run_comparison
 
@@ -54,23 +61,35 @@ def _table(results: dict) -> None:
     "--config",
     "config_path",
     type=click.Path(dir_okay=False),
-    help="YAML comparison config (e.g. configs/<domain>/compare.yaml); flags override.",
+    help="YAML comparison config (e.g. configs/<domain>/compare.yaml); flags override "
+    "[default: none: the defaults below].",
 )
-@click.option("--domain", help="Environment family.")
-@click.option("--teachers", help="Comma-separated teachers (default: all).")
+@click.option("--domain", help=f"Environment family {config_default(DEFAULT_DOMAIN)}.")
 @click.option(
-    "--students", help="Held-out students: a population split (heldout) or specs separated by ';'."
+    "--teachers", help=f"Comma-separated teachers {config_default('all: ' + TEACHER_NAMES)}."
 )
 @click.option(
-    "--population", help="Population file (name or YAML) for training and held-out students."
+    "--students",
+    help="Held-out students: a population split (heldout) or specs separated by ';' "
+    f"{config_default('heldout')}.",
 )
-@click.option("--validation", help="Validation set: default, qd, uniform, all, or a file.")
-@click.option("--seeds", type=int, help="Independent seeds per teacher.")
-@click.option("--budget", type=int, help="Student steps per environment (B).")
-@click.option("--horizon", type=int, help="Maximum sequence length (H).")
-@click.option("--eval-episodes", type=int, help="Evaluation episodes per env.")
-@click.option("--train-episodes", type=int, help="Teacher-training episodes for learning teachers.")
-@click.option("--workers", type=int, help="Parallel worker processes (default: one per core).")
+@click.option(
+    "--population",
+    help="Population file (name or YAML) for training and held-out students "
+    f"{config_default('default')}.",
+)
+@click.option(
+    "--validation",
+    help=f"Validation set: default, qd, uniform, all, or a file {config_default('default')}.",
+)
+@click.option("--seeds", type=int, help=f"Independent seeds per teacher {config_default('5')}.")
+@mdp_options(epsilon=False)
+@click.option(
+    "--train-episodes",
+    type=int,
+    help=f"Teacher-training episodes for learning teachers {config_default('320')}.",
+)
+@click.option("--workers", type=int, help="Parallel worker processes [default: one per core].")
 @executor_options
 @click.option(
     "--teacher-checkpoint",
@@ -79,14 +98,15 @@ def _table(results: dict) -> None:
     metavar="NAME=DIR",
     help="Use an already trained learning teacher instead of training it "
     "(repeatable): meta=runs/meta-s0 serves every seed; {seed} in the path gives "
-    "each seed its own, e.g. meta=runs/meta-s{seed}.",
+    "each seed its own, e.g. meta=runs/meta-s{seed} [default: train each].",
 )
 @click.option(
     "--teacher-option",
     "teacher_option_items",
     multiple=True,
     metavar="NAME.KEY=VALUE",
-    help="Option of one teacher (repeatable; VALUE as YAML), e.g. meta.eval_latent=mean.",
+    help="Option of one teacher (repeatable; VALUE as YAML), e.g. meta.eval_latent=mean "
+    "[default: the config's, else the teacher's own].",
 )
 @click.option(
     "--teacher-step-cost",
@@ -94,7 +114,7 @@ def _table(results: dict) -> None:
     multiple=True,
     metavar="NAME=C",
     help="Reward step cost of one teacher's runs and training (repeatable), e.g. "
-    "meta=0.2; the protocol stays the same for every teacher.",
+    "meta=0.2; the protocol stays the same for every teacher [default: the domain's].",
 )
 @click.option(
     "--out", required=True, type=click.Path(file_okay=False), help="Comparison directory."

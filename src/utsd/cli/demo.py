@@ -77,7 +77,7 @@ def verdict(results: dict) -> str:
 @click.option(
     "--workers",
     type=int,
-    help="Worker processes for the runs (default: one per core); training uses one.",
+    help="Worker processes for the runs; training uses one [default: one per core].",
 )
 @executor_options
 @click.option("--resume", is_flag=True, help="Continue an interrupted demo in --out.")

@@ -9,6 +9,7 @@ from utsd.cli.common import (
     DOMAIN_HELP,
     TEACHER_NAMES,
     apply_overrides,
+    mdp_options,
     print_sequence_table,
     teacher_option_flag,
     teacher_options_from,
@@ -23,7 +24,8 @@ from utsd.experiments.run import RunConfig, execute_run
     "--config",
     "config_path",
     type=click.Path(dir_okay=False),
-    help="YAML run config (e.g. configs/<domain>/run.yaml); flags override it.",
+    help="YAML run config (e.g. configs/<domain>/run.yaml); flags override it "
+    "[default: none: the domain's settings].",
 )
 @click.option("--domain", help=DOMAIN_HELP)
 @click.option(
@@ -32,7 +34,9 @@ from utsd.experiments.run import RunConfig, execute_run
     "take --teacher-checkpoint) [default: human].",
 )
 @click.option(
-    "--student", help="Student spec, e.g. 'ppo:net=128x128,lr=3e-4,pretrain=5000', or a YAML file."
+    "--student",
+    help="Student spec, e.g. 'ppo:net=128x128,lr=3e-4,pretrain=5000', or a YAML file; keys not "
+    "given take the domain's student settings [default: ppo].",
 )
 @click.option(
     "--student-backend",
@@ -40,27 +44,25 @@ from utsd.experiments.run import RunConfig, execute_run
     help="sb3 (any SB3 algorithm) or batched (utsd's own PPO and DQN: same learning, "
     "faster) [default: sb3].",
 )
-@click.option("--seed", type=int, help="Seed of the student, the teacher and the run.")
+@click.option("--seed", type=int, help="Seed of the student, the teacher and the run [default: 0].")
 @click.option(
     "--sequence",
     help="Fixed teacher only: the θ in order, e.g. 1,2,4,8,12 (one value "
     "each), or 13,0.6;14,1 for θ of several values (';' between "
-    "θ).",
+    "θ) [default: the domain's human sequence].",
 )
-@click.option("--budget", type=int, help="Student steps per environment (B).")
-@click.option("--horizon", type=int, help="Maximum sequence length (H).")
-@click.option("--epsilon", type=float, help="Competence threshold: every validation score ≥ 1−ε.")
-@click.option("--eval-episodes", type=int, help="Evaluation episodes per validation/test env.")
+@mdp_options()
 @click.option(
     "--validation",
     help="Validation set: default, qd (MAP-Elites, built once and "
-    "cached), uniform, all, or a validation_set.json path.",
+    "cached), uniform, all, or a validation_set.json path [default: default, the domain's "
+    "choice].",
 )
 @click.option(
     "--teacher-checkpoint",
     type=click.Path(),
     help="Trainable teachers (meta, single-task): load this checkpoint or the newest "
-    "one of a train-teacher directory.",
+    "one of a train-teacher directory [default: none].",
 )
 @teacher_option_flag
 @click.option(

@@ -5,8 +5,10 @@ from __future__ import annotations
 import click
 
 from utsd.cli.common import (
+    DOMAIN_DEFAULT,
     DOMAIN_HELP,
     TRAINABLE_NAMES,
+    mdp_options,
     teacher_option_flag,
     teacher_options_from,
     tensorboard_flag,
@@ -32,41 +34,40 @@ from utsd.experiments.train import TrainConfig, load_train_config, train_teacher
     "--out",
     required=True,
     type=click.Path(file_okay=False),
-    help="Training directory: config.yaml, metrics.jsonl, checkpoints/.",
+    help="Training directory: config.yaml, metrics.jsonl, checkpoints/, tensorboard/.",
 )
-@click.option("--episodes", type=int, default=None, help="Total teacher episodes (default 320).")
+@click.option("--episodes", type=int, default=None, help="Total teacher episodes [default: 320].")
 @click.option(
     "--workers",
     type=int,
     default=None,
-    help="Worker processes collecting episodes (default: one per core).",
+    help="Worker processes collecting episodes [default: one per core].",
 )
 @executor_options
-@click.option("--checkpoint-every", type=int, default=None, help="Episodes between checkpoints.")
+@click.option(
+    "--checkpoint-every", type=int, default=None, help="Episodes between checkpoints [default: 10]."
+)
 @click.option("--resume", is_flag=True, help="Continue the run in --out from its last checkpoint.")
-@click.option("--budget", type=int, help="Student steps per environment (B).")
-@click.option("--horizon", type=int, help="Maximum sequence length (H).")
-@click.option("--epsilon", type=float, help="Competence threshold: every validation score ≥ 1−ε.")
-@click.option("--eval-episodes", type=int, help="Evaluation episodes per validation/test env.")
+@mdp_options(DOMAIN_DEFAULT)
 @click.option(
     "--step-cost", type=float, help="Constant reward cost per environment [default: 0.2]."
 )
-@click.option("--seed", type=int, default=None, help="Seed of the whole training run.")
+@click.option("--seed", type=int, default=None, help="Seed of the whole training run [default: 0].")
 @click.option(
     "--student-backend",
     type=click.Choice(["auto", "sb3", "batched"]),
     default=None,
     help="sb3: one SB3 student per episode; batched: --batch-students students of one "
-    "spec taught in lockstep and trained together (much faster; PPO and DQN "
-    "members only); auto (default): batched where the domain steps a population "
-    "natively, else sb3.",
+    "spec taught in lockstep and trained together (utsd's own PPO and DQN: much faster, PPO "
+    "and DQN members only); auto: batched where the domain steps a population natively and "
+    "the population has PPO or DQN members, else sb3 [default: auto].",
 )
 @click.option(
     "--batch-students",
     type=int,
     default=None,
     help="Episodes per training round with the batched backend, split into one "
-    "lockstep batch per worker (default 16).",
+    "lockstep batch per worker [default: 16].",
 )
 @teacher_option_flag
 @tensorboard_flag()

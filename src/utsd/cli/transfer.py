@@ -4,7 +4,13 @@ from __future__ import annotations
 
 import click
 
-from utsd.cli.common import DOMAIN_HELP, teacher_option_flag, teacher_options_from
+from utsd.cli.common import (
+    DOMAIN_DEFAULT,
+    DOMAIN_HELP,
+    mdp_options,
+    teacher_option_flag,
+    teacher_options_from,
+)
 from utsd.cli.compare import apply_executor, executor_options
 from utsd.domains import DEFAULT_DOMAIN
 from utsd.experiments.transfer import TransferConfig, run_transfer
@@ -15,10 +21,14 @@ from utsd.experiments.transfer import TransferConfig, run_transfer
 @click.option(
     "--teacher-checkpoint",
     type=click.Path(),
-    help="A trained teacher: a train-teacher directory or a checkpoint directory.",
+    help="A trained teacher: a train-teacher directory or a checkpoint directory "
+    "[default: none: give --teacher].",
 )
 @click.option(
-    "--teacher", default=None, help="Teacher name; for baselines without a checkpoint (human, dr)."
+    "--teacher",
+    default=None,
+    help="Teacher name; for baselines without a checkpoint (human, dr) "
+    "[default: the checkpoint's teacher].",
 )
 @click.option(
     "--students",
@@ -34,10 +44,8 @@ from utsd.experiments.transfer import TransferConfig, run_transfer
 )
 @click.option("--seeds", type=int, default=5, show_default=True, help="Runs per student.")
 @click.option("--seed", type=int, default=0, show_default=True, help="Base seed.")
-@click.option("--budget", type=int, help="Student steps per environment (B).")
-@click.option("--horizon", type=int, help="Maximum sequence length (H).")
-@click.option("--eval-episodes", type=int, help="Evaluation episodes per validation/test env.")
-@click.option("--workers", type=int, default=None, help="Worker processes (default: one per core).")
+@mdp_options(DOMAIN_DEFAULT, epsilon=False)
+@click.option("--workers", type=int, default=None, help="Worker processes [default: one per core].")
 @executor_options
 @teacher_option_flag
 @click.option(

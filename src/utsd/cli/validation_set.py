@@ -47,7 +47,7 @@ def _parse_grid(text: str | None) -> tuple[int, ...] | None:
     "domain_opts",
     multiple=True,
     metavar="KEY=VALUE",
-    help="Family option, e.g. n_bits=8 (repeatable).",
+    help="Family option, e.g. n_bits=8 (repeatable) [default: the family's own].",
 )
 @click.option(
     "--out",
@@ -62,7 +62,7 @@ def _parse_grid(text: str | None) -> tuple[int, ...] | None:
     show_default=True,
     help="qd = MAP-Elites over θ; uniform = grid over θ of size K; all = every θ.",
 )
-@click.option("--size", type=int, help=f"K, the most environments kept [{QDConfig.size}].")
+@click.option("--size", type=int, help=f"K, the most environments kept [default: {QDConfig.size}].")
 @click.option(
     "--seed",
     type=int,
@@ -70,16 +70,21 @@ def _parse_grid(text: str | None) -> tuple[int, ...] | None:
     show_default=True,
     help="Seed of the reference students, archive and emitter.",
 )
-@click.option("--iterations", type=int, help=f"MAP-Elites rounds [{QDConfig.iterations}].")
-@click.option("--batch-size", type=int, help=f"θ asked per round [{QDConfig.batch_size}].")
+@click.option("--iterations", type=int, help=f"MAP-Elites rounds [default: {QDConfig.iterations}].")
+@click.option("--batch-size", type=int, help=f"θ asked per round [default: {QDConfig.batch_size}].")
 @click.option(
-    "--grid", help=f"Archive cells per behaviour measure, e.g. 10x10 [{DEFAULT_CELLS} per measure]."
+    "--grid",
+    help=f"Archive cells per behaviour measure, e.g. 10x10 [default: {DEFAULT_CELLS} per measure].",
 )
 @click.option(
-    "--sigma", type=float, help=f"Emitter step as a fraction of the θ range [{QDConfig.sigma}]."
+    "--sigma",
+    type=float,
+    help=f"Emitter step as a fraction of the θ range [default: {QDConfig.sigma}].",
 )
 @click.option(
-    "--episodes", type=int, help=f"Evaluation episodes per θ and reference [{QDConfig.episodes}]."
+    "--episodes",
+    type=int,
+    help=f"Evaluation episodes per θ and reference [default: {QDConfig.episodes}].",
 )
 @click.option(
     "--reference",
@@ -87,7 +92,7 @@ def _parse_grid(text: str | None) -> tuple[int, ...] | None:
     multiple=True,
     metavar="SPEC@STEPS",
     help="Reference student trained STEPS steps on DR tasks, e.g. ppo@4000 or "
-    "'dqn:lr=5e-4@8000' (repeatable) [the domain's, configs/<domain>/family.yaml].",
+    "'dqn:lr=5e-4@8000' (repeatable) [default: the domain's, configs/<domain>/family.yaml].",
 )
 @click.option("--overwrite", is_flag=True, help=f"Replace an existing {FILENAME} in --out.")
 @click.option("--progress/--no-progress", default=True, help="Show a progress bar.")
