@@ -96,6 +96,11 @@ def aggregate(runs: list[dict[str, Any]], horizon: int | None = None) -> dict[st
             "sequence_length_competent_mean": _mean_or_none(
                 [r["sequence_length"] for v in seeds.values() for r in v if r["terminated"]]
             ),
+            # runs whose sequence ended after t environments, t = 0..H (the figure marks them)
+            "sequence_end_counts": np.bincount(
+                [min(int(r["sequence_length"]), horizon) for v in seeds.values() for r in v],
+                minlength=horizon + 1,
+            ).tolist(),
             "curve_mean": curves.mean(axis=0).tolist(),
             "curve_se": (curves.std(axis=0, ddof=1) / np.sqrt(n)).tolist()
             if n > 1

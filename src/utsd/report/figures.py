@@ -61,31 +61,68 @@ def sequence_length_bars(stats: dict[str, Any], path: str, domain: str, horizon:
 
 
 def adaptation_curves(stats: dict[str, Any], path: str, domain: str) -> str:
-    """Figure 5: normalized test score vs teacher step on held-out students (mean ± s.e.)."""
+    """Figure 5 (:func:`adaptation_figure`) saved to ``path``."""
+    return _save(adaptation_figure(stats, domain), path)
+
+
+def adaptation_figure(stats: dict[str, Any], domain: str):
+    """Figure 5: normalized test score vs teacher step on held-out students (mean ± s.e.).
+
+    A sequence that ended (its student competent) keeps its last score for the later steps.
+    The figure says so: a triangle marks each step where sequences ended (its area grows with
+    the number of runs), and a teacher's curve is dashed after its last sequence ended, where
+    it holds scores instead of measuring training.
+    """
     names = list(stats)
     col = _colors(names)
-    fig, ax = plt.subplots(figsize=(6.5, 4))
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
     for n in names:
         mean = np.asarray(stats[n]["curve_mean"])
         se = np.asarray(stats[n]["curve_se"])
         x = np.arange(mean.shape[0])
-        ax.plot(x, mean, label=n, color=col[n], lw=1.8)
+        ends = np.asarray(stats[n].get("sequence_end_counts") or [0] * len(x))
+        last = int(np.flatnonzero(ends).max()) if ends.any() else len(x) - 1
+        ax.plot(x[: last + 1], mean[: last + 1], label=n, color=col[n], lw=1.8)
+        ax.plot(x[last:], mean[last:], color=col[n], lw=1.2, ls="--")
         ax.fill_between(x, mean - se, mean + se, color=col[n], alpha=0.2)
+        steps = np.flatnonzero(ends)
+        ax.scatter(
+            steps,
+            mean[steps],
+            s=14 + 60 * ends[steps] / max(ends.sum(), 1),
+            marker="v",
+            color=col[n],
+            edgecolors="k",
+            linewidths=0.5,
+            zorder=3,
+        )
+    ax.scatter([], [], marker="v", color="w", edgecolors="k", label="sequences ended (area ∝ runs)")
+    ax.plot([], [], color="grey", ls="--", lw=1.2, label="after the last end: scores held")
     ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
     ax.set_xlabel("teacher step (training environments given)")
     ax.set_ylabel("normalized test score")
     ax.set_ylim(0, 1.05)
     ax.set_title(f"{domain}: adaptation on held-out students (mean ± s.e. over seeds)")
-    ax.legend(fontsize=8, loc="lower right")
+    # beside the axes, so that it hides no curve
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     ax.grid(alpha=0.3)
-    return _save(fig, path)
+    return fig
 
 
 def aggregate_intervals(intervals: dict[str, dict[str, float]], path: str, domain: str) -> str:
+    """Figure 9 (:func:`aggregate_figure`) saved to ``path``."""
+    return _save(aggregate_figure(intervals, domain), path)
+
+
+def aggregate_figure(intervals: dict[str, dict[str, float]], domain: str):
     """Figure 9: IQM (higher is better) and optimality gap (lower is better), 95% CIs."""
     names = list(intervals)
     col = _colors(names)
-    fig, axes = plt.subplots(1, 2, figsize=(9, 0.45 * len(names) + 1.6), sharey=True)
+    # constrained layout keeps the figure title, the panel titles and the labels apart, also
+    # for one to three teachers (a short figure)
+    fig, axes = plt.subplots(
+        1, 2, figsize=(9, max(0.45 * len(names) + 1.9, 2.8)), sharey=True, layout="constrained"
+    )
     for ax, key, title in (
         (axes[0], "iqm", "IQM ↑"),
         (axes[1], "optimality_gap", "optimality gap ↓"),
@@ -104,4 +141,4 @@ def aggregate_intervals(intervals: dict[str, dict[str, float]], path: str, domai
     axes[0].set_yticks(range(len(names)), names)
     axes[0].invert_yaxis()  # first teacher on top, as in the table
     fig.suptitle(f"{domain}: aggregate generalization (stratified bootstrap 95% CIs)", fontsize=10)
-    return _save(fig, path)
+    return fig
