@@ -198,18 +198,95 @@ def adversary_weights(session):
     return {k: v.clone() for k, v in session._teacher.policy.state_dict().items()}
 
 
+def told(kind: str, step: int) -> dict:
+    """Evaluation returns a user would tell: the student improves, the antagonist more."""
+    out = {"student": [-1.0 + 0.1 * step, -0.9 + 0.1 * step]}
+    if kind == "paired":
+        out["antagonist"] = [-0.5 + 0.1 * step, -0.2]
+    return out
+
+
+def drive_told(session, kind, stream, steps=None):
+    done = 0
+    while not session.done and (steps is None or done < steps):
+        session.ask()
+        session.tell(next(stream), returns=told(kind, session.t))
+        done += 1
+    return session
+
+
 @pytest.mark.parametrize("kind", ["paired", "minimax"])
-def test_adversaries_act_with_their_trained_policy_without_learning(trained, tmp_path, kind):
+def test_adversaries_without_returns_act_with_their_trained_policy(trained, kind):
     teacher = utsd.load_teacher(trained(kind), domain="bitflip")
     session = teacher.start(seed=0, mdp={"horizon": 5}, initial_scores=[0.0] * 12)
+    assert session.told_returns == (("student", "antagonist") if kind == "paired" else ("student",))
     weights = adversary_weights(session)
     drive(session, scores_stream(12), 2)
     after = adversary_weights(session)
     assert all(torch.equal(weights[k], after[k]) for k in weights)
     assert session._teacher.updates == utsd.load_teacher(trained(kind))._make().updates
-    with pytest.raises(TypeError):
-        session.tell([0.5] * 12, returns=[1.0])  # no extra signal is taken
-    equivalent_after_save_load(trained(kind), tmp_path, 2, True)
+
+
+@pytest.mark.parametrize("kind", ["paired", "minimax"])
+def test_adversaries_learn_online_from_told_returns(trained, kind):
+    from utsd.teachers.minimax import minimax_reward
+    from utsd.teachers.paired import paired_regret
+
+    teacher = utsd.load_teacher(trained(kind), domain="bitflip")
+    session = teacher.start(seed=0, mdp={"horizon": 5}, initial_scores=[0.0] * 12)
+    before, updates = adversary_weights(session), session._teacher.updates
+    drive_told(session, kind, scores_stream(12), 2)
+    after = adversary_weights(session)
+    assert any(not torch.equal(before[k], after[k]) for k in before)
+    assert session._teacher.updates == updates + 2
+    expected = [
+        paired_regret(np.array(r["antagonist"]), np.array(r["student"]))
+        if kind == "paired"
+        else minimax_reward(np.array(r["student"]))
+        for r in (told(kind, 0), told(kind, 1))
+    ]
+    assert session._teacher.rewards == pytest.approx(expected)
+
+
+@pytest.mark.parametrize("kind", ["paired", "minimax"])
+def test_adversaries_that_learned_replay_exactly_after_save_and_load(trained, tmp_path, kind):
+    teacher = utsd.load_teacher(trained(kind), domain="bitflip")
+    a = teacher.start(seed=3, mdp={"horizon": 6}, initial_scores=[0.0] * 12)
+    b = teacher.start(seed=3, mdp={"horizon": 6}, initial_scores=[0.0] * 12)
+    sa, sb = scores_stream(12, 2), scores_stream(12, 2)
+    drive_told(a, kind, sa, 3), drive_told(b, kind, sb, 3)
+    a.save(tmp_path / "s")
+    a = utsd.load_session(tmp_path / "s")
+    assert all(torch.equal(v, adversary_weights(b)[k]) for k, v in adversary_weights(a).items())
+    drive_told(a, kind, sa), drive_told(b, kind, sb)
+    assert a.history == b.history and a.done
+
+
+@pytest.mark.parametrize(
+    "returns, match",
+    [
+        ({"antagonist": [1.0]}, "give 'student'"),
+        ({"student": []}, "non-empty list of finite"),
+        ({"student": [float("nan")]}, "finite"),
+        ({"student": "high"}, "list of numbers"),
+        ([1.0, 2.0], "must map student"),
+    ],
+)
+def test_bad_told_returns_are_one_line_errors(trained, returns, match):
+    session = utsd.load_teacher(trained("minimax"), domain="bitflip").start(
+        seed=0, initial_scores=[0.0] * 12
+    )
+    session.ask()
+    with pytest.raises(UTSDError, match=match):
+        session.tell([0.5] * 12, returns=returns)
+    assert session.t == 0 and session.pending is not None  # nothing was recorded
+
+
+def test_teachers_that_learn_from_scores_take_no_returns():
+    session = utsd.load_teacher("dr", domain="bitflip").start(seed=0, initial_scores=[0.0] * 12)
+    session.ask()
+    with pytest.raises(UTSDError, match="learns from the scores alone"):
+        session.tell([0.5] * 12, returns={"student": [1.0]})
 
 
 # --------------------------------------------------------------------------- the CLI
@@ -276,11 +353,34 @@ def test_cli_design_with_a_checkpoint_matches_the_api(cli, trained, tmp_path):
     assert utsd.load_session(s).history == api.history
 
 
+def test_cli_design_tells_minimax_its_returns_like_the_api(cli, trained, tmp_path):
+    s = tmp_path / "session"
+    ckpt = trained("minimax")
+    assert cli("design", "--teacher-checkpoint", ckpt, "--session", s, "--seed", 2).exit_code == 0
+    api = utsd.load_teacher(ckpt, domain="bitflip").start(seed=2, initial_scores=[0.0] * 12)
+    res = cli("design", "--session", s, "--scores", ",".join(["0"] * 12))
+    assert "--returns R1,R2,..." in res.output and "--antagonist-returns" not in res.output
+    for step in range(2):
+        api.ask()
+        api.tell([0.3] * 12, returns={"student": [-1.0 + step, -0.5]})
+        res = cli(
+            "design", "--session", s, "--scores", ",".join(["0.3"] * 12),
+            "--returns", f"{-1.0 + step},-0.5",
+        )  # fmt: skip
+        assert res.exit_code == 0, res.output
+        assert f"θ = {api.ask()}\n" in res.output
+    assert utsd.load_session(s)._teacher.rewards == api._teacher.rewards
+    res = cli("design", "--session", s, "--returns", "1,2")
+    assert res.exit_code == 2 and "come with the --scores" in res.output
+    res = cli("design", "--session", s, "--scores", ",".join(["0.3"] * 12), "--returns", "x")
+    assert res.exit_code == 2 and "--returns: value 1" in res.output
+
+
 def test_cli_design_help_shows_defaults(cli):
     res = cli("design", "--help")
     assert res.exit_code == 0
     options = ("\n" + res.output.split("Options:", 1)[1]).split("\n  --")[1:]
     options = [block for block in options if not block.startswith("help")]
-    assert len(options) == 10
+    assert len(options) == 12
     for block in options:
         assert "[default:" in block or "[required]" in block, block

@@ -11,15 +11,19 @@ from utsd.cli.common import teacher_options_from
 from utsd.errors import UTSDError
 
 
-def parse_scores(text: str) -> list[float]:
+def parse_scores(text: str, flag: str = "--scores") -> list[float]:
     """``0.1,0.7,...`` as floats; a value that is not a number is a one-line UTSDError."""
     values = []
     for i, raw in enumerate(text.replace(";", ",").split(","), start=1):
         try:
             values.append(float(raw.strip()))
         except ValueError:
-            raise UTSDError(f"--scores: value {i} ({raw.strip()!r}) is not a number") from None
+            raise UTSDError(f"{flag}: value {i} ({raw.strip()!r}) is not a number") from None
     return values
+
+
+#: The ``utsd design`` flag of each role a teacher may learn returns of (Teacher.told_returns).
+RETURN_FLAGS = {"student": "--returns", "antagonist": "--antagonist-returns"}
 
 
 def _show(theta) -> str:
@@ -48,6 +52,22 @@ def _report(session, session_dir: str) -> None:
     click.echo(f"step {session.t + 1}/{horizon}: train the student on θ = {_show(theta)}")
     click.echo("then measure it on the validation θ (in order):")
     click.echo("  " + " ".join(_show(t) for t in session.validation_set))
+    extra = " ".join(f"{RETURN_FLAGS[r]} R1,R2,..." for r in session.told_returns)
+    if extra:
+        whose = (
+            "the student's"
+            if len(session.told_returns) == 1
+            else (
+                "the student's and the antagonist's (a second student of its spec, trained on the "
+                "same θ)"
+            )
+        )
+        click.echo(f"and run: {again} [{extra}]")
+        click.echo(
+            f"  (optional: {whose} greedy evaluation returns on θ after training there; the "
+            "adversary learns from them)"
+        )
+        return
     click.echo(f"and run: {again}")
 
 
@@ -108,6 +128,17 @@ def _report(session, session_dir: str) -> None:
     "0.1,0.7,1: the initial ones first, then after each θ. [default: none, just print the "
     "next step]",
 )
+@click.option(
+    "--returns",
+    "student_returns",
+    help="PAIRED and Minimax: the student's evaluation returns on the θ just trained on, e.g. "
+    "-1.2,-0.8; the adversary learns from them [default: none, it acts without learning].",
+)
+@click.option(
+    "--antagonist-returns",
+    help="PAIRED: the antagonist's (a second student of the spec, trained on the same θ) "
+    "evaluation returns there [default: none].",
+)
 def design(
     session_dir: str,
     teacher_checkpoint: str | None,
@@ -119,6 +150,8 @@ def design(
     horizon: int | None,
     epsilon: float | None,
     scores: str | None,
+    student_returns: str | None,
+    antagonist_returns: str | None,
 ) -> None:
     """Design a training sequence for a student trained outside utsd, one step per call.
 
@@ -145,8 +178,15 @@ def design(
         owner = load_teacher(source, domain=domain, **teacher_options_from(teacher_option_items))
         mdp = {k: v for k, v in (("horizon", horizon), ("epsilon", epsilon)) if v is not None}
         session = owner.start(seed=seed, validation_set=validation, mdp=mdp)
+    returns = {
+        role: parse_scores(text, RETURN_FLAGS[role])
+        for role, text in (("student", student_returns), ("antagonist", antagonist_returns))
+        if text is not None
+    }
+    if returns and scores is None:
+        raise UTSDError("--returns and --antagonist-returns come with the --scores they belong to")
     if scores is not None:
-        session.tell(parse_scores(scores))
+        session.tell(parse_scores(scores), returns=returns or None)
     if session.initial_scores is not None and not session.done:
         session.ask()  # saved as the pending θ, so the next call replays it
     session.save(path)

@@ -23,10 +23,15 @@ Choices per teacher:
 - ``human``/``fixed`` and ``dr``: as in ``utsd run``;
 - ``meta`` and ``single-task`` (trained checkpoints): act as in ``utsd run`` (weights frozen);
   the meta-teacher infers its posterior from the transitions told in this session;
-- ``paired`` and ``minimax`` (trained checkpoints): act with the trained adversary and do not
-  learn, since their reward needs the student's (and an antagonist's) returns on θ;
+- ``paired`` and ``minimax`` (trained checkpoints, or untrained ones): their adversary keeps
+  learning online, as in ``utsd run``, from the returns the user tells with the scores
+  (``tell(scores, returns={"student": [...]})`` for Minimax, plus ``"antagonist"`` — the
+  returns of a second student of the same spec that the user trains on the same θ — for
+  PAIRED): greedy evaluation returns on the asked θ after training on it. Without them they act
+  with the adversary as it is (the teacher's :attr:`~utsd.teachers.Teacher.told_returns`);
 - ``plr`` and ``accel``: refused at :meth:`DesignTeacher.start`, since their regret estimates
-  need the student's value function and evaluation rollouts.
+  need the student's value function and evaluation rollouts
+  (:attr:`~utsd.teachers.Teacher.needs_student`).
 
 A saved session (:meth:`DesignSession.save`) is ``session.json`` (settings, initial scores and
 every asked θ with its told scores) plus ``teacher/``, a copy of the teacher's checkpoint;
@@ -60,8 +65,6 @@ from utsd.students.base import Student
 from utsd.students.spec import StudentSpec
 from utsd.teacher_mdp import TeacherMDPConfig, step_info, step_outcome
 from utsd.teachers import TEACHERS, Teacher, TeachingContext, Transition, make_teacher
-from utsd.teachers.adversary import AdversaryTeacher
-from utsd.teachers.plr import PLRTeacher
 from utsd.validation.encoding import encode
 from utsd.validation.store import resolve_validation
 
@@ -131,6 +134,38 @@ def check_scores(scores: Any, size: int, what: str = "scores") -> list[float]:
         if not 0.0 <= f <= 1.0:
             raise UTSDError(f"{what}: value {i + 1} ({f:g}) is outside [0, 1]")
         out.append(f)
+    return out
+
+
+def check_returns(
+    returns: Any, roles: tuple[str, ...], session: DesignSession | None = None
+) -> dict[str, list[float]]:
+    """Told evaluation returns as ``{role: [finite floats]}`` for exactly ``roles``; anything
+    else is a one-line :class:`UTSDError`."""
+    if not roles:
+        name = session.teacher_name if session is not None else "this teacher"
+        raise UTSDError(f"teacher {name!r} learns from the scores alone: tell it no returns")
+    if not isinstance(returns, Mapping):
+        raise UTSDError(f"returns must map {', '.join(roles)} to lists of evaluation returns")
+    if set(returns) != set(roles):
+        raise UTSDError(
+            f"returns: give {', '.join(repr(r) for r in roles)} (got "
+            f"{', '.join(repr(r) for r in returns) or 'none'})"
+        )
+    out = {}
+    for role in roles:
+        values = returns[role]
+        if isinstance(values, (int, float, np.number)) and not isinstance(values, bool):
+            values = [values]
+        if isinstance(values, (str, bytes)) or not isinstance(values, (Sequence, np.ndarray)):
+            raise UTSDError(f"returns[{role!r}] must be a list of numbers")
+        try:
+            floats = [float(v) for v in values]
+        except (TypeError, ValueError):
+            raise UTSDError(f"returns[{role!r}] must be a list of numbers") from None
+        if not floats or not all(math.isfinite(v) for v in floats):
+            raise UTSDError(f"returns[{role!r}] must be a non-empty list of finite numbers")
+        out[role] = floats
     return out
 
 
@@ -209,8 +244,8 @@ class DesignTeacher:
         them. ``student``: a name for the student (the meta-teacher keys stored context by it;
         a name it was never trained on starts from the prior).
         """
-        factory = TEACHERS.get(self.name)
-        if isinstance(factory, type) and issubclass(factory, PLRTeacher):
+        teacher = self._make()
+        if teacher.needs_student:
             raise UTSDError(
                 f"teacher {self.name!r} needs a student's value function and evaluation "
                 "rollouts (regret estimates), which ask/tell does not have: use it with utsd run"
@@ -224,7 +259,7 @@ class DesignTeacher:
         if not thetas:
             raise UTSDError("the validation set is empty")
         thetas = [self.family.validate(t, bounds="any") for t in thetas]
-        session = DesignSession(self, int(seed), config, thetas, student, self._make())
+        session = DesignSession(self, int(seed), config, thetas, student, teacher)
         if initial_scores is not None:
             session.tell(initial_scores)
         return session
@@ -288,8 +323,6 @@ class DesignSession:
         self.student = student
         self._thetas = validation_set
         self._teacher = teacher
-        #: Adversaries act with their trained policy only: observing needs the student.
-        self._observes = not isinstance(teacher, AdversaryTeacher)
         self.initial_scores: list[float] | None = None
         #: One entry per asked θ: its action, θ, and (once told) the scores and student steps.
         self._steps: list[dict[str, Any]] = []
@@ -354,11 +387,18 @@ class DesignSession:
             self._act(None)
         return self.pending
 
+    @property
+    def told_returns(self) -> tuple[str, ...]:
+        """The roles whose evaluation returns on the asked θ this teacher learns from, if told
+        (``("student",)`` for Minimax, ``("student", "antagonist")`` for PAIRED; else none)."""
+        return tuple(self._teacher.told_returns)
+
     def tell(
         self,
         validation_scores: Sequence[float],
         *,
         student_steps: int | None = None,
+        returns: Mapping[str, Sequence[float]] | None = None,
     ) -> dict[str, Any] | None:
         """Record the student's normalized scores on the validation set, in [0, 1].
 
@@ -366,8 +406,12 @@ class DesignSession:
         training (returns None); every later one the scores after training on the asked θ
         (returns the history row). ``student_steps``: the student's training steps so far, for
         the record and the teacher's info (default: the budget B per environment).
+        ``returns``: for a teacher with :attr:`told_returns` (PAIRED, Minimax), the greedy
+        evaluation returns on the asked θ after training there, by role, e.g.
+        ``{"student": [r1, r2, ...]}``; the teacher learns from them.
         """
         scores = check_scores(validation_scores, len(self._thetas))
+        told = None if returns is None else check_returns(returns, self.told_returns, self)
         if student_steps is not None and (
             isinstance(student_steps, bool)
             or not isinstance(student_steps, (int, np.integer))
@@ -375,13 +419,15 @@ class DesignSession:
         ):
             raise UTSDError(f"student_steps={student_steps!r} must be a non-negative integer")
         if self._obs is None:
+            if told is not None:
+                raise UTSDError("the initial scores come before any θ: they take no returns")
             self._begin(scores)
             return None
         if self.done:
             raise UTSDError(f"the session is done ({self._why_done()}): it takes no more scores")
         if self.pending is None:
             raise UTSDError("ask for the next θ before telling the scores it led to")
-        return self._apply(scores, None if student_steps is None else int(student_steps))
+        return self._apply(scores, None if student_steps is None else int(student_steps), told)
 
     # ----------------------------------------------------------------- the protocol
     def _begin(self, scores: list[float]) -> None:
@@ -410,7 +456,12 @@ class DesignSession:
             }
         )
 
-    def _apply(self, scores: list[float], student_steps: int | None) -> dict[str, Any]:
+    def _apply(
+        self,
+        scores: list[float],
+        student_steps: int | None,
+        returns: dict[str, list[float]] | None = None,
+    ) -> dict[str, Any]:
         step = self._steps[-1]
         t = len(self.history) + 1
         steps = student_steps if student_steps is not None else t * self.config.budget
@@ -418,11 +469,15 @@ class DesignSession:
         enc = encode(np.asarray(scores))
         info = step_info(t, self._sequence, enc, None, steps)
         reward, terminated, truncated = step_outcome(enc, t, self.config)
-        if self._observes:
-            self._teacher.observe(
-                Transition(self._obs, step["_raw"], reward, enc, terminated, truncated, info)
-            )
+        transition = Transition(self._obs, step["_raw"], reward, enc, terminated, truncated, info)
+        if not self.told_returns:
+            self._teacher.observe(transition)
+        elif returns is not None:
+            self._teacher.observe_returns(transition, returns)
+        # else: a teacher that learns from returns, told none, acts without learning
         step["scores"], step["student_steps"] = scores, student_steps
+        if returns is not None:
+            step["returns"] = returns
         row = {
             "step": t,
             "theta": step["theta"],
@@ -573,8 +628,11 @@ def load_session(
         for step in data["steps"]:
             session._act(step)
             if step.get("scores") is not None:
+                returns = step.get("returns")
                 session._apply(
-                    check_scores(step["scores"], len(session._thetas)), step.get("student_steps")
+                    check_scores(step["scores"], len(session._thetas)),
+                    step.get("student_steps"),
+                    None if returns is None else check_returns(returns, session.told_returns),
                 )
     except (KeyError, TypeError, ValueError) as exc:
         raise UTSDError(f"{file} is damaged or incomplete: {type(exc).__name__} {exc}") from None

@@ -85,6 +85,11 @@ class AdversaryTeacher(LearningTeacher):
     def adversary_reward(self, theta: Theta) -> float:
         """The adversary's reward for θ, after the protagonist trained on it."""
 
+    @abc.abstractmethod
+    def reward_from_returns(self, returns: dict[str, np.ndarray]) -> float:
+        """The same reward from evaluation returns measured elsewhere (ask/tell), by the roles
+        of :attr:`told_returns`."""
+
     # ----------------------------------------------------------------- acting and learning
     def build(self, validation_size: int) -> None:
         """Create the networks for a validation set of ``validation_size`` envs (once)."""
@@ -115,9 +120,20 @@ class AdversaryTeacher(LearningTeacher):
     def observe(self, transition: Transition) -> None:
         if self._pending is None:
             raise UTSDError(f"{self.name} teacher observed a step it did not choose")
+        self._learn(float(self.adversary_reward(self.family.decode(transition.action))))
+
+    def observe_returns(self, transition: Transition, returns: dict[str, list[float]]) -> None:
+        """Ask/tell: learn from the returns told for the last θ (one REINFORCE step), as
+        :meth:`observe` does from the returns it measures itself."""
+        self._learn(
+            float(self.reward_from_returns({k: np.asarray(v, float) for k, v in returns.items()}))
+        )
+
+    def _learn(self, reward: float) -> None:
+        if self._pending is None:
+            raise UTSDError(f"{self.name} teacher observed a step it did not choose")
         x, u = self._pending
         self._pending = None
-        reward = float(self.adversary_reward(self.family.decode(transition.action)))
         self.rewards.append(reward)
         self.batch.append((x, u, reward))
         if not self._actor_only:

@@ -62,6 +62,14 @@ class Teacher(abc.ABC):
     #: ``save(directory, policy_only=True)`` writes a checkpoint with just what acting needs
     #: (``utsd compact``), which ``load`` accepts.
     policy_checkpoints: bool = False
+    #: Ask/tell (:func:`utsd.load_teacher`): True for teachers that need the student itself
+    #: (its value function, evaluation rollouts: PLR⊥, ACCEL), which a student trained outside
+    #: utsd does not offer; ask/tell refuses them.
+    needs_student: bool = False
+    #: Ask/tell: the evaluation returns on each asked θ, by role, that this teacher learns from
+    #: when they are told (:meth:`observe_returns`), e.g. ``("student",)`` for Minimax; without
+    #: them it acts without learning. Empty for teachers that learn from scores alone.
+    told_returns: tuple[str, ...] = ()
 
     def begin(self, ctx: TeachingContext) -> None:
         """Start a new sequence for ``ctx.student``."""
@@ -73,6 +81,12 @@ class Teacher(abc.ABC):
 
     def observe(self, transition: Transition) -> None:
         """See the outcome of the last action."""
+
+    def observe_returns(self, transition: Transition, returns: dict[str, list[float]]) -> None:
+        """Ask/tell: see the outcome of the last action together with the evaluation returns
+        of :attr:`told_returns` that the user measured on its θ (instead of the teacher
+        evaluating students itself)."""
+        self.observe(transition)
 
     def companion_training(self, theta: Theta) -> list[tuple[Student, int]]:
         """Students other than ``ctx.student`` that observing a step on θ will train, each with

@@ -21,7 +21,12 @@ class MinimaxTeacher(AdversaryTeacher):
     """An adversary rewarded with the protagonist's negative return."""
 
     name = "minimax"
+    #: Ask/tell: the student's evaluation returns on θ after it trained there.
+    told_returns = ("student",)
 
     def adversary_reward(self, theta: Theta) -> float:
         seed = int(self.ctx.rng.integers(2**31 - 1))
         return minimax_reward(self.evaluate_returns(self.ctx.student, theta, seed))
+
+    def reward_from_returns(self, returns: dict[str, np.ndarray]) -> float:
+        return minimax_reward(returns["student"])

@@ -37,6 +37,9 @@ class PAIREDTeacher(AdversaryTeacher):
     """An adversary rewarded with the antagonist–protagonist regret."""
 
     name = "paired"
+    #: Ask/tell: the protagonist's (the student's) and the antagonist's evaluation returns on θ
+    #: after each trained there; the user trains the antagonist, a second student of the spec.
+    told_returns = ("student", "antagonist")
 
     def begin(self, ctx: TeachingContext) -> None:
         if ctx.make_student is None:
@@ -60,6 +63,11 @@ class PAIREDTeacher(AdversaryTeacher):
             self.evaluate_returns(self.antagonist, theta, seed),
             self.evaluate_returns(self.ctx.student, theta, seed),
         )
+        self.regrets.append(regret)
+        return regret
+
+    def reward_from_returns(self, returns: dict[str, np.ndarray]) -> float:
+        regret = paired_regret(returns["antagonist"], returns["student"])
         self.regrets.append(regret)
         return regret
 

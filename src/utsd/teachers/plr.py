@@ -33,6 +33,8 @@ class PLRTeacher(Teacher):
     """PLR⊥ over the family's teacher range, scoring levels by a regret estimate."""
 
     name = "plr"
+    #: Its regret estimates need the student's value function and evaluation rollouts.
+    needs_student = True
 
     def __init__(
         self,
