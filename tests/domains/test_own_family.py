@@ -145,7 +145,7 @@ def _run(tmp_path, teacher, **kwargs):
     return summary
 
 
-@pytest.mark.parametrize("teacher", ["dr", "plr", "accel"])
+@pytest.mark.parametrize("teacher", ["dr", "plr", "accel", "alp-gmm"])
 def test_non_learning_teachers_design_sequences_in_the_teacher_range(tmp_path, teacher):
     _run(tmp_path, teacher)
 

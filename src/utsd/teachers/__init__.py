@@ -8,6 +8,7 @@ from typing import Any
 from utsd.domains.base import EnvFamily
 from utsd.runtime.registry import Registry
 from utsd.teachers.accel import ACCELTeacher
+from utsd.teachers.alp_gmm import ALPGMMTeacher
 from utsd.teachers.base import (
     LearningTeacher,
     Teacher,
@@ -15,6 +16,7 @@ from utsd.teachers.base import (
     Transition,
     check_learning_teacher,
 )
+from utsd.teachers.direct import DirectTeacher
 from utsd.teachers.dr import DRTeacher
 from utsd.teachers.fixed import FixedTeacher
 from utsd.teachers.minimax import MinimaxTeacher
@@ -28,6 +30,8 @@ TEACHERS: Registry[Teacher] = Registry("teacher")
 TEACHERS.register("human", FixedTeacher)
 TEACHERS.register("fixed", FixedTeacher)
 TEACHERS.register("dr", DRTeacher)
+TEACHERS.register("direct", DirectTeacher)
+TEACHERS.register("alp-gmm", ALPGMMTeacher)
 TEACHERS.register("minimax", MinimaxTeacher)
 TEACHERS.register("paired", PAIREDTeacher)
 TEACHERS.register("plr", PLRTeacher)
