@@ -104,3 +104,43 @@ def test_step_cost_charges_every_environment(bitflip):
     assert reward == pytest.approx(float(np.mean(obs)) - 1.5)
     with pytest.raises(UTSDError, match="step_cost"):
         TeacherMDPConfig(budget=10, horizon=2, step_cost=-1.0)
+
+
+class SplitStudent:
+    """A stub student scored 1 on the θ in ``good`` and 0 elsewhere (it never learns)."""
+
+    def __init__(self, good):
+        self.good = {int(g) for g in good}
+        self.steps_trained = 0
+
+    def learn(self, theta, steps):
+        self.steps_trained += steps
+        return steps
+
+    def evaluate(self, thetas, episodes, seed):
+        return np.array([1.0 if int(t[0]) in self.good else 0.0 for t in thetas])
+
+
+@pytest.mark.parametrize("competent_on", ["validation", "test"])
+def test_termination_reads_the_validation_scores_never_the_test_scores(bitflip, competent_on):
+    validation = [np.array([1.0]), np.array([2.0])]
+    test = [np.array([11.0]), np.array([12.0])]
+    good = (1, 2) if competent_on == "validation" else (11, 12)
+    mdp = TeacherMDP(
+        bitflip,
+        lambda s: SplitStudent(good),
+        validation,
+        TeacherMDPConfig(budget=8, horizon=4, eval_episodes=1),
+        test_set=test,
+    )
+    mdp.reset(seed=0)
+    for _ in range(4):
+        obs, reward, term, trunc, info = mdp.step(0)
+        if term or trunc:
+            break
+    t = info["t"]
+    if competent_on == "validation":  # competent on validation, hopeless on the test set
+        assert term and t == 1 and info["test_score"] == 0.0
+    else:  # perfect on the test set, never competent on validation: runs to H
+        assert not term and trunc and t == 4 and info["test_score"] == 1.0
+        assert reward == pytest.approx(-1.0 - mdp.config.step_cost)

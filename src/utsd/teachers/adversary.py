@@ -85,10 +85,10 @@ class AdversaryTeacher(LearningTeacher):
     def adversary_reward(self, theta: Theta) -> float:
         """The adversary's reward for θ, after the protagonist trained on it."""
 
-    @abc.abstractmethod
     def reward_from_returns(self, returns: dict[str, np.ndarray]) -> float:
         """The same reward from evaluation returns measured elsewhere (ask/tell), by the roles
-        of :attr:`told_returns`."""
+        of :attr:`told_returns`; an adversary that declares none cannot take them."""
+        raise UTSDError(f"teacher {self.name!r} takes no told returns")
 
     # ----------------------------------------------------------------- acting and learning
     def build(self, validation_size: int) -> None:
