@@ -111,6 +111,7 @@ def main() -> None:
 from utsd.cli import compare as _compare  # noqa: E402
 from utsd.cli import demo as _demo  # noqa: E402
 from utsd.cli import design as _design  # noqa: E402
+from utsd.cli import fixed_search as _fixed_search  # noqa: E402
 from utsd.cli import run as _run  # noqa: E402
 from utsd.cli import train_teacher as _train_teacher  # noqa: E402
 from utsd.cli import transfer as _transfer  # noqa: E402
@@ -125,5 +126,6 @@ main.add_command(_compare.report)
 main.add_command(_validation_set.validation_set)
 main.add_command(_demo.demo)
 main.add_command(_design.design)
+main.add_command(_fixed_search.fixed_search)
 
 __all__ = ["main"]

@@ -16,6 +16,7 @@ from utsd.cli.common import (
 from utsd.domains import DEFAULT_DOMAIN
 from utsd.errors import UTSDError
 from utsd.experiments.compare import CompareConfig, run_comparison
+from utsd.students.population import SPLITS
 
 
 def executor_options(f):
@@ -70,7 +71,8 @@ def _table(results: dict) -> None:
 )
 @click.option(
     "--students",
-    help="Held-out students: a population split (heldout) or specs separated by ';' "
+    help="Held-out students: a population split (heldout, stress, train) or specs separated by "
+    "';' "
     f"{config_default('heldout')}.",
 )
 @click.option(
@@ -156,7 +158,7 @@ def compare(
     if students:
         config.students = (
             students.strip()
-            if students.strip() in ("heldout", "train")
+            if students.strip() in SPLITS
             else [s.strip() for s in students.split(";") if s.strip()]
         )
     if population:

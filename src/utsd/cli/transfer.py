@@ -34,7 +34,7 @@ from utsd.experiments.transfer import TransferConfig, run_transfer
     "--students",
     default="heldout",
     show_default=True,
-    help="Population split to transfer to: heldout or train.",
+    help="Population split to transfer to: heldout, stress or train.",
 )
 @click.option(
     "--population",

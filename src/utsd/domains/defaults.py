@@ -22,7 +22,7 @@ from utsd.errors import UTSDError
 #: ``configs`` first, then the source tree's.
 CONFIG_ROOTS = (Path("configs"), Path(__file__).resolve().parents[3] / "configs")
 FAMILY_FILE = "family.yaml"
-KEYS = ("mdp", "students", "references", "paper", "populations")
+KEYS = ("mdp", "students", "references", "paper", "populations", "fixed_best")
 
 
 def find_config_dir(domain: str) -> Path | None:
@@ -43,7 +43,8 @@ class FamilyDefaults:
     - ``paper``: per teacher, the paper's sequence length, printed beside ours;
     - ``populations``: named populations (``{train: [...], heldout: [...]}``) given in code;
       ``config_dir/populations/NAME.yaml`` holds the others;
-    - ``config_dir``: the domain's config folder, if it has one.
+    - ``config_dir``: the domain's config folder, if it has one;
+    - ``fixed_best``: the ``fixed-best`` teacher's frozen sequence (``utsd fixed-search``).
     """
 
     mdp: Mapping[str, Any] = dataclasses.field(default_factory=dict)
@@ -52,6 +53,9 @@ class FamilyDefaults:
     paper: Mapping[str, str] = dataclasses.field(default_factory=dict)
     populations: Mapping[str, Mapping[str, Any]] = dataclasses.field(default_factory=dict)
     config_dir: Path | None = None
+    #: The ``fixed-best`` teacher's sequence: the best fixed sequence for the training population
+    #: (``utsd fixed-search``), frozen here.
+    fixed_best: tuple[Any, ...] = ()
 
     @classmethod
     def from_mapping(
@@ -72,7 +76,11 @@ class FamilyDefaults:
         refs = data.get("references") or ()
         if isinstance(refs, str) or not all(isinstance(r, str) for r in refs):
             raise UTSDError(f"{source}: references must be a list of SPEC@STEPS strings")
+        fixed_best = data.get("fixed_best") or ()
+        if isinstance(fixed_best, (str, Mapping)):
+            raise UTSDError(f"{source}: fixed_best must be a list of θ")
         return cls(
+            fixed_best=tuple(fixed_best),
             mdp=dict(data.get("mdp") or {}),
             students={str(k).lower(): dict(v) for k, v in students.items()},
             references=tuple(refs),

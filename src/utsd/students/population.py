@@ -2,7 +2,8 @@
 
 A population (``configs/<domain>/populations/<name>.yaml``, ``default`` unless a name or YAML
 path is given, or a mapping of the family's :class:`~utsd.domains.defaults.FamilyDefaults`) has
-two lists, ``train`` and ``heldout``; each entry is a student spec mapping (``algo``, ``net``,
+two lists, ``train`` and ``heldout`` (and optionally ``stress``: students farther from the
+training ones than the held-out set); each entry is a student spec mapping (``algo``, ``net``,
 ``lr``, ``pretrain``, any algorithm hyper-parameter) plus an optional sampling ``weight``
 (default 1). Missing keys take the family's calibrated defaults. Students differ in learning
 properties (paper §"Meta-teacher Training"): algorithm, network size, learning rate and initial
@@ -24,7 +25,7 @@ from utsd.errors import UTSDError
 from utsd.runtime.seeding import derive_seed
 from utsd.students.spec import StudentSpec, spec_from_mapping
 
-SPLITS = ("train", "heldout")
+SPLITS = ("train", "heldout", "stress")
 #: The population of a domain used when none is named.
 DEFAULT_POPULATION = "default"
 
@@ -71,8 +72,8 @@ def _members(entries: Any, family: EnvFamily, where: str) -> tuple[list[StudentS
 
 
 def load_population(family: EnvFamily, split: str, source: str | None = None) -> Population:
-    """The ``split`` ("train" or "heldout") population of ``source`` (a population name of the
-    family's config folder or defaults, or a YAML path; default ``default``)."""
+    """The ``split`` ("train", "heldout" or "stress") population of ``source`` (a population
+    name of the family's config folder or defaults, or a YAML path; default ``default``)."""
     if split not in SPLITS:
         raise UTSDError(f"unknown population split {split!r}; choose one of: {', '.join(SPLITS)}")
     name = source or DEFAULT_POPULATION

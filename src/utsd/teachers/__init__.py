@@ -18,7 +18,7 @@ from utsd.teachers.base import (
 )
 from utsd.teachers.direct import DirectTeacher
 from utsd.teachers.dr import DRTeacher
-from utsd.teachers.fixed import FixedTeacher
+from utsd.teachers.fixed import FixedBestTeacher, FixedTeacher
 from utsd.teachers.minimax import MinimaxTeacher
 from utsd.teachers.paired import PAIREDTeacher
 from utsd.teachers.pearl import PEARLTeacher
@@ -29,6 +29,7 @@ from utsd.teachers.single_task import SingleTaskTeacher
 TEACHERS: Registry[Teacher] = Registry("teacher")
 TEACHERS.register("human", FixedTeacher)
 TEACHERS.register("fixed", FixedTeacher)
+TEACHERS.register("fixed-best", FixedBestTeacher)
 TEACHERS.register("dr", DRTeacher)
 TEACHERS.register("direct", DirectTeacher)
 TEACHERS.register("alp-gmm", ALPGMMTeacher)

@@ -36,3 +36,20 @@ class FixedTeacher(Teacher):
         theta = self.sequence[min(self._t, len(self.sequence) - 1)]
         self._t += 1
         return self.family.encode(theta)
+
+
+class FixedBestTeacher(FixedTeacher):
+    """``fixed-best``: the fixed sequence a search found best for the training population
+    (``utsd fixed-search``), frozen in the domain's ``family.yaml`` as ``fixed_best``."""
+
+    name = "fixed-best"
+
+    def __init__(self, family: EnvFamily, sequence: Sequence[Any] | None = None):
+        if sequence is None:
+            sequence = list(family.defaults().fixed_best)
+        if not sequence:
+            raise UTSDError(
+                f"domain {family.name!r} has no fixed_best sequence in its family.yaml: find "
+                f"one with `utsd fixed-search --domain {family.name}` and freeze it there"
+            )
+        super().__init__(family, sequence)
