@@ -380,3 +380,18 @@ def test_one_process_trainings_run_side_by_side_on_the_workers(tmp_path):
     res = CliRunner().invoke(main, args + ["--resume"])
     assert res.exit_code == 0, res.output
     assert summaries(out) == before
+
+
+def test_auto_backend_runs_ppo_batched_and_a2c_on_sb3_and_a_resume_keeps_it(tmp_path):
+    out = tmp_path / "cmp"
+    args = [a if a != "human,dr" else "human" for a in TINY]
+    res = CliRunner().invoke(
+        main, ["compare", *args, "--student-backend", "auto", "--out", str(out)]
+    )
+    assert res.exit_code == 0, res.output
+    backends = {r["student_label"].split("-")[0]: r["student_backend"] for r in load_runs(str(out))}
+    assert backends == {"ppo": "batched", "a2c": "sb3"}
+    res = CliRunner().invoke(
+        main, ["compare", *args, "--student-backend", "sb3", "--resume", "--out", str(out)]
+    )
+    assert res.exit_code == 2 and "different config" in res.output

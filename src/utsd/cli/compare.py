@@ -92,6 +92,12 @@ def _table(results: dict) -> None:
     help=f"Teacher-training episodes for learning teachers {config_default('320')}.",
 )
 @click.option("--workers", type=int, help="Parallel worker processes [default: one per core].")
+@click.option(
+    "--student-backend",
+    type=click.Choice(["sb3", "batched", "auto"]),
+    help="Backend of the held-out runs: sb3, batched (utsd's own PPO and DQN), or auto "
+    f"(batched where it trains the spec, else sb3) {config_default('sb3')}.",
+)
 @executor_options
 @click.option(
     "--teacher-checkpoint",
@@ -138,6 +144,7 @@ def compare(
     eval_episodes,
     train_episodes,
     workers,
+    student_backend,
     executor,
     address,
     teacher_checkpoints,
@@ -193,6 +200,8 @@ def compare(
             raise UTSDError(f"--teacher-step-cost {item!r}: write NAME=C, e.g. meta=0.2")
     if workers is not None:
         config.train.setdefault("workers", workers)
+    if student_backend is not None:
+        config.student_backend = student_backend
     apply_executor(config, executor, address)
     results = run_comparison(
         config,

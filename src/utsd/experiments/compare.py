@@ -71,6 +71,19 @@ class CompareConfig(ExperimentProtocol):
     #: it, so a comparison may be resumed with another.
     executor: str = "process"
     address: str | None = None
+    #: Backend of the held-out runs: "sb3", "batched", or "auto" (batched for the specs it
+    #: trains — PPO, DQN — and SB3 for the others, e.g. A2C).
+    student_backend: str = "sb3"
+
+    def run_backend(self, family, spec) -> str:
+        """The backend of the held-out runs of ``spec`` (``auto`` resolved)."""
+        if self.student_backend != "auto":
+            return self.student_backend
+        try:
+            check_student(family, spec, "batched")
+        except UTSDError:
+            return "sb3"
+        return "batched"
 
     @property
     def seed_range(self) -> range:
@@ -98,8 +111,12 @@ class CompareConfig(ExperimentProtocol):
         unknown = sorted(set(self.teacher_options) - set(self.teachers))
         if unknown:
             raise UTSDError(f"teacher_options for teachers not compared: {', '.join(unknown)}")
+        if self.student_backend not in ("sb3", "batched", "auto"):
+            raise UTSDError(
+                f"student_backend={self.student_backend!r}: choose sb3, batched or auto"
+            )
         for spec in self.held_out_specs(family):
-            check_student(family, spec)
+            check_student(family, spec, self.run_backend(family, spec))
         if any(is_trainable(t) and t not in self.teacher_checkpoints for t in self.teachers):
             load_population(family, "train", self.population)  # fail now, not after hours
         train_keys = {
@@ -188,6 +205,7 @@ def plan_runs(
                         "checkpoint": checkpoint,
                         "student": spec.with_seed(derive_seed(k, "heldout-student", i)).to_dict(),
                         "run_seed": derive_seed(k, "run", i),
+                        "student_backend": config.run_backend(family, spec),
                         "mdp": mdp,
                         "validation_set": validation_set,
                         "out": os.path.join(root, "runs", teacher, f"seed{k}", f"{i}-{spec.label}"),
@@ -195,6 +213,7 @@ def plan_runs(
                             "teacher_seed": k,
                             "student_index": i,
                             "checkpoint": checkpoint,
+                            "student_backend": config.run_backend(family, spec),
                         },
                     }
                 )
