@@ -62,6 +62,53 @@ class KindStudent(Student):
         return np.full(len(thetas), self.skill)
 
 
+def spec(family, kind: str, tag: int):
+    """A spec key per (kind, tag): the teacher's task identity (lr is never used)."""
+    lr = (1 if kind == "A" else 2) * 10.0**-tag
+    return parse_spec(f"ppo:lr={lr}", family.student_defaults)
+
+
+def train_and_test(
+    name: str, episodes: int, updates: int, students: int, seed: int
+) -> dict[str, dict]:
+    """Train ``name`` on alternating kinds, then teach ``students`` fresh students per kind;
+    per kind: good-θ fraction after the first θ, lengths, posterior means (meta only)."""
+    setup_process()
+    family = make_family("bitflip")
+    mdp = TeacherMDPConfig(budget=1, horizon=6, eval_episodes=1, track_test=False)
+    validation = [np.array([1.0]), np.array([6.0]), np.array([12.0])]
+    options = dict(hidden=[64, 64], updates_per_episode=updates, batch_size=64)
+    extra = {"encoder_hidden": [64, 64], "latent_dim": 2} if name == "meta" else {}
+    teacher = make_teacher(name, family, seed=seed, **options, **extra)
+    teacher.training = True
+    torch.manual_seed(seed)
+    start = time.perf_counter()
+    for e in range(episodes):
+        kind = "AB"[e % 2]
+        student = KindStudent(spec(family, kind, 3), GOOD[kind])
+        run_sequence(family, teacher, student, mdp, seed * 100_000 + e, validation_set=validation)
+    out: dict[str, dict] = {"wall_seconds": time.perf_counter() - start}
+    teacher.training = False
+    for kind in "AB":
+        good = total = 0
+        lengths, means = [], []
+        for k in range(students):
+            student = KindStudent(spec(family, kind, 5 + k), GOOD[kind])
+            s = run_sequence(family, teacher, student, mdp, 10**6 + k, validation_set=validation)
+            rest = [int(m) for m in s["sequence"][1:]]
+            good += sum(m in GOOD[kind] for m in rest)
+            total += len(rest)
+            lengths.append(s["sequence_length"])
+            if name == "meta":
+                means.append(teacher.posterior()[0])
+        out[kind] = {
+            "good_fraction": good / max(total, 1),
+            "lengths": lengths,
+            "posterior_means": [m.tolist() for m in means],
+        }
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--episodes", type=int, default=200, help="training episodes (default 200)")
@@ -70,52 +117,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0, help="seed (default 0)")
     ap.add_argument("--teachers", default="meta,single-task", help="(default meta,single-task)")
     args = ap.parse_args(argv)
-    setup_process()
-    family = make_family("bitflip")
-
-    def spec(kind: str, tag: int):  # a spec key per (kind, tag): the teacher's task identity
-        return parse_spec(
-            f"ppo:lr={(1 if kind == 'A' else 2) * 10.0**-tag}", family.student_defaults
-        )
-
-    mdp = TeacherMDPConfig(budget=1, horizon=6, eval_episodes=1, track_test=False)
-    validation = [np.array([1.0]), np.array([6.0]), np.array([12.0])]
-    options = dict(hidden=[64, 64], updates_per_episode=args.updates, batch_size=64)
     for name in args.teachers.split(","):
-        extra = {"encoder_hidden": [64, 64], "latent_dim": 2} if name == "meta" else {}
-        teacher = make_teacher(name, family, seed=args.seed, **options, **extra)
-        teacher.training = True
-        torch.manual_seed(args.seed)
-        start = time.perf_counter()
-        for e in range(args.episodes):
-            kind = "AB"[e % 2]
-            student = KindStudent(spec(kind, 3), GOOD[kind])
-            run_sequence(
-                family, teacher, student, mdp, args.seed * 100_000 + e, validation_set=validation
-            )
-        wall = time.perf_counter() - start
-        teacher.training = False
-        print(f"{name}: trained {args.episodes} episodes in {wall:.1f} s")
+        res = train_and_test(name, args.episodes, args.updates, args.students, args.seed)
+        print(f"{name}: trained {args.episodes} episodes in {res['wall_seconds']:.1f} s")
         for kind in "AB":
-            good = total = 0
-            lengths, means = [], []
-            for k in range(args.students):
-                student = KindStudent(spec(kind, 5 + k), GOOD[kind])
-                s = run_sequence(
-                    family, teacher, student, mdp, 10**6 + k, validation_set=validation
-                )
-                rest = [int(m) for m in s["sequence"][1:]]
-                good += sum(m in GOOD[kind] for m in rest)
-                total += len(rest)
-                lengths.append(s["sequence_length"])
-                if name == "meta":
-                    means.append(teacher.posterior()[0])
+            r = res[kind]
             line = (
-                f"  kind {kind}: good θ after the first {good / max(total, 1):.2f}, "
-                f"length {np.mean(lengths):.2f} ± {np.std(lengths, ddof=1):.2f}"
+                f"  kind {kind}: good θ after the first {r['good_fraction']:.2f}, "
+                f"length {np.mean(r['lengths']):.2f} ± {np.std(r['lengths'], ddof=1):.2f}"
             )
-            if means:
-                mean, sd = np.mean(means, axis=0), np.std(means, axis=0)
+            if r["posterior_means"]:
+                mean = np.mean(r["posterior_means"], axis=0)
+                sd = np.std(r["posterior_means"], axis=0)
                 line += f", posterior mean [{', '.join(f'{v:+.2f}' for v in mean)}]"
                 line += f" (sd [{', '.join(f'{v:.2f}' for v in sd)}])"
             print(line)
