@@ -1,0 +1,64 @@
+"""Where a comparison's time goes, per stage, from its directory alone: the teacher trainings
+(sum of ``metrics.jsonl``'s per-episode wall seconds) per teacher, and the held-out runs
+(``summary.json``'s wall seconds) per teacher and per held-out student. Times are CPU-process
+seconds of the process that did the work, so on N cores the wall time of the whole comparison
+is about their sum / N when the cores stay busy.
+
+    python benchmarks/protocol_cost.py results/compare-bitflip-full
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import json
+import os
+from collections import defaultdict
+
+
+def training_seconds(root: str) -> dict[str, list[float]]:
+    """Per trained teacher, the wall seconds of each seed's training."""
+    out: dict[str, list[float]] = defaultdict(list)
+    for path in sorted(glob.glob(os.path.join(root, "train", "*", "seed*", "metrics.jsonl"))):
+        teacher = path.split(os.sep)[-3]
+        with open(path) as fh:
+            rows = [json.loads(line) for line in fh if line.strip()]
+        out[teacher].append(sum(float(r.get("wall_seconds", 0.0)) for r in rows))
+    return out
+
+
+def run_seconds(root: str) -> dict[tuple[str, str], list[float]]:
+    """Per (teacher, held-out student), the wall seconds of each run."""
+    out: dict[tuple[str, str], list[float]] = defaultdict(list)
+    for path in sorted(glob.glob(os.path.join(root, "runs", "*", "seed*", "*", "summary.json"))):
+        parts = path.split(os.sep)
+        with open(path) as fh:
+            summary = json.load(fh)
+        out[(parts[-4], parts[-2].split("-", 1)[1])].append(float(summary["wall_seconds"]))
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("root", help="a utsd compare directory")
+    args = ap.parse_args(argv)
+    train, runs = training_seconds(args.root), run_seconds(args.root)
+    total = 0.0
+    print(f"{'stage':46s} {'n':>4s} {'mean s':>8s} {'sum min':>8s}")
+    for teacher, secs in sorted(train.items(), key=lambda kv: -sum(kv[1])):
+        total += sum(secs)
+        print(f"{'train ' + teacher:46s} {len(secs):>4d} {sum(secs) / len(secs):>8.0f} "
+              f"{sum(secs) / 60:>8.1f}")  # fmt: skip
+    per_student: dict[str, list[float]] = defaultdict(list)
+    for (_, student), secs in runs.items():
+        per_student[student] += secs
+    for student, secs in sorted(per_student.items(), key=lambda kv: -sum(kv[1])):
+        total += sum(secs)
+        print(f"{'runs of ' + student:46s} {len(secs):>4d} {sum(secs) / len(secs):>8.1f} "
+              f"{sum(secs) / 60:>8.1f}")  # fmt: skip
+    print(f"{'total (CPU-process minutes)':46s} {'':>4s} {'':>8s} {total / 60:>8.1f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
