@@ -389,7 +389,10 @@ def test_auto_backend_runs_ppo_batched_and_a2c_on_sb3_and_a_resume_keeps_it(tmp_
         main, ["compare", *args, "--student-backend", "auto", "--out", str(out)]
     )
     assert res.exit_code == 0, res.output
-    backends = {r["student_label"].split("-")[0]: r["student_backend"] for r in load_runs(str(out))}
+    backends = {
+        r["student_label"].split("-")[0]: r.get("student_backend", "sb3")
+        for r in load_runs(str(out))
+    }
     assert backends == {"ppo": "batched", "a2c": "sb3"}
     res = CliRunner().invoke(
         main, ["compare", *args, "--student-backend", "sb3", "--resume", "--out", str(out)]

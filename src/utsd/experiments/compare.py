@@ -213,7 +213,13 @@ def plan_runs(
                             "teacher_seed": k,
                             "student_index": i,
                             "checkpoint": checkpoint,
-                            "student_backend": config.run_backend(family, spec),
+                            # recorded where it is not the default (absent = sb3), so records
+                            # made before the option existed still reproduce to the letter
+                            **(
+                                {"student_backend": backend}
+                                if (backend := config.run_backend(family, spec)) != "sb3"
+                                else {}
+                            ),
                         },
                     }
                 )
