@@ -190,6 +190,7 @@ def plan_runs(
     (:func:`~utsd.experiments.jobs.sequence_job` descriptions)."""
     family = config.make_family()
     specs = config.held_out_specs(family)
+    backends = [config.run_backend(family, spec) for spec in specs]
     jobs = []
     for teacher in config.teachers:
         mdp = dataclasses.asdict(config.mdp_config(family, config.mdp_for(teacher)))
@@ -205,7 +206,7 @@ def plan_runs(
                         "checkpoint": checkpoint,
                         "student": spec.with_seed(derive_seed(k, "heldout-student", i)).to_dict(),
                         "run_seed": derive_seed(k, "run", i),
-                        "student_backend": config.run_backend(family, spec),
+                        "student_backend": backends[i],
                         "mdp": mdp,
                         "validation_set": validation_set,
                         "out": os.path.join(root, "runs", teacher, f"seed{k}", f"{i}-{spec.label}"),
@@ -215,11 +216,7 @@ def plan_runs(
                             "checkpoint": checkpoint,
                             # recorded where it is not the default (absent = sb3), so records
                             # made before the option existed still reproduce to the letter
-                            **(
-                                {"student_backend": backend}
-                                if (backend := config.run_backend(family, spec)) != "sb3"
-                                else {}
-                            ),
+                            **({"student_backend": backends[i]} if backends[i] != "sb3" else {}),
                         },
                     }
                 )
