@@ -30,7 +30,7 @@ def help_records(name: str) -> dict[str, str]:
 @pytest.mark.parametrize("name", COMMANDS)
 def test_every_option_shows_its_default_or_that_it_is_required(name):
     command = main.commands[name]
-    missing = []
+    missing, twice = [], []
     for param in command.params:
         if not isinstance(param, click.Option) or param.opts[0] == "--help":
             continue
@@ -39,7 +39,10 @@ def test_every_option_shows_its_default_or_that_it_is_required(name):
         text = help_records(name)[param.opts[0]]
         if "[default:" not in text and "[required]" not in text:
             missing.append(param.opts[0])
+        if text.count("[default:") > 1:
+            twice.append(param.opts[0])
     assert not missing, f"utsd {name}: no default shown for {', '.join(missing)}"
+    assert not twice, f"utsd {name}: default shown twice for {', '.join(twice)}"
 
 
 def test_the_command_list_shows_whole_summaries():

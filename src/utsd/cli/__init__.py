@@ -22,8 +22,11 @@ class UTSDGroup(click.Group):
     def add_command(self, cmd: click.Command, name: str | None = None) -> None:
         """Register ``cmd`` with every option's default shown in its ``--help``."""
         for param in cmd.params:
-            if isinstance(param, click.Option) and param.show_default is None:
-                param.show_default = True
+            if isinstance(param, click.Option):
+                if "[default:" in (param.help or ""):
+                    param.show_default = False  # the help already says where it comes from
+                elif param.show_default is None:
+                    param.show_default = True
         super().add_command(cmd, name)
 
     def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
