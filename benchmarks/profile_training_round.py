@@ -1,8 +1,10 @@
-"""Where one teacher-training round's time goes: a cProfile of one lockstep round of the full
-Bit-Flipping protocol's training (16 students of one sampled spec, budget 5,000, H = 12,
-validation ``all``, 100 evaluation episodes), sorted by cumulative time.
+"""Where one teacher-training round's time goes: a cProfile of one lockstep round of 16
+students of one sampled spec, sorted by cumulative time. On Bit-Flipping it is the full
+protocol's training (budget 5,000, H = 12, validation ``all``, 100 evaluation episodes); on
+another domain, the domain's own settings (configs/<domain>/family.yaml) and validation set.
 
     python benchmarks/profile_training_round.py --teacher meta
+    python benchmarks/profile_training_round.py --domain minigrid --validation qd
 """
 
 from __future__ import annotations
@@ -21,8 +23,11 @@ MDP = {"budget": 5000, "horizon": 12, "epsilon": 0.05, "eval_episodes": 100, "st
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--teacher", default="meta", help="a trainable teacher (default meta)")
+    ap.add_argument("--domain", default="bitflip", help="environment family (default bitflip)")
+    ap.add_argument("--validation", default=None, help="validation set (default: see above)")
     ap.add_argument("--rows", type=int, default=35, help="profile rows to print (default 35)")
     args = ap.parse_args(argv)
+    bitflip = args.domain == "bitflip"
     config = TrainConfig(
         teacher=args.teacher,
         episodes=16,
@@ -30,9 +35,10 @@ def main(argv: list[str] | None = None) -> int:
         student_backend="batched",
         batch_students=16,
         workers=1,
-        validation="all",
+        domain=args.domain,
+        validation=args.validation or ("all" if bitflip else "default"),
         seed=0,
-        mdp=MDP,
+        mdp=MDP if bitflip else {},
     )
     with tempfile.TemporaryDirectory() as tmp:
         profile = cProfile.Profile()

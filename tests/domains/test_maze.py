@@ -9,14 +9,10 @@ import numpy as np
 import pytest
 
 from utsd.domains import make_family
-from utsd.domains.maze import (
-    FORMAT,
+from utsd.domains.maze import MazeFamily
+from utsd.domains.maze_grid import (
     MAX_STEPS,
     OBS_DIM,
-    MazeCore,
-    MazeFamily,
-    MazePopulationVec,
-    MazeSet,
     edit_maze,
     encode_view,
     goal_reward,
@@ -29,6 +25,8 @@ from utsd.domains.maze import (
     shortest_path_length,
     visibility_mask,
 )
+from utsd.domains.maze_set import FORMAT, MazeSet
+from utsd.domains.maze_vec import MazeCore, MazePopulationVec
 from utsd.domains.population_vec import PopulationVecEnv
 from utsd.errors import UTSDError
 

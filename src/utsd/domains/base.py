@@ -121,6 +121,31 @@ class EnvFamily(abc.ABC):
             )
         return arr
 
+    def validate_many(self, thetas: Sequence[Any], *, bounds: str = "teacher") -> list[Theta]:
+        """:meth:`validate` of every θ, checked as one array (rollouts validate a hundred θ per
+        evaluation); on any problem it falls back to :meth:`validate` θ by θ, so the error names
+        the first bad θ exactly as :meth:`validate` would."""
+        d = self.theta_dim
+        try:
+            arr = np.asarray(thetas, dtype=np.float64)
+            if arr.ndim == 1 and d == 1:
+                arr = arr.reshape(-1, 1)
+            low, high = self.bounds(bounds)
+            ok = (
+                arr.ndim == 2
+                and arr.shape[1] == d
+                and bool(np.all(np.isfinite(arr)))
+                and (not self.integer_theta or bool(np.allclose(arr, np.round(arr))))
+            )
+            if ok and self.integer_theta:
+                arr = np.round(arr)
+            ok = ok and not (np.any(arr < low - 1e-9) or np.any(arr > high + 1e-9))
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            return [self.validate(t, bounds=bounds) for t in thetas]
+        return list(arr)
+
     def bounds(self, which: str = "teacher") -> tuple[np.ndarray, np.ndarray]:
         """(low, high) of the teacher range or of every θ the family accepts."""
         if which == "teacher":
@@ -198,7 +223,7 @@ class EnvFamily(abc.ABC):
         """
         from utsd.domains.vector import ThetaDummyVecEnv
 
-        return ThetaDummyVecEnv(self, [self.validate(t, bounds="any") for t in thetas], seed)
+        return ThetaDummyVecEnv(self, self.validate_many(thetas, bounds="any"), seed)
 
     @property
     def steps_natively(self) -> bool:
@@ -227,7 +252,7 @@ class EnvFamily(abc.ABC):
         episode is a success only where the env says so in ``info["is_success"]`` on its last
         step (a crash terminates an episode too, and is no success).
         """
-        thetas = [self.validate(t, bounds="any") for t in thetas]
+        thetas = self.validate_many(thetas, bounds="any")
         envs = [self.make_env(t) for t in thetas for _ in range(episodes)]
         n = len(envs)
         rng = np.random.default_rng(seed)

@@ -400,7 +400,7 @@ class BitFlipFamily(EnvFamily):
         self, policy: PolicyFn, thetas: Sequence[Theta], episodes: int, seed: int
     ) -> RolloutResult:
         """All episodes of all θ in one batch; extras: ``distance`` (d) and ``distinct_bits``."""
-        thetas = [self.validate(t, bounds="any") for t in thetas]
+        thetas = self.validate_many(thetas, bounds="any")
         if episodes < 1:
             raise UTSDError(f"episodes={episodes} must be ≥ 1")
         m = np.repeat([int(t[0]) for t in thetas], episodes)

@@ -258,7 +258,7 @@ class LunarFamily(EnvFamily):
         firings per step), ``final_x`` (horizontal position on the last step), ``landed`` (at
         rest anywhere) and ``crashed``.
         """
-        thetas = [self.validate(t, bounds="any") for t in thetas]
+        thetas = self.validate_many(thetas, bounds="any")
         if episodes < 1:
             raise UTSDError(f"episodes={episodes} must be ≥ 1")
         envs = [

@@ -6,7 +6,7 @@ Minigrid's default ``see_through_walls=False``, ``max_steps`` = T (50). Its acti
 to left, right, forward (``Discrete(3)``; Minigrid's other four actions do nothing in a maze
 without objects). :class:`MazeObservation` turns Minigrid's observation (the 3×3×3 ``image``
 of ``gen_obs`` and the ``direction``) into the float32 encoding of
-:func:`utsd.domains.maze.encode_view` and adds ``info["is_success"]``. The numpy maze of
+:func:`utsd.domains.maze_grid.encode_view` and adds ``info["is_success"]``. The numpy maze of
 :mod:`utsd.domains.maze` reproduces this env step for step (tests/domains/test_maze.py); this
 one is for users who want Minigrid's own env and its rendering (``render_mode="rgb_array"``).
 
@@ -27,7 +27,7 @@ from minigrid.core.mission import MissionSpace
 from minigrid.core.world_object import Goal, Wall
 from minigrid.minigrid_env import MiniGridEnv
 
-from utsd.domains.maze import GRID, MAX_STEPS, OBS_DIM, SIZE, VIEW, encode_view
+from utsd.domains.maze_grid import GRID, MAX_STEPS, OBS_DIM, SIZE, VIEW, encode_view
 
 
 class MazeMiniGridEnv(MiniGridEnv):

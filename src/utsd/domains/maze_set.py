@@ -6,7 +6,7 @@ DSAGE is MAP-Elites with a deep surrogate model of agent behaviour; without the 
 
 - **Solution**: the 25 interior cells of a 5×5 maze as 0/1 wall flags (row-major).
 - **Start and goal**: the two ends of the layout's longest shortest path (DSAGE's choice,
-  :func:`utsd.domains.maze.longest_shortest_path`). A layout whose free cells never connect
+  :func:`utsd.domains.maze_grid.longest_shortest_path`). A layout whose free cells never connect
   two of them has no path and never enters the archive: every elite is solvable.
 - **Measures**: number of walls (0..23) and the start–goal shortest-path length (1..24), one
   archive cell per integer pair (a 24 × 24 ``GridArchive``; most cells cannot be filled — a
@@ -37,19 +37,137 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import time
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from utsd.domains.maze import (
+from utsd.domains.maze_grid import (
     SIZE,
-    TEST_FILE,
-    MazeSet,
     all_pairs_distances,
+    format_layout,
+    is_solvable,
     longest_shortest_path,
+    parse_layout,
+    shortest_path_length,
 )
+from utsd.errors import UTSDError
+
+#: Format tag of the maze-set files.
+FORMAT = "utsd.maze_set/1"
+TRAIN_FILE = "maze_set.json"
+TEST_FILE = "test_mazes.json"
+
+
+# ------------------------------------------------------------------------------ maze sets
+@dataclass
+class MazeSet:
+    """Mazes as arrays: ``walls`` (M, SIZE, SIZE) bool, ``start`` and ``goal`` (M, 2) grid
+    (x, y), ``direction`` (M,) Minigrid directions; ``meta`` holds the file's other fields."""
+
+    walls: np.ndarray
+    start: np.ndarray
+    direction: np.ndarray
+    goal: np.ndarray
+    meta: dict[str, Any]
+
+    def __len__(self) -> int:
+        return int(self.walls.shape[0])
+
+    def measures(self) -> np.ndarray:
+        """(M, 2): number of walls and shortest start–goal path length (DSAGE's measures)."""
+        return np.array(
+            [
+                (int(w.sum()), shortest_path_length(w, s, g))
+                for w, s, g in zip(self.walls, self.start, self.goal)
+            ],
+            dtype=np.int64,
+        )
+
+    def check(self, source: str) -> MazeSet:
+        """Raise :class:`UTSDError` unless every maze is well formed and solvable."""
+        m = len(self)
+        shapes = (self.start.shape, self.goal.shape, self.direction.shape)
+        if self.walls.shape != (m, SIZE, SIZE) or shapes != ((m, 2), (m, 2), (m,)):
+            raise UTSDError(f"{source}: malformed maze arrays")
+        for k in range(m):
+            if not 0 <= int(self.direction[k]) < 4:
+                raise UTSDError(f"{source}: maze {k} has direction {self.direction[k]} ∉ 0..3")
+            for name, pos in (("start", self.start[k]), ("goal", self.goal[k])):
+                if not np.all((pos >= 1) & (pos <= SIZE)):
+                    raise UTSDError(f"{source}: maze {k}'s {name} {pos.tolist()} is off the grid")
+            if not is_solvable(self.walls[k], self.start[k], self.goal[k]):
+                raise UTSDError(f"{source}: maze {k} is not solvable")
+        return self
+
+    def to_json(self) -> dict[str, Any]:
+        mazes = [
+            {
+                "walls": format_layout(w),
+                "start": [int(v) for v in s],
+                "start_direction": int(d),
+                "goal": [int(v) for v in g],
+            }
+            for w, s, d, g in zip(self.walls, self.start, self.direction, self.goal)
+        ]
+        return {"format": FORMAT, **self.meta, "size": len(self), "mazes": mazes}
+
+    @classmethod
+    def from_json(cls, data: Any, source: str) -> MazeSet:
+        if not isinstance(data, dict) or data.get("format") != FORMAT:
+            found = data.get("format") if isinstance(data, dict) else type(data).__name__
+            raise UTSDError(
+                f"{source}: not a maze set of format {FORMAT} (found {found!r}); rebuild it with "
+                "`python -m utsd.domains.maze_set`"
+            )
+        try:
+            mazes = data["mazes"]
+            walls = np.array([parse_layout(m["walls"]) for m in mazes], dtype=bool)
+            start = np.array([m["start"] for m in mazes], dtype=np.int64)
+            direction = np.array([m["start_direction"] for m in mazes], dtype=np.int64)
+            goal = np.array([m["goal"] for m in mazes], dtype=np.int64)
+        except (KeyError, TypeError, ValueError) as err:
+            raise UTSDError(f"{source}: malformed maze entry ({err})") from None
+        if len(mazes) == 0:
+            raise UTSDError(f"{source}: holds no mazes")
+        meta = {k: v for k, v in data.items() if k not in ("format", "mazes", "size")}
+        return cls(walls.reshape(-1, SIZE, SIZE), start, direction, goal, meta).check(source)
+
+    def save(self, path: str | Path) -> None:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(path.suffix + ".tmp")
+        tmp.write_text(json.dumps(self.to_json(), indent=1) + "\n")
+        tmp.replace(path)
+
+    @classmethod
+    def load(cls, path: str | Path) -> MazeSet:
+        path = Path(path)
+        if not path.is_file():
+            raise UTSDError(
+                f"maze set {path} does not exist; build it with `python -m utsd.domains.maze_set "
+                "--seed 0 --out configs/minigrid/maze_set.json`"
+            )
+        try:
+            data = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError) as err:
+            raise UTSDError(f"{path}: unreadable maze set ({err})") from None
+        return cls.from_json(data, str(path))
+
+    @classmethod
+    def concat(cls, sets: Sequence[MazeSet]) -> MazeSet:
+        return cls(
+            np.concatenate([s.walls for s in sets]),
+            np.concatenate([s.start for s in sets]),
+            np.concatenate([s.direction for s in sets]),
+            np.concatenate([s.goal for s in sets]),
+            {},
+        )
+
 
 WALL_RANGE = (0, SIZE * SIZE - 2)  # at least two free cells for a path
 PATH_RANGE = (1, SIZE * SIZE - 1)

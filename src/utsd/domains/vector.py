@@ -31,7 +31,7 @@ class ThetaDummyVecEnv(DummyVecEnv):
 
     def set_thetas(self, thetas: Sequence[Theta]) -> np.ndarray:
         """Rebuild every sub-env for new θ and return the reset observations."""
-        thetas = [self.family.validate(t, bounds="any") for t in thetas]
+        thetas = self.family.validate_many(thetas, bounds="any")
         if len(thetas) != self.num_envs:
             raise UTSDError(f"expected {self.num_envs} θ, got {len(thetas)}")
         for env in self.envs:
