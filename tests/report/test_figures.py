@@ -76,3 +76,28 @@ def test_aggregate_titles_do_not_overlap(teachers):
     for i, a in enumerate(boxes):
         for j, b in enumerate(boxes[i + 1 :], i + 1):
             assert not a.overlaps(b), f"{teachers} teachers: boxes {i} and {j} overlap"
+
+
+def test_families_that_draw_get_environment_and_sequence_pictures(tmp_path):
+    from utsd.domains import make_family
+
+    maze, bits = make_family("minigrid"), make_family("bitflip")
+    assert maze.can_draw and not bits.can_draw
+    with pytest.raises(NotImplementedError):
+        bits.draw_theta(np.array([3.0]), None)
+    runs = [
+        dict(run("dr", s, 3), sequence=[[5], [17], [120]], domain="minigrid") for s in range(2)
+    ]
+    stats = aggregate(runs, H)
+    path = figures.sequence_pictures(stats, maze, str(tmp_path / "seq.png"), "minigrid")
+    env = figures.environment_pictures(maze, [[0], [7]], str(tmp_path / "env.png"), "minigrid")
+    fig = figures.theta_pictures(maze, {"dr": [[5], [17], [120]], "test": [[186]]}, "t")
+    images = [ax for ax in fig.axes if ax.images]
+    assert len(images) == 4  # three mazes and one test maze; the empty cells are turned off
+    maze_image = images[0].images[0].get_array()
+    walls = maze.maze(np.array([5.0]))["walls"]
+    assert (maze_image[1:-1, 1:-1, 0] == 0.25).sum() == walls.sum()  # interior walls drawn
+    assert images[0].get_title().startswith("#5 ")
+    import os
+
+    assert os.path.getsize(path) > 0 and os.path.getsize(env) > 0

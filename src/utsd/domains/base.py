@@ -183,6 +183,16 @@ class EnvFamily(abc.ABC):
         """A fixed validation set used until a QD-selected one is given."""
         return self.test_set()
 
+    def draw_theta(self, theta: Theta, ax: Any) -> None:
+        """Draw the environment of θ on a matplotlib ``Axes``. Optional: where a family
+        implements it (:attr:`can_draw`), ``utsd report`` pictures the designed sequences."""
+        raise NotImplementedError(f"{self.name} does not draw its environments")
+
+    @property
+    def can_draw(self) -> bool:
+        """Whether this family implements :meth:`draw_theta`."""
+        return type(self).draw_theta is not EnvFamily.draw_theta
+
     def human_sequence(self) -> list[Theta]:
         """The human-designed training sequence (the ``fixed`` teacher's default)."""
         raise UTSDError(f"{self.name} defines no human-designed sequence; give one explicitly")

@@ -62,6 +62,7 @@ from gymnasium import spaces
 
 from utsd.domains.base import EnvFamily, PolicyFn, RolloutResult, Theta
 from utsd.domains.maze_grid import (
+    GRID,
     MAX_STEPS,
     OBS_DIM,
     edit_maze,
@@ -217,6 +218,25 @@ class MazeFamily(EnvFamily):
         if length < self.n_train:
             order = order[np.round(np.linspace(0, self.n_train - 1, length)).astype(int)]
         return [np.array([float(k)]) for k in order]
+
+    def draw_theta(self, theta: Theta, ax: Any) -> None:
+        """The maze of θ as Minigrid draws it, seen from above: walls dark grey (border
+        included), the goal green, the start a red triangle pointing along the start direction;
+        the title gives the wall count, the shortest-path length and the maze index."""
+        m = self.maze(theta)
+        image = np.ones((GRID, GRID, 3))
+        image[0, :] = image[-1, :] = image[:, 0] = image[:, -1] = 0.25
+        image[1:-1, 1:-1][m["walls"]] = 0.25
+        gx, gy = m["goal"]
+        image[gy, gx] = (0.2, 0.7, 0.3)
+        ax.imshow(image, interpolation="nearest")
+        sx, sy = m["start"]
+        ax.plot(sx, sy, marker=">v<^"[m["direction"]], color="tab:red", markersize=7)
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.set_title(
+            f"#{int(theta[0])}  w{m['n_walls']} p{m['path_length']}", fontsize=7, pad=2
+        )
 
     # ------------------------------------------------------------------ student envs
     def make_env(self, theta: Theta) -> MazeEnv:

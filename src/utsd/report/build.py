@@ -10,6 +10,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from utsd.domains import make_family
+from utsd.errors import UTSDError
 from utsd.report import figures
 from utsd.report.aggregate import aggregate, load_runs, rliable_intervals
 from utsd.report.paired import detected, paired_against, reference_teacher
@@ -128,6 +130,27 @@ def _order(stats: dict[str, Any], preferred: list[str] | None) -> dict[str, Any]
     return {n: stats[n] for n in names}
 
 
+def drawing_family(domain: str, config: dict[str, Any]) -> Any:
+    """The comparison's family where it can draw its environments, else None (a family that
+    cannot be built here, e.g. a user's module not on the path, only loses the picture)."""
+    try:
+        family = make_family(domain, **(config.get("domain_options") or {}))
+    except (UTSDError, ImportError):  # the report's other parts do not need the family
+        return None
+    return family if family.can_draw else None
+
+
+def validation_thetas(config: dict[str, Any]) -> list[Any] | None:
+    """θ of the comparison's validation set where its config names a list or a file."""
+    value = config.get("validation")
+    if isinstance(value, list):
+        return value
+    if isinstance(value, str) and os.path.isfile(value):
+        with open(value) as fh:
+            return list(json.load(fh).get("thetas") or []) or None
+    return None
+
+
 def build_report(root: str, reps: int = 2000) -> dict[str, Any]:
     """Aggregate every run under ``root`` and write the report files; return results.json."""
     config: dict[str, Any] = {}
@@ -157,6 +180,14 @@ def build_report(root: str, reps: int = 2000) -> dict[str, Any]:
             intervals, os.path.join(fig_dir, "aggregate.png"), domain
         ),
     }
+    family = drawing_family(domain, config)
+    if family is not None:
+        paths["environments"] = figures.environment_pictures(
+            family, validation_thetas(config), os.path.join(fig_dir, "environments.png"), domain
+        )
+        paths["sequences"] = figures.sequence_pictures(
+            stats, family, os.path.join(fig_dir, "sequences.png"), domain
+        )
     reference = reference_teacher(list(stats))
     results = {
         "domain": domain,

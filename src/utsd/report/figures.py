@@ -27,6 +27,47 @@ def _save(fig, path: str) -> str:
     return path
 
 
+def theta_pictures(family: Any, rows: dict[str, list[Any]], title: str, max_cols: int = 10):
+    """A grid of environment pictures (:meth:`~utsd.domains.base.EnvFamily.draw_theta`): one
+    row per label with its first ``max_cols`` θ (JSON values), for families that draw."""
+    cols = max(1, min(max_cols, max((len(v) for v in rows.values()), default=1)))
+    fig, axes = plt.subplots(
+        len(rows), cols, figsize=(1.1 * cols + 1.2, 1.25 * len(rows) + 0.6), squeeze=False
+    )
+    for r, (label, thetas) in enumerate(rows.items()):
+        more = f" (first {cols} of {len(thetas)})" if len(thetas) > cols else ""
+        axes[r][0].set_ylabel(f"{label}{more}", fontsize=8, rotation=0, ha="right", va="center")
+        for c in range(cols):
+            ax = axes[r][c]
+            if c < len(thetas):
+                family.draw_theta(family.validate(thetas[c], bounds="any"), ax)
+            else:
+                ax.axis("off")
+    fig.suptitle(title)
+    return fig
+
+
+def environment_pictures(
+    family: Any, validation: list[Any] | None, path: str, domain: str, cols: int = 10
+) -> str:
+    """The family's environments: ``cols`` of its human sequence, evenly spaced (easy to hard),
+    the validation set when known, and the first ``cols`` of the test set."""
+    human = [family.theta_to_json(t) for t in family.human_sequence()]
+    pick = np.unique(np.round(np.linspace(0, len(human) - 1, min(cols, len(human))))).astype(int)
+    rows = {"human sequence (evenly spaced)": [human[i] for i in pick]}
+    if validation:
+        rows["validation set"] = list(validation)
+    rows["test set"] = [family.theta_to_json(t) for t in family.test_set()]
+    return _save(theta_pictures(family, rows, f"{domain}: environments", cols), path)
+
+
+def sequence_pictures(stats: dict[str, Any], family: Any, path: str, domain: str) -> str:
+    """Each teacher's typical sequence (the median-length run's), environment by environment."""
+    rows = {n: list(s["typical_sequence"]) for n, s in stats.items()}
+    title = f"{domain}: a typical sequence of each teacher"
+    return _save(theta_pictures(family, rows, title), path)
+
+
 def _teacher_bars(stats: dict[str, Any], key: str):
     """A bar per teacher of ``stats[teacher][key + '_mean']`` with ± sd error bars."""
     names = list(stats)
