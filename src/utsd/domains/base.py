@@ -180,8 +180,15 @@ class EnvFamily(abc.ABC):
         """θ of the held-out test environments used to measure generalization."""
 
     def default_validation_set(self) -> list[Theta]:
-        """A fixed validation set used until a QD-selected one is given."""
-        return self.test_set()
+        """The validation set of ``--validation default``: the set file that ``validation:`` in
+        the domain's ``family.yaml`` names (built by ``utsd validation-set``), else the test
+        set (a stand-in until a domain's set is built; Bit-Flipping's 12 tasks are both)."""
+        path = self.defaults().validation_path
+        if path is None:
+            return self.test_set()
+        from utsd.validation.store import load_validation_set  # the validation layer is above
+
+        return load_validation_set(path, self).thetas
 
     def draw_theta(self, theta: Theta, ax: Any) -> None:
         """Draw the environment of θ on a matplotlib ``Axes``. Optional: where a family

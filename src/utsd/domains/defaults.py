@@ -22,7 +22,7 @@ from utsd.errors import UTSDError
 #: ``configs`` first, then the source tree's.
 CONFIG_ROOTS = (Path("configs"), Path(__file__).resolve().parents[3] / "configs")
 FAMILY_FILE = "family.yaml"
-KEYS = ("mdp", "students", "references", "paper", "populations", "fixed_best")
+KEYS = ("mdp", "students", "references", "paper", "populations", "fixed_best", "validation")
 
 
 def find_config_dir(domain: str) -> Path | None:
@@ -44,7 +44,9 @@ class FamilyDefaults:
     - ``populations``: named populations (``{train: [...], heldout: [...]}``) given in code;
       ``config_dir/populations/NAME.yaml`` holds the others;
     - ``config_dir``: the domain's config folder, if it has one;
-    - ``fixed_best``: the ``fixed-best`` teacher's frozen sequence (``utsd fixed-search``).
+    - ``fixed_best``: the ``fixed-best`` teacher's frozen sequence (``utsd fixed-search``);
+    - ``validation``: the domain's default validation set, a ``validation_set.json`` built by
+      ``utsd validation-set`` (a path relative to ``config_dir``; none: the family's own rule).
     """
 
     mdp: Mapping[str, Any] = dataclasses.field(default_factory=dict)
@@ -56,6 +58,17 @@ class FamilyDefaults:
     #: The ``fixed-best`` teacher's sequence: the best fixed sequence for the training population
     #: (``utsd fixed-search``), frozen here.
     fixed_best: tuple[Any, ...] = ()
+    validation: str | None = None
+
+    @property
+    def validation_path(self) -> Path | None:
+        """Where the ``validation`` file is (relative paths: inside ``config_dir``)."""
+        if not self.validation:
+            return None
+        path = Path(self.validation)
+        if not path.is_absolute() and self.config_dir is not None:
+            path = self.config_dir / path
+        return path
 
     @classmethod
     def from_mapping(
@@ -79,7 +92,11 @@ class FamilyDefaults:
         fixed_best = data.get("fixed_best") or ()
         if isinstance(fixed_best, (str, Mapping)):
             raise UTSDError(f"{source}: fixed_best must be a list of θ")
+        validation = data.get("validation")
+        if validation is not None and not isinstance(validation, str):
+            raise UTSDError(f"{source}: validation must be the path of a validation_set.json")
         return cls(
+            validation=validation,
             fixed_best=tuple(fixed_best),
             mdp=dict(data.get("mdp") or {}),
             students={str(k).lower(): dict(v) for k, v in students.items()},
