@@ -101,3 +101,24 @@ def test_families_that_draw_get_environment_and_sequence_pictures(tmp_path):
     import os
 
     assert os.path.getsize(path) > 0 and os.path.getsize(env) > 0
+
+
+def test_a_minigrid_report_shows_the_mazes_and_a_bitflip_report_does_not(tmp_path):
+    import json
+
+    from utsd.report.build import build_report
+
+    for domain, sequence in (("minigrid", [[5], [17], [120]]), ("bitflip", [1, 4, 12])):
+        root = tmp_path / domain
+        for teacher in ("human", "dr"):
+            for seed in range(2):
+                rd = root / "runs" / teacher / f"seed{seed}" / "0-ppo"
+                rd.mkdir(parents=True)
+                summary = dict(run(teacher, seed, 3), sequence=sequence, domain=domain)
+                summary["run_dir"] = str(rd)
+                (rd / "summary.json").write_text(json.dumps(summary))
+        results = build_report(str(root), reps=50)
+        report = (root / "report.md").read_text()
+        drawn = {"environments", "sequences"} <= set(results["figures"])
+        assert drawn == (domain == "minigrid")
+        assert ("A typical sequence of each teacher" in report) == (domain == "minigrid")

@@ -273,9 +273,11 @@ def render_markdown(results: dict[str, Any]) -> str:
         "sequence_length": "Sequence length",
         "adaptation": "Adaptation on held-out students (Figure 5)",
         "aggregate": "IQM and optimality gap (Figure 9)",
+        "environments": "Environments: human sequence, validation set, test set",
+        "sequences": "A typical sequence of each teacher",
     }
     for key, rel in results["figures"].items():
-        lines += [f"### {titles[key]}", "", f"![{key}]({rel})", ""]
+        lines += [f"### {titles.get(key, key)}", "", f"![{key}]({rel})", ""]
     m = results["machine"]
     lines += [
         "## Configuration and machine",
