@@ -85,9 +85,7 @@ def test_families_that_draw_get_environment_and_sequence_pictures(tmp_path):
     assert maze.can_draw and not bits.can_draw
     with pytest.raises(NotImplementedError):
         bits.draw_theta(np.array([3.0]), None)
-    runs = [
-        dict(run("dr", s, 3), sequence=[[5], [17], [120]], domain="minigrid") for s in range(2)
-    ]
+    runs = [dict(run("dr", s, 3), sequence=[[5], [17], [120]], domain="minigrid") for s in range(2)]
     stats = aggregate(runs, H)
     path = figures.sequence_pictures(stats, maze, str(tmp_path / "seq.png"), "minigrid")
     env = figures.environment_pictures(maze, [[0], [7]], str(tmp_path / "env.png"), "minigrid")

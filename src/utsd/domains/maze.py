@@ -234,9 +234,7 @@ class MazeFamily(EnvFamily):
         ax.plot(sx, sy, marker=">v<^"[m["direction"]], color="tab:red", markersize=7)
         ax.set_xticks([])
         ax.set_yticks([])
-        ax.set_title(
-            f"#{int(theta[0])}  w{m['n_walls']} p{m['path_length']}", fontsize=7, pad=2
-        )
+        ax.set_title(f"#{int(theta[0])}  w{m['n_walls']} p{m['path_length']}", fontsize=7, pad=2)
 
     # ------------------------------------------------------------------ student envs
     def make_env(self, theta: Theta) -> MazeEnv:
