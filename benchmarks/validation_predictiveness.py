@@ -4,14 +4,20 @@
    builder config unless flags change it), a uniform grid over θ of the same size, and the set
    of all θ; print each set's θ, size, coverage and QD-score in the same behaviour grid, and
    the QD archive's coverage and QD-score per iteration.
-2. Train ``--students`` (default 4: two PPO and two DQN seeds) along the human sequence
-   (m = 1..12) with ``--budget`` steps per task, and snapshot each after the tasks in
+2. Train ``--students`` (default 4: two PPO and two DQN seeds) along the domain's human
+   sequence with ``--budget`` steps per task, and snapshot each after the tasks in
    ``--stages`` (0 = untrained): by default 4 × 6 = 24 snapshots.
-3. Evaluate every snapshot greedily on the test set (m = 1..12) and on each validation set, on
+3. Evaluate every snapshot greedily on the test set and on each validation set, on
    independent fixed episodes, and print Pearson r and Spearman ρ between the mean validation
    score and the mean test score over the snapshots, and the mean absolute gap between them.
 
+On Bit-Flipping (the default) the test set is m = 1..12 and the defaults are budget 1,500, stages
+0,2,4,6,9,12 and 100 episodes; on another domain they are its own budget and evaluation
+episodes (configs/<domain>/family.yaml), six stages evenly spaced along its human sequence, and
+"all" (every θ of the teacher range) only where θ is integer.
+
     python benchmarks/validation_predictiveness.py
+    python benchmarks/validation_predictiveness.py --domain minigrid --size 10
     python benchmarks/validation_predictiveness.py --budget 1000 --stages 0,4,8,12 --out p.json
     python benchmarks/validation_predictiveness.py --reference ppo@0 --reference dqn@24000 ...
 """
@@ -67,20 +73,20 @@ def snapshot_scores(family, specs, budget, stages, episodes, sets, log):
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--domain", default="bitflip", help="environment family (default bitflip)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the validation-set build")
     ap.add_argument(
         "--students",
         default="ppo#0,ppo#1,dqn#0,dqn#1",
         help="comma-separated SPEC#SEED students (SPEC without commas)",
     )
-    ap.add_argument("--budget", type=int, default=1500, help="student steps per task")
+    ap.add_argument("--budget", type=int, help="student steps per task (default: see above)")
     ap.add_argument(
-        "--stages",
-        default="0,2,4,6,9,12",
-        help="snapshot after this many tasks of the human sequence",
+        "--stages", help="snapshot after this many tasks of the human sequence (default: above)"
     )
-    ap.add_argument("--episodes", type=int, default=100, help="evaluation episodes per θ")
+    ap.add_argument("--episodes", type=int, help="evaluation episodes per θ (default: above)")
     ap.add_argument("--size", type=int, default=QDConfig.size, help="K of the QD set")
+    ap.add_argument("--iterations", type=int, default=QDConfig.iterations, help="MAP-Elites rounds")
     ap.add_argument(
         "--reference",
         action="append",
@@ -92,10 +98,21 @@ def main(argv: list[str] | None = None) -> int:
     sys.stdout.reconfigure(line_buffering=True)  # show progress when piped to a file
     setup_process()
     start = time.perf_counter()
-    family = make_family("bitflip")
+    family = make_family(args.domain)
+    mdp = family.defaults().mdp
+    n_human = len(family.human_sequence())
+    bitflip = args.domain == "bitflip"
+    if args.budget is None:
+        args.budget = 1500 if bitflip else int(mdp["budget"])
+    if args.episodes is None:
+        args.episodes = 100 if bitflip else int(mdp.get("eval_episodes", 100))
+    if args.stages is None:
+        evenly = np.unique(np.round(np.linspace(0, n_human, 6)).astype(int))
+        args.stages = "0,2,4,6,9,12" if bitflip else ",".join(str(k) for k in evenly)
+    refs = {"references": tuple(args.reference)} if args.reference else {}
     config = QDConfig(
-        size=args.size, **({"references": tuple(args.reference)} if args.reference else {})
-    )
+        size=args.size, iterations=args.iterations, episodes=min(30, args.episodes), **refs
+    ).for_family(family)
     policies = train_references(
         family, parse_references(config.references), args.seed, config.chunk
     )
@@ -104,9 +121,10 @@ def main(argv: list[str] | None = None) -> int:
     sets["uniform"] = build_validation_set(
         family, "uniform", uniform_config, args.seed, policies=policies
     )
-    sets["all"] = build_validation_set(family, "all", config, args.seed, policies=policies)
+    if family.integer_theta:
+        sets["all"] = build_validation_set(family, "all", config, args.seed, policies=policies)
     print(
-        f"validation sets (bitflip, seed {args.seed}, references "
+        f"validation sets ({args.domain}, seed {args.seed}, references "
         f"{' '.join(config.references)}, {time.perf_counter() - start:.0f} s):"
     )
     print(f"{'method':>8} {'size':>4} {'coverage':>8} {'QD-score':>8}  θ")

@@ -2,8 +2,9 @@
 # reads them through `MazeFamily().defaults()`, and a config or a flag overrides them. The maze
 # sets beside this file (maze_set.json: the teacher's mazes; test_mazes.json: held-out mazes)
 # are rebuilt by `python -m utsd.domains.maze_set --seed 0 --out configs/minigrid/maze_set.json`.
-# Not yet calibrated: the budget and the student settings are first choices, to be checked
-# against the paper's premise (a good sequence of 50 mazes beats a random one) before results.
+# The budget and the student settings are first choices; the human and DR runs of the full
+# comparison (configs/minigrid/compare_full.yaml) check them against the paper's premise (a good
+# sequence of 50 mazes beats a random one and leaves room above it; docs/results.md, "Minigrid").
 
 # The teacher MDP. The paper gives no per-maze budget: B = 4,096 student steps per maze (8 PPO
 # rollouts of 8 envs x 64 steps; about 80 episodes of the 50-step limit), so a 50-maze sequence
@@ -27,9 +28,19 @@ students:
         exploration_final_eps: 0.05}
   a2c: {net: [64, 64], lr: 7.0e-4, n_envs: 8, ent_coef: 0.01}
 
-# Reference policies of the QD validation set (SPEC@STEPS): novice to trained PPO and DQN
-# students on Domain-Randomized mazes (docs/architecture.md, "QD validation set").
-references: ["ppo@0", "ppo@10000", "ppo@40000", "dqn@10000", "dqn@40000"]
+# Reference policies of the QD validation set (SPEC@STEPS): novice to trained PPO students and a
+# DQN student on Domain-Randomized mazes (docs/architecture.md, "QD validation set"). The PPO
+# snapshots reach 200,000 steps so that long mazes, which weaker references all fail, still get
+# a cell of their own (with ppo@40000 as the strongest, every maze of the set lay on the easier
+# half; docs/results.md, "Minigrid").
+references: ["ppo@0", "ppo@20000", "ppo@80000", "ppo@200000", "dqn@40000"]
+
+# The default validation set (`--validation default`): K = 20 training mazes chosen by MAP-Elites
+# over the references' behaviour, distinct from the 50 test mazes, built by
+#   utsd validation-set --domain minigrid --out configs/minigrid/validation --size 20 \
+#     --iterations 60 --episodes 1
+# (the references above, seed 0; archive.png beside it pictures the archive). Its predictiveness of the test score: docs/results.md, "Minigrid".
+validation: validation/validation_set.json
 
 # The paper reports Minigrid results as rliable aggregates only (Figure 9: IQM and optimality
 # gap over five runs, after 50-maze sequences); no sequence lengths.
