@@ -21,6 +21,14 @@ students:
 # students (docs/architecture.md, "QD validation set").
 references: ["ppo@0", "ppo@4000", "ppo@16000", "dqn@2000", "dqn@8000"]
 
+# The fixed-best teacher's sequence: the best of 51 candidate fixed sequences on the training
+# population (3 students of every member, validation `all`, the mdp settings above), found by
+#   utsd fixed-search --domain bitflip --validation all --seeds 3 \
+#     --out results/fixed-search-bitflip/fixed_search.json
+# mean teacher-MDP return -2.66, mean length 5.2 environments, every student competent, mean
+# final test score 0.997 (runner-up 3, 6, 9, 12: -2.71, 5.27; record in results/).
+fixed_best: [2, 5, 8, 11, 12]
+
 # The paper's sequence lengths (Table/Figure 4), printed beside ours by `utsd report`.
 paper:
   meta: "9.08 ± 0.13"
