@@ -27,8 +27,11 @@ validation: default
 student_backend: auto
 train:
   # 64 teacher episodes per learning teacher and seed (Bit-Flipping's protocol uses 320): a
-  # Minigrid episode is up to 50 mazes of 4,096 steps, so 64 episodes are 13M student steps, and
-  # this keeps the whole protocol near 4 hours on 2 cores (docs/results.md, "Minigrid").
+  # Minigrid episode is up to 50 mazes of 4,096 steps, so 64 episodes are 13M student steps.
+  # Cost on the 2-core machine: one profiled round of 16 meta-teacher episodes took 282 s
+  # (`python benchmarks/profile_training_round.py --domain minigrid`), so about 20 minutes per
+  # meta or single-task training; held-out runs took 50-180 s each with two workers (A2C on SB3
+  # the slowest). The whole protocol is thus about 5 hours on 2 cores, above the 4-hour target.
   episodes: 64
   checkpoint_every: 16
   student_backend: batched
