@@ -34,6 +34,22 @@ Theta = np.ndarray
 PolicyFn = Callable[[np.ndarray], np.ndarray]
 
 
+class OneCoreEnv(gym.Env):
+    """A ``gymnasium.Env`` over a natively batched core that holds one env (``self._core``,
+    built by the subclass's ``reset``; None before). ``step`` steps it with one discrete action;
+    the episode terminates only on success (Bit-Flipping, mazes), so ``info["is_success"]`` is
+    the termination flag."""
+
+    _core: Any = None
+
+    def step(self, action):
+        if self._core is None:
+            raise RuntimeError("call reset() before step()")
+        reward, term, trunc = self._core.step(np.array([int(action)]))
+        info = {"is_success": bool(term[0])}
+        return self._core.obs()[0], float(reward[0]), bool(term[0]), bool(trunc[0]), info
+
+
 @dataclass
 class RolloutResult:
     """Per-episode outcomes of a batched evaluation rollout.

@@ -28,11 +28,10 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from utsd.domains.base import EnvFamily, PolicyFn, RolloutResult, Theta
+from utsd.domains.base import EnvFamily, OneCoreEnv, PolicyFn, RolloutResult, Theta
 from utsd.domains.population_vec import PopulationStep, PopulationVecEnv
 from utsd.domains.vector import CoreVecEnv
 from utsd.errors import UTSDError
@@ -158,7 +157,7 @@ class BitFlipCore:
         return reward, reached, truncated
 
 
-class BitFlipEnv(gym.Env):
+class BitFlipEnv(OneCoreEnv):
     """A single Bit-Flipping env (plain ``gymnasium.Env``), sharing :class:`BitFlipCore`."""
 
     metadata = {"render_modes": ["ansi"]}
@@ -197,13 +196,6 @@ class BitFlipEnv(gym.Env):
         )
         self._core.reset_idx(np.array([0]))
         return self._core.obs()[0], {"distance": int(self._core.distance[0])}
-
-    def step(self, action):
-        if self._core is None:
-            raise RuntimeError("call reset() before step()")
-        reward, term, trunc = self._core.step(np.array([int(action)]))
-        info = {"is_success": bool(term[0])}
-        return self._core.obs()[0], float(reward[0]), bool(term[0]), bool(trunc[0]), info
 
     def render(self):
         if self._core is None:

@@ -8,11 +8,10 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
-import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from utsd.domains.base import Theta
+from utsd.domains.base import OneCoreEnv, Theta
 from utsd.domains.maze_grid import (
     AGENT_VIEW_POS,
     DIR_TO_VEC,
@@ -120,7 +119,7 @@ class MazeCore:
         return reward, reached, truncated
 
 
-class MazeEnv(gym.Env):
+class MazeEnv(OneCoreEnv):
     """One numpy maze as a plain ``gymnasium.Env`` (the family's ``make_env``)."""
 
     metadata = {"render_modes": ["ansi"]}
@@ -137,13 +136,6 @@ class MazeEnv(gym.Env):
         self._core = MazeCore(self.mazes, np.array([self.index]), self.max_steps)
         self._core.reset_idx(np.array([0]))
         return self._core.obs()[0], {}
-
-    def step(self, action):
-        if self._core is None:
-            raise RuntimeError("call reset() before step()")
-        reward, term, trunc = self._core.step(np.array([int(action)]))
-        info = {"is_success": bool(term[0])}
-        return self._core.obs()[0], float(reward[0]), bool(term[0]), bool(trunc[0]), info
 
     def render(self):
         if self._core is None:
