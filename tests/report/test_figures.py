@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from utsd.errors import UTSDError
 from utsd.report import figures
 from utsd.report.aggregate import aggregate
 
@@ -83,7 +84,7 @@ def test_families_that_draw_get_environment_and_sequence_pictures(tmp_path):
 
     maze, bits = make_family("minigrid"), make_family("bitflip")
     assert maze.can_draw and not bits.can_draw
-    with pytest.raises(NotImplementedError):
+    with pytest.raises(UTSDError, match="does not draw"):
         bits.draw_theta(np.array([3.0]), None)
     runs = [dict(run("dr", s, 3), sequence=[[5], [17], [120]], domain="minigrid") for s in range(2)]
     stats = aggregate(runs, H)

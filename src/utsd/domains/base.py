@@ -209,7 +209,7 @@ class EnvFamily(abc.ABC):
     def draw_theta(self, theta: Theta, ax: Any) -> None:
         """Draw the environment of θ on a matplotlib ``Axes``. Optional: where a family
         implements it (:attr:`can_draw`), ``utsd report`` pictures the designed sequences."""
-        raise NotImplementedError(f"{self.name} does not draw its environments")
+        raise UTSDError(f"{self.name} does not draw its environments (it has no draw_theta)")
 
     @property
     def can_draw(self) -> bool:

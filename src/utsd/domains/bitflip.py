@@ -32,7 +32,7 @@ import numpy as np
 from gymnasium import spaces
 
 from utsd.domains.base import EnvFamily, OneCoreEnv, PolicyFn, RolloutResult, Theta
-from utsd.domains.population_vec import PopulationStep, PopulationVecEnv
+from utsd.domains.population_vec import CorePopulationVec
 from utsd.domains.vector import CoreVecEnv
 from utsd.errors import UTSDError
 
@@ -233,7 +233,7 @@ class BitFlipVecEnv(CoreVecEnv):
         return [seed] * self.num_envs
 
 
-class BitFlipPopulationVec(PopulationVecEnv):
+class BitFlipPopulationVec(CorePopulationVec):
     """Every member's Bit-Flipping envs in one :class:`BitFlipCore` of K × E rows; member i's
     episodes draw from its own stream, in the order its own ``BitFlipVecEnv`` would."""
 
@@ -270,27 +270,10 @@ class BitFlipPopulationVec(PopulationVecEnv):
         self._reset_member(member)
         return self.core.obs(self._rows[member])
 
-    def step(self, members: np.ndarray, actions: np.ndarray) -> PopulationStep:
-        k, e = len(members), self.n_envs
-        rows = self._rows[members].reshape(-1)
-        reward, term, trunc = self.core.step(np.asarray(actions).reshape(-1), rows)
-        done = term | trunc
-        obs = self.core.obs(rows)
-        terminal = obs.copy()
-        ended = np.flatnonzero(done)
-        if ended.size:
-            owner = ended // e  # a member's envs reset from its own stream, as its own vec env
-            self.core.reset_groups(
-                [(rows[ended[owner == j]], self.rngs[members[j]]) for j in np.unique(owner)]
-            )
-            obs[ended] = self.core.obs(rows[ended])
-        shape = (k, e)
-        return PopulationStep(
-            obs.reshape(k, e, -1),
-            reward.reshape(shape),
-            done.reshape(shape).astype(np.float32),
-            trunc.reshape(shape),
-            terminal.reshape(k, e, -1),
+    def _restart(self, rows: np.ndarray, owners: np.ndarray, members: np.ndarray) -> None:
+        # a member's envs reset from its own stream, as its own vec env
+        self.core.reset_groups(
+            [(rows[owners == j], self.rngs[members[j]]) for j in np.unique(owners)]
         )
 
 

@@ -33,7 +33,7 @@ from utsd.domains.maze_grid import (
     goal_reward,
 )
 from utsd.domains.maze_set import MazeSet
-from utsd.domains.population_vec import PopulationStep, PopulationVecEnv
+from utsd.domains.population_vec import CorePopulationVec
 from utsd.domains.vector import CoreVecEnv
 from utsd.errors import UTSDError
 
@@ -187,7 +187,7 @@ class MazeVecEnv(CoreVecEnv):
         return [seed] * self.num_envs  # the mazes have no randomness
 
 
-class MazePopulationVec(PopulationVecEnv):
+class MazePopulationVec(CorePopulationVec):
     """Every member's mazes in one :class:`MazeCore` of K × E rows. The mazes have no
     randomness, so a member's stream (its seed) draws nothing; the member steps exactly as its
     own :class:`MazeVecEnv` would."""
@@ -216,22 +216,5 @@ class MazePopulationVec(PopulationVecEnv):
         self.core.reset_idx(rows)
         return self.core.obs(rows)
 
-    def step(self, members: np.ndarray, actions: np.ndarray) -> PopulationStep:
-        k, e = len(members), self.n_envs
-        rows = self._rows[np.asarray(members)].reshape(-1)
-        reward, term, trunc = self.core.step(np.asarray(actions).reshape(-1), rows)
-        done = term | trunc
-        obs = self.core.obs(rows)
-        terminal = obs.copy()
-        ended = np.flatnonzero(done)
-        if ended.size:
-            self.core.reset_idx(rows[ended])
-            obs[ended] = self.core.obs(rows[ended])
-        shape = (k, e)
-        return PopulationStep(
-            obs.reshape(k, e, -1),
-            reward.reshape(shape),
-            done.reshape(shape).astype(np.float32),
-            trunc.reshape(shape),
-            terminal.reshape(k, e, -1),
-        )
+    def _restart(self, rows: np.ndarray, owners: np.ndarray, members: np.ndarray) -> None:
+        self.core.reset_idx(rows)  # a maze has no randomness: every restart is the same

@@ -13,6 +13,7 @@ member sees exactly the episodes it would see alone.
 
 from __future__ import annotations
 
+import abc
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -76,3 +77,35 @@ class PopulationVecEnv:
         for j, env, last in finished:
             terminal[j, env] = last
         return PopulationStep(obs, rewards, dones, truncated, terminal)
+
+
+class CorePopulationVec(PopulationVecEnv, abc.ABC):
+    """A population over one natively batched core: ``self.core`` (``step(actions, rows)``,
+    ``obs(rows)``) and ``self._rows`` (K, E), the core row of each member's env, both set by the
+    subclass's ``__init__``, which also says how ended envs restart (:meth:`_restart`)."""
+
+    @abc.abstractmethod
+    def _restart(self, rows: np.ndarray, owners: np.ndarray, members: np.ndarray) -> None:
+        """Start new episodes in the core ``rows`` that ended; ``owners[i]`` is the position in
+        ``members`` of the member that row ``rows[i]`` belongs to."""
+
+    def step(self, members: np.ndarray, actions: np.ndarray) -> PopulationStep:
+        members = np.asarray(members)
+        k, e = len(members), self.n_envs
+        rows = self._rows[members].reshape(-1)
+        reward, term, trunc = self.core.step(np.asarray(actions).reshape(-1), rows)
+        done = term | trunc
+        obs = self.core.obs(rows)
+        terminal = obs.copy()
+        ended = np.flatnonzero(done)
+        if ended.size:
+            self._restart(rows[ended], ended // e, members)
+            obs[ended] = self.core.obs(rows[ended])
+        shape = (k, e)
+        return PopulationStep(
+            obs.reshape(k, e, -1),
+            reward.reshape(shape),
+            done.reshape(shape).astype(np.float32),
+            trunc.reshape(shape),
+            terminal.reshape(k, e, -1),
+        )
