@@ -12,13 +12,14 @@ cell of the behaviour grid and why.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 
 import numpy as np
 
 from utsd.domains import make_family
 from utsd.runtime import setup_process
-from utsd.validation.qd import QDConfig, ReferenceEvaluator
+from utsd.validation.qd import QDConfig, ReferenceEvaluator, measure_space
 from utsd.validation.references import parse_references, train_references
 from utsd.validation.sets import all_thetas
 
@@ -30,6 +31,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--theta", action="append", type=float, help="a 1-D θ (repeatable)")
     ap.add_argument("--episodes", type=int, default=QDConfig.episodes, help="per θ and policy")
     ap.add_argument("--seed", type=int, default=0, help="seed of the reference students")
+    ap.add_argument(
+        "--difficulty", action="store_true", help="add the best reference score as a measure"
+    )
     args = ap.parse_args(argv)
     setup_process()
     family = make_family(args.domain)
@@ -43,10 +47,12 @@ def main(argv: list[str] | None = None) -> int:
         if args.theta
         else np.stack([np.asarray(t, float) for t in all_thetas(family)])
     )
+    config = dataclasses.replace(config, difficulty=args.difficulty)
     objective, measures, scores = ReferenceEvaluator(
-        family, policies, config.episodes, config.eval_seed
+        family, policies, config.episodes, config.eval_seed, config.difficulty
     )(thetas)
-    print(f"references: {' '.join(config.references)}; measures: {', '.join(family.measure_names)}")
+    names = ", ".join(measure_space(family, config)[0])
+    print(f"references: {' '.join(config.references)}; measures: {names}")
     print(f"{'θ':>8} {'objective':>9}  measures          scores per reference")
     for i, theta in enumerate(thetas):
         print(

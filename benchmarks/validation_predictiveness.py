@@ -10,6 +10,9 @@
 3. Evaluate every snapshot greedily on the test set and on each validation set, on
    independent fixed episodes, and print Pearson r and Spearman ρ between the mean validation
    score and the mean test score over the snapshots, and the mean absolute gap between them.
+4. Print how each set's termination rule (competent: every score ≥ 1 − ε, the domain's ε)
+   agrees with competence on the test set: false stops (competent on the set, not on the
+   test set: a teacher would end the sequence too early) and late stops (the reverse).
 
 On Bit-Flipping (the default) the test set is m = 1..12 and the defaults are budget 1,500, stages
 0,2,4,6,9,12 and 100 episodes; on another domain they are its own budget and evaluation
@@ -42,8 +45,9 @@ from utsd.validation.sets import build_validation_set
 TEST_SEED, VALIDATION_SEED = 12345, 54321  # independent fixed episodes for test and validation
 
 
-def snapshot_scores(family, specs, budget, stages, episodes, sets, log):
-    """Mean test score and mean score on each validation set for every (student, stage)."""
+def snapshot_scores(family, specs, budget, stages, episodes, sets, log, epsilon):
+    """Mean test score and mean score on each validation set for every (student, stage), and
+    whether the snapshot is competent (every score ≥ 1 − ε) on each."""
     rows = []
     human = family.human_sequence()
     for text, seed in specs:
@@ -56,11 +60,12 @@ def snapshot_scores(family, specs, budget, stages, episodes, sets, log):
                     "tasks": done,
                     "steps": student.steps_trained,
                     "test": float(test.mean()),
+                    "test_competent": bool(test.min() >= 1.0 - epsilon),
                 }
                 for name, vset in sets.items():
-                    row[name] = float(
-                        student.evaluate(vset.thetas, episodes, VALIDATION_SEED).mean()
-                    )
+                    val = student.evaluate(vset.thetas, episodes, VALIDATION_SEED)
+                    row[name] = float(val.mean())
+                    row[f"{name}_competent"] = bool(val.min() >= 1.0 - epsilon)
                 rows.append(row)
                 log(
                     f"  {row['student']:>8} after {done:>2} tasks: test {row['test']:.3f}  "
@@ -93,6 +98,9 @@ def main(argv: list[str] | None = None) -> int:
         metavar="SPEC@STEPS",
         help="reference student (repeatable; default: the builder's)",
     )
+    ap.add_argument(
+        "--difficulty", action="store_true", help="QD measures add the best reference score"
+    )
     ap.add_argument("--out", help="write the sets, snapshots and correlations as JSON")
     args = ap.parse_args(argv)
     sys.stdout.reconfigure(line_buffering=True)  # show progress when piped to a file
@@ -111,13 +119,19 @@ def main(argv: list[str] | None = None) -> int:
         args.stages = "0,2,4,6,9,12" if bitflip else ",".join(str(k) for k in evenly)
     refs = {"references": tuple(args.reference)} if args.reference else {}
     config = QDConfig(
-        size=args.size, iterations=args.iterations, episodes=min(30, args.episodes), **refs
+        size=args.size,
+        iterations=args.iterations,
+        episodes=min(30, args.episodes),
+        difficulty=args.difficulty,
+        **refs,
     ).for_family(family)
     policies = train_references(
         family, parse_references(config.references), args.seed, config.chunk
     )
     sets = {"qd": build_validation_set(family, "qd", config, args.seed, policies=policies)}
-    uniform_config = QDConfig(size=len(sets["qd"].thetas), references=config.references)
+    uniform_config = QDConfig(
+        size=len(sets["qd"].thetas), references=config.references, difficulty=args.difficulty
+    )
     sets["uniform"] = build_validation_set(
         family, "uniform", uniform_config, args.seed, policies=policies
     )
@@ -157,7 +171,8 @@ def main(argv: list[str] | None = None) -> int:
         f"\nsnapshots: {len(specs)} students × {len(stages)} stages {stages} along the human "
         f"sequence, budget {args.budget}"
     )
-    rows = snapshot_scores(family, specs, args.budget, stages, args.episodes, sets, print)
+    epsilon = float(mdp.get("epsilon", 0.05))
+    rows = snapshot_scores(family, specs, args.budget, stages, args.episodes, sets, print, epsilon)
     test = np.array([r["test"] for r in rows])
     print(
         f"\npredicting the mean test score over {len(rows)} snapshots "
@@ -175,8 +190,19 @@ def main(argv: list[str] | None = None) -> int:
             "pearson": pearson,
             "spearman": spearman,
             "mean_abs_gap": gap,
+            "false_stops": sum(r[f"{name}_competent"] and not r["test_competent"] for r in rows),
+            "late_stops": sum(r["test_competent"] and not r[f"{name}_competent"] for r in rows),
         }
         print(f"{name:>8} {len(vset.thetas):>4} {pearson:>9.3f} {spearman:>10.3f} {gap:>15.3f}")
+    print(
+        f"\ntermination (competent: every score >= {1 - epsilon:.2f}); "
+        f"{sum(r['test_competent'] for r in rows)} of {len(rows)} snapshots are test-competent:"
+    )
+    for name, row in table.items():
+        print(
+            f"{name:>8}: {row['false_stops']} false stops (competent here, not on the test "
+            f"set), {row['late_stops']} late stops"
+        )
     print(f"total {time.perf_counter() - start:.0f} s")
     if args.out:
         with open(args.out, "w") as fh:

@@ -94,6 +94,13 @@ def _parse_grid(text: str | None) -> tuple[int, ...] | None:
     help="Reference student trained STEPS steps on DR tasks, e.g. ppo@4000 or "
     "'dqn:lr=5e-4@8000' (repeatable) [default: the domain's, configs/<domain>/family.yaml].",
 )
+@click.option(
+    "--difficulty/--no-difficulty",
+    default=False,
+    show_default=True,
+    help="Add the best reference score on θ as a behaviour measure, so tasks that look alike "
+    "but differ in difficulty get cells of their own.",
+)
 @click.option("--overwrite", is_flag=True, help=f"Replace an existing {FILENAME} in --out.")
 @click.option("--progress/--no-progress", default=True, help="Show a progress bar.")
 def validation_set(
@@ -109,6 +116,7 @@ def validation_set(
     sigma,
     episodes,
     references,
+    difficulty,
     overwrite,
     progress,
 ):
@@ -124,6 +132,7 @@ def validation_set(
         "sigma": sigma,
         "episodes": episodes,
         "references": tuple(references) or None,
+        "difficulty": difficulty,
     }
     config = QDConfig(**{k: v for k, v in overrides.items() if v is not None})
     out_dir = Path(out)

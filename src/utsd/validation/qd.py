@@ -3,7 +3,10 @@
 Solutions are environment parameters θ in the teacher's range; the measures m(θ, π) are the
 family's behaviour descriptors (:meth:`EnvFamily.behavior`) of a set of reference student
 policies in θ, averaged over the policies; the objective f(θ, π) is the informativeness of θ,
-the spread of the references' normalized scores (:func:`informativeness`). A pyribs
+the spread of the references' normalized scores (:func:`informativeness`). With
+``QDConfig(difficulty=True)`` one more measure, the best reference's score on θ
+(:func:`best_reference_score`), separates tasks that look alike in averaged behaviour but differ
+in how hard they are. A pyribs
 ``GridArchive`` over the measure space, a ``GaussianEmitter`` over Θ and a ``Scheduler`` run the
 ask/tell loop; the archive's elites, thinned to at most K by :func:`select_elites`, are the
 validation set. Families with integer θ (Bit-Flipping's m) are searched in the continuous box
@@ -45,6 +48,7 @@ class QDConfig:
     references: tuple[str, ...] = ()  # SPEC@STEPS reference students (): the domain's
     chunk: int = 1000  # steps per Domain-Randomized task when training them
     eval_seed: int = 2024  # root of the per-θ evaluation seeds
+    difficulty: bool = False  # add the best reference score as a behaviour measure
 
     def __post_init__(self) -> None:
         for key in ("size", "iterations", "batch_size", "episodes", "chunk"):
@@ -55,6 +59,9 @@ class QDConfig:
             not self.grid or any(not isinstance(g, (int, np.integer)) or g < 1 for g in self.grid)
         ):
             raise UTSDError(f"validation-set grid={self.grid!r} must be positive cell counts")
+        if not isinstance(self.difficulty, (bool, np.bool_)):
+            raise UTSDError(f"validation-set difficulty={self.difficulty!r} must be true or false")
+        object.__setattr__(self, "difficulty", bool(self.difficulty))
         if not 0.0 < float(self.sigma) <= 1.0:
             raise UTSDError(f"validation-set sigma={self.sigma!r} must lie in (0, 1]")
         if self.grid is not None:
@@ -79,6 +86,8 @@ class QDConfig:
         d = dataclasses.asdict(self)
         d["grid"] = None if self.grid is None else list(self.grid)
         d["references"] = list(self.references)
+        if not self.difficulty:  # sets built before the option keep their files and cache keys
+            del d["difficulty"]
         return d
 
     @classmethod
@@ -109,6 +118,34 @@ def informativeness(scores: np.ndarray) -> np.ndarray:
     return np.asarray(scores, dtype=float).std(axis=0)
 
 
+#: The behaviour measure that ``QDConfig(difficulty=True)`` adds to the family's own.
+BEST_SCORE = "best reference score"
+
+
+def best_reference_score(scores: np.ndarray) -> np.ndarray:
+    """Difficulty measure of θ: the highest normalized score any reference policy reaches on it.
+
+    ``scores`` has shape (policies, θ); the result lies in [0, 1]. The paper's examples of QD
+    measures include "how long the agent takes to learn a task" (§"Quality Diversity"): with
+    references at increasing stages of training, a task the least trained ones already solve
+    scores 1 and one that even the most trained reference fails scores near 0. It tells apart
+    tasks whose averaged behaviour is the same, where the references all run out of steps, but
+    whose difficulty is not (Bit-Flipping's m = 10, 11 and 12; docs/results.md, "QD validation
+    set"), so the hardest tasks get cells, and a chance to enter the set, of their own.
+    """
+    return np.asarray(scores, dtype=float).max(axis=0)
+
+
+def measure_space(family: EnvFamily, config: QDConfig) -> tuple[list[str], list[tuple]]:
+    """(names, bounds) of the archive's behaviour measures: the family's, then
+    :data:`BEST_SCORE` in [0, 1] where ``config.difficulty``."""
+    names, bounds = list(family.measure_names), [tuple(b) for b in family.measure_bounds]
+    if config.difficulty:
+        names.append(BEST_SCORE)
+        bounds.append((0.0, 1.0))
+    return names, bounds
+
+
 def solutions_to_thetas(family: EnvFamily, solutions: np.ndarray) -> np.ndarray:
     """Map emitter solutions to valid θ: clip to the teacher range, round integer families."""
     low, high = family.bounds("teacher")
@@ -126,12 +163,17 @@ class ReferenceEvaluator:
     """Objective and measures of θ under the reference policies, cached per θ."""
 
     def __init__(
-        self, family: EnvFamily, policies: Sequence[PolicyFn], episodes: int, eval_seed: int
+        self,
+        family: EnvFamily,
+        policies: Sequence[PolicyFn],
+        episodes: int,
+        eval_seed: int,
+        difficulty: bool = False,
     ):
         if len(policies) < 2:
             raise UTSDError("the QD objective needs at least two reference policies")
         self.family, self.policies = family, list(policies)
-        self.episodes, self.eval_seed = episodes, eval_seed
+        self.episodes, self.eval_seed, self.difficulty = episodes, eval_seed, difficulty
         self._cache: dict[bytes, tuple[float, np.ndarray, np.ndarray]] = {}
 
     @property
@@ -143,6 +185,8 @@ class ReferenceEvaluator:
         results = [self.family.rollout(p, [theta], self.episodes, seed) for p in self.policies]
         scores = np.array([self.family.score(r)[0] for r in results])
         measures = np.mean([self.family.behavior(r)[0] for r in results], axis=0)
+        if self.difficulty:
+            measures = np.append(measures, best_reference_score(scores[:, None]))
         return float(informativeness(scores[:, None])[0]), measures, scores
 
     def __call__(self, thetas: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -186,17 +230,17 @@ def grid_dims(grid: Sequence[int] | None, n_measures: int) -> tuple[int, ...]:
     return tuple(grid) if grid else (DEFAULT_CELLS,) * n_measures
 
 
-def make_archive(family: EnvFamily, grid: Sequence[int] | None, seed: int) -> GridArchive:
-    """A grid archive over the family's behaviour-measure bounds."""
+def make_archive(family: EnvFamily, config: QDConfig, seed: int) -> GridArchive:
+    """A grid archive over the behaviour-measure bounds (:func:`measure_space`)."""
     # pyribs pulls in scikit-learn and joblib; import it only where an archive is built.
     from ribs.archives import GridArchive
 
-    bounds = family.measure_bounds
-    dims = grid_dims(grid, len(bounds))
+    names, bounds = measure_space(family, config)
+    dims = grid_dims(config.grid, len(bounds))
     if len(dims) != len(bounds):
         raise UTSDError(
             f"validation-set grid has {len(dims)} dimension(s) but {family.name} has "
-            f"{len(bounds)} behaviour measure(s): {', '.join(family.measure_names)}"
+            f"{len(bounds)} behaviour measure(s) here: {', '.join(names)}"
         )
     return GridArchive(
         solution_dim=family.theta_dim, dims=dims, ranges=bounds, qd_score_offset=0.0, seed=seed
@@ -219,7 +263,7 @@ def map_elites(
     from ribs.schedulers import Scheduler
 
     low, high = family.bounds("teacher")
-    archive = make_archive(family, config.grid, derive_seed(seed, "archive"))
+    archive = make_archive(family, config, derive_seed(seed, "archive"))
     emitter = GaussianEmitter(
         archive,
         sigma=config.sigma * (high - low),

@@ -30,6 +30,7 @@ from utsd.validation.qd import (
     ReferenceEvaluator,
     make_archive,
     map_elites,
+    measure_space,
     select_elites,
 )
 from utsd.validation.references import parse_references, train_references
@@ -85,13 +86,13 @@ def all_thetas(family: EnvFamily) -> list[Theta]:
 
 def set_statistics(
     family: EnvFamily,
-    grid: Sequence[int],
+    config: QDConfig,
     thetas: Sequence[Theta],
     measures: np.ndarray,
     objective: np.ndarray,
 ) -> tuple[float, float]:
     """(coverage, QD-score) of a set of θ placed in the behaviour grid (eq. 2 and coverage)."""
-    archive = make_archive(family, grid, seed=0)
+    archive = make_archive(family, config, seed=0)
     archive.add(
         np.asarray(thetas, float).reshape(len(thetas), -1),
         np.asarray(objective, float),
@@ -159,15 +160,25 @@ class ValidationSet:
                 thetas = [family.validate(t, bounds="any") for t in raw]
             except UTSDError as exc:
                 raise UTSDError(f"{source} is corrupt: {exc}") from None
+            try:
+                config = QDConfig.from_dict(data["config"])
+            except UTSDError as exc:
+                raise UTSDError(f"{source} is corrupt: {exc}") from None
+            names = measure_space(family, config)[0]
+            if list(data["measure_names"]) != names:
+                raise UTSDError(
+                    f"{source} describes θ by {data['measure_names']}, but "
+                    f"{family.name} now measures {names}; "
+                    "rebuild it with `utsd validation-set`"
+                )
             k = len(thetas)
             measures = objective = None
             if data.get("measures") is not None:
                 measures = np.asarray(data["measures"], dtype=float)
-                if measures.shape != (k, len(family.measure_names)):
+                if measures.shape != (k, len(names)):
                     raise UTSDError(
                         f"{source} is corrupt: measures have shape "
-                        f"{measures.shape}, expected ({k}, "
-                        f"{len(family.measure_names)})"
+                        f"{measures.shape}, expected ({k}, {len(names)})"
                     )
             if data.get("objective") is not None:
                 objective = np.asarray(data["objective"], dtype=float)
@@ -175,16 +186,6 @@ class ValidationSet:
                     raise UTSDError(
                         f"{source} is corrupt: objective has {objective.size} values for {k} θ"
                     )
-            if list(data["measure_names"]) != list(family.measure_names):
-                raise UTSDError(
-                    f"{source} describes θ by {data['measure_names']}, but "
-                    f"{family.name} now measures {list(family.measure_names)}; "
-                    "rebuild it with `utsd validation-set`"
-                )
-            try:
-                config = QDConfig.from_dict(data["config"])
-            except UTSDError as exc:
-                raise UTSDError(f"{source} is corrupt: {exc}") from None
             return cls(
                 method=method,
                 thetas=thetas,
@@ -232,7 +233,8 @@ def build_validation_set(
     if method not in METHODS:
         raise unknown_name("validation method", method, METHODS)
     config = (config or QDConfig()).for_family(family)
-    make_archive(family, config.grid, seed)  # a grid that does not fit the measures fails here
+    names, bounds = measure_space(family, config)
+    make_archive(family, config, seed)  # a grid that does not fit the measures fails here
     # uniform and all are fixed by the family: fail on a bad family before training anything
     if method == "all":
         thetas = all_thetas(family)
@@ -254,7 +256,9 @@ def build_validation_set(
             policies = train_references(
                 family, refs, seed, config.chunk, on_progress=lambda n: bar.update(n)
             )
-        evaluate = ReferenceEvaluator(family, policies, config.episodes, config.eval_seed)
+        evaluate = ReferenceEvaluator(
+            family, policies, config.episodes, config.eval_seed, config.difficulty
+        )
         archive = None
         if method == "qd":
 
@@ -263,9 +267,8 @@ def build_validation_set(
                 bar.set_postfix(coverage=f"{row['coverage']:.3f}", qd=f"{row['qd_score']:.2f}")
 
             result = map_elites(family, evaluate, config, seed, on_iteration=tick)
-            idx = select_elites(
-                result.thetas, result.objective, result.measures, config.size, family.measure_bounds
-            )
+            found = result.thetas, result.objective, result.measures
+            idx = select_elites(*found, config.size, bounds)
             thetas = [family.validate(t) for t in result.thetas[idx]]
             measures, objective = result.measures[idx], result.objective[idx]
             order = np.lexsort(tuple(result.thetas.T[::-1]))
@@ -280,15 +283,15 @@ def build_validation_set(
             }
         else:
             objective, measures, _ = evaluate(np.stack(thetas))
-    coverage, qd_score = set_statistics(family, config.grid, thetas, measures, objective)
+    coverage, qd_score = set_statistics(family, config, thetas, measures, objective)
     return ValidationSet(
         method=method,
         thetas=thetas,
         config=config,
         seed=int(seed),
         family=family_signature(family),
-        measure_names=list(family.measure_names),
-        measure_bounds=[list(map(float, b)) for b in family.measure_bounds],
+        measure_names=names,
+        measure_bounds=[list(map(float, b)) for b in bounds],
         measures=np.asarray(measures),
         objective=np.asarray(objective),
         coverage=coverage,
