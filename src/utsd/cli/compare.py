@@ -98,6 +98,13 @@ def _table(results: dict) -> None:
     help="Backend of the held-out runs: sb3, batched (utsd's own PPO and DQN), or auto "
     f"(batched where it trains the spec, else sb3) {config_default('sb3')}.",
 )
+@click.option(
+    "--lockstep-runs",
+    type=int,
+    metavar="N",
+    help="Teach up to N seeds of one teacher and held-out student side by side in one batched "
+    f"population (batched-backend runs; 0 = one run per job) {config_default('0')}.",
+)
 @executor_options
 @click.option(
     "--teacher-checkpoint",
@@ -145,6 +152,7 @@ def compare(
     train_episodes,
     workers,
     student_backend,
+    lockstep_runs,
     executor,
     address,
     teacher_checkpoints,
@@ -202,6 +210,8 @@ def compare(
         config.train.setdefault("workers", workers)
     if student_backend is not None:
         config.student_backend = student_backend
+    if lockstep_runs is not None:
+        config.lockstep_runs = lockstep_runs
     apply_executor(config, executor, address)
     results = run_comparison(
         config,

@@ -20,6 +20,7 @@ one after another, each spreading its own episodes over its workers.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import os
 from collections.abc import Callable, Mapping
@@ -28,7 +29,7 @@ from typing import Any
 from tqdm.auto import tqdm
 
 from utsd.errors import UTSDError
-from utsd.experiments.jobs import SUMMARY_EXTRAS, sequence_job
+from utsd.experiments.jobs import SUMMARY_EXTRAS, lockstep_runs_job, sequence_job
 from utsd.experiments.protocol import ExperimentProtocol
 from utsd.runtime import derive_seed, prepare_run_dir, setup_process
 from utsd.runtime.config import load_yaml_mapping
@@ -74,6 +75,12 @@ class CompareConfig(ExperimentProtocol):
     #: Backend of the held-out runs: "sb3", "batched", or "auto" (batched for the specs it
     #: trains — PPO, DQN — and SB3 for the others, e.g. A2C).
     student_backend: str = "sb3"
+    #: Held-out runs on the batched backend taught side by side: the seeds k of one (teacher,
+    #: held-out student) with the same k // N in one lockstep population (0: every run in its
+    #: own job). A member is the run it would be alone up to float rounding, several times
+    #: cheaper; a block with an unfinished run is redone whole, so results do not depend on
+    #: where a comparison was interrupted.
+    lockstep_runs: int = 0
 
     def run_backend(self, family, spec) -> str:
         """The backend of the held-out runs of ``spec`` (``auto`` resolved)."""
@@ -99,6 +106,14 @@ class CompareConfig(ExperimentProtocol):
         if not isinstance(self.seeds, int) or isinstance(self.seeds, bool) or self.seeds < 1:
             raise UTSDError(f"seeds={self.seeds!r} must be a positive integer")
         check_executor(self.executor, self.address)
+        if (
+            not isinstance(self.lockstep_runs, int)
+            or isinstance(self.lockstep_runs, bool)
+            or self.lockstep_runs < 0
+        ):
+            raise UTSDError(
+                f"lockstep_runs={self.lockstep_runs!r} must be a whole number of seeds (0: off)"
+            )
         if not self.teachers:
             raise UTSDError("no teachers to compare")
         duplicates = sorted({t for t in self.teachers if self.teachers.count(t) > 1})
@@ -221,6 +236,44 @@ def plan_runs(
                     }
                 )
     return jobs
+
+
+def work_items(config: CompareConfig, jobs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The comparison's jobs as units of work, ``{"jobs": [...], "lockstep": bool}``: one job
+    each, or with ``lockstep_runs`` = N the batched-backend jobs of one (teacher, held-out
+    student) in blocks of the seeds k with the same k // N."""
+    items: list[dict[str, Any]] = []
+    blocks: dict[tuple[str, int, int], list[dict[str, Any]]] = {}
+    for job in jobs:
+        if config.lockstep_runs and job["student_backend"] == "batched":
+            extras = job[SUMMARY_EXTRAS]
+            key = (
+                job["teacher"],
+                extras["student_index"],
+                extras["teacher_seed"] // config.lockstep_runs,
+            )
+            if key not in blocks:
+                blocks[key] = []
+                items.append({"jobs": blocks[key], "lockstep": True})
+            blocks[key].append(job)
+        else:
+            items.append({"jobs": [job], "lockstep": False})
+    return items
+
+
+def run_item(item: dict[str, Any], run: Callable = run_job) -> list[dict[str, Any]]:
+    """Run one unit of :func:`work_items` (a single job with ``run``) and return what
+    :func:`run_job` returns for each of its jobs."""
+    if not item["lockstep"]:
+        return [run(job) for job in item["jobs"]]
+    return [
+        {
+            "out": job["out"],
+            "sequence_length": summary["sequence_length"],
+            "final_test_score": summary["final_test_score"],
+        }
+        for job, summary in zip(item["jobs"], lockstep_runs_job(item["jobs"]))
+    ]
 
 
 TrainFn = Callable[..., str]
@@ -398,17 +451,23 @@ def run_comparison(
                 config, teacher, k, out, resume, validation_set, progress=progress, **extra
             )
     jobs = plan_runs(config, root, checkpoints, validation_set)
-    todo = [j for j in jobs if not os.path.isfile(os.path.join(j["out"], "summary.json"))]
+    # a block with an unfinished run is redone whole (its finished runs are rewritten alike)
+    todo = [
+        item
+        for item in work_items(config, jobs)
+        if not all(os.path.isfile(os.path.join(j["out"], "summary.json")) for j in item["jobs"])
+    ]
     executor = make_executor(workers, config.executor, config.address)
     with tqdm(
         total=len(jobs),
-        initial=len(jobs) - len(todo),
+        initial=len(jobs) - sum(len(item["jobs"]) for item in todo),
         desc="runs",
         unit="run",
         disable=not progress,
     ) as bar:
-        for _, res in executor.map(run_job, todo):
-            bar.update(1)
+        for _, results in executor.map(functools.partial(run_item, run=run_job), todo):
+            bar.update(len(results))
+            res = results[-1]
             bar.set_postfix(
                 last=f"len {res['sequence_length']} score {res['final_test_score']:.2f}"
             )

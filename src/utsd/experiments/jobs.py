@@ -3,7 +3,8 @@
 Every experiment runs its sequences through :func:`sequence_job`, in this process or in a worker
 of any executor: ``utsd compare``'s runs, ``utsd transfer``'s, and the episodes that
 ``utsd train-teacher`` collects with a shipped policy. :func:`lockstep_job` is its lockstep form
-(one sampled spec's students trained together by a batched population).
+for training episodes (one sampled spec's students trained together by a batched population),
+:func:`lockstep_runs_job` for several sequence jobs of one spec on the batched backend.
 
 A job is a mapping with
 
@@ -24,6 +25,7 @@ import os
 from typing import Any
 
 from utsd.domains import make_family
+from utsd.errors import UTSDError
 from utsd.runtime import derive_seed, setup_process, write_json_atomic
 from utsd.students import make_student, parse_spec
 from utsd.teacher_mdp import TeacherMDPConfig
@@ -57,10 +59,7 @@ def sequence_job(job: dict[str, Any]) -> dict[str, Any]:
     backend = job.get("student_backend", "sb3")
     mdp = TeacherMDPConfig.for_family(family, job.get("mdp"))
     out = job.get("out")
-    log = None
-    if out:
-        os.makedirs(out, exist_ok=True)
-        log = open(os.path.join(out, "steps.jsonl"), "w")
+    log = _run_log(out)
 
     def on_step(row: dict[str, Any]) -> None:
         if log is not None:
@@ -109,3 +108,60 @@ def lockstep_job(job: dict[str, Any]) -> list[dict[str, Any]]:
         job["validation_set"],
     )
     return [{**summary, "episode_record": record} for summary, record in results]
+
+
+def _run_log(out: str | None):
+    """The open ``steps.jsonl`` of a run directory (None without one)."""
+    if not out:
+        return None
+    os.makedirs(out, exist_ok=True)
+    return open(os.path.join(out, "steps.jsonl"), "w")
+
+
+def lockstep_runs_job(jobs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Sequence jobs that differ only in their seeds, teacher checkpoint and run directory, of
+    one spec on the batched backend, run as one lockstep population; each run directory gets
+    what :func:`sequence_job` writes, and its summary ``lockstep_members`` (how many ran
+    together: each summary's ``wall_seconds`` is the whole batch's)."""
+    from utsd.experiments.lockstep import teach_lockstep
+
+    setup_process()
+    first = jobs[0]
+    family = make_family(first["domain"], **first.get("domain_options", {}))
+    specs = [parse_spec(j["student"], family.student_defaults) for j in jobs]
+    shared = ("domain", "domain_options", "teacher", "teacher_options", "mdp", "validation_set")
+    if any(j.get(k) != first.get(k) for j in jobs for k in shared) or any(
+        s.with_seed(0) != specs[0].with_seed(0) or j.get("student_backend") != "batched"
+        for s, j in zip(specs, jobs)
+    ):
+        raise UTSDError("lockstep runs must share teacher, protocol and student spec (batched)")
+    logs = [_run_log(j.get("out")) for j in jobs]
+
+    def on_step(i: int, row: dict[str, Any]) -> None:
+        if logs[i] is not None:
+            logs[i].write(json.dumps(row) + "\n")
+            logs[i].flush()
+
+    try:
+        results = teach_lockstep(
+            family,
+            specs[0],
+            [s.seed for s in specs],
+            lambda i: job_teacher(jobs[i], family),
+            [j["run_seed"] for j in jobs],
+            TeacherMDPConfig.for_family(family, first.get("mdp")),
+            first["validation_set"],
+            on_step=on_step,
+        )
+    finally:
+        for log in logs:
+            if log is not None:
+                log.close()
+    summaries = []
+    for job, (summary, _) in zip(jobs, results):
+        summary.update(job.get(SUMMARY_EXTRAS) or {})
+        summary["lockstep_members"] = len(jobs)
+        if job.get("out"):
+            write_json_atomic(os.path.join(job["out"], "summary.json"), summary)
+        summaries.append(summary)
+    return summaries

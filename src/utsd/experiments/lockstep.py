@@ -1,4 +1,8 @@
-"""Lockstep collection: one learning teacher's episodes with a whole batched-student population.
+"""Lockstep teaching: many training sequences with one batched-student population.
+
+:func:`teach_lockstep` gives each member of a population its own teacher and steps all their
+teacher MDPs together; :func:`collect_lockstep` uses it for a learning teacher's training
+episodes, and ``utsd compare`` for held-out runs (``lockstep_runs``).
 
 ``collect_lockstep`` gives each member of a
 :class:`~utsd.students.batched_core.BatchedPopulation` its own teacher actor (a copy of the
@@ -18,7 +22,7 @@ the actors observe it.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -31,7 +35,7 @@ from utsd.students.base import Student
 from utsd.students.batched import BatchedPopulation, BatchedStudent, make_population
 from utsd.students.spec import StudentSpec
 from utsd.teacher_mdp import TeacherMDPConfig
-from utsd.teachers import make_teacher
+from utsd.teachers import Teacher, make_teacher
 from utsd.teachers.base import Transition
 from utsd.vec_teacher_mdp import VecTeacherMDP
 
@@ -123,18 +127,22 @@ class CompanionStudent(Student):
         self.pool.member(self.index).save(path)
 
 
-def collect_lockstep(
+def teach_lockstep(
     family: EnvFamily,
-    teacher_name: str,
-    teacher_options: dict[str, Any],
-    policy_state: Any,
     spec: StudentSpec,
     student_seeds: Sequence[int],
+    make_actor: Callable[[int], Teacher],
     episode_seeds: Sequence[int],
     mdp_config: TeacherMDPConfig,
     validation_set: Sequence[Theta],
-) -> list[tuple[dict[str, Any], Any]]:
-    """One teacher episode per seed, all students of ``spec`` trained together."""
+    on_step: Callable[[int, dict[str, Any]], None] | None = None,
+) -> list[tuple[dict[str, Any], Teacher]]:
+    """One teacher episode per member, all students of ``spec`` trained together.
+
+    Member i's student has seed ``student_seeds[i]`` and is taught by ``make_actor(i)`` with
+    run seed ``episode_seeds[i]``; ``on_step(i, row)`` gets each of its steps as it happens.
+    Returns each member's (summary, teacher) after the teacher's ``end``.
+    """
     population = make_population(family, spec, list(student_seeds))
     vmdp = VecTeacherMDP(family, population, validation_set, mdp_config)
     obs, infos = vmdp.reset()
@@ -142,9 +150,7 @@ def collect_lockstep(
     actors, records = [], []
     companions = CompanionPool(family, spec)
     for i in range(n):
-        actor = make_teacher(teacher_name, family, **teacher_options)
-        actor.load_policy_state(policy_state, derive_seed(episode_seeds[i], "actions"))
-        actor.training = True
+        actor = make_actor(i)
         student = population.member(i)
         # A second student of the same spec (PAIRED's antagonist) joins the companion pool.
         actor.begin(teaching_context(family, student, vmdp.mdp, episode_seeds[i], companions.make))
@@ -179,13 +185,40 @@ def collect_lockstep(
                     step_infos[i],
                 )
             )
-            records[i].add(next_obs[i], float(rewards[i]), step_infos[i])
+            row = records[i].add(next_obs[i], float(rewards[i]), step_infos[i])
+            if on_step is not None:
+                on_step(int(i), row)
             last_infos[i] = step_infos[i]
             terminated[i] = term[i]
             done[i] = term[i] or trunc[i]
         obs = next_obs
-    out = []
-    for i in range(n):
-        summary = records[i].summary(bool(terminated[i]), obs[i], last_infos[i], actors[i].end())
-        out.append((summary, actors[i].episode_record()))
-    return out
+    return [
+        (records[i].summary(bool(terminated[i]), obs[i], last_infos[i], actors[i].end()), actors[i])
+        for i in range(n)
+    ]
+
+
+def collect_lockstep(
+    family: EnvFamily,
+    teacher_name: str,
+    teacher_options: dict[str, Any],
+    policy_state: Any,
+    spec: StudentSpec,
+    student_seeds: Sequence[int],
+    episode_seeds: Sequence[int],
+    mdp_config: TeacherMDPConfig,
+    validation_set: Sequence[Theta],
+) -> list[tuple[dict[str, Any], Any]]:
+    """One training episode per seed for actors of a learning teacher's acting policy, all
+    students of ``spec`` trained together: each member's (summary, episode record)."""
+
+    def make_actor(i: int) -> Teacher:
+        actor = make_teacher(teacher_name, family, **teacher_options)
+        actor.load_policy_state(policy_state, derive_seed(episode_seeds[i], "actions"))
+        actor.training = True
+        return actor
+
+    results = teach_lockstep(
+        family, spec, student_seeds, make_actor, episode_seeds, mdp_config, validation_set
+    )
+    return [(summary, actor.episode_record()) for summary, actor in results]
