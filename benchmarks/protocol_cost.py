@@ -1,6 +1,7 @@
 """Where a comparison's time goes, per stage, from its directory alone: the teacher trainings
 (sum of ``metrics.jsonl``'s per-episode wall seconds) per teacher, and the held-out runs
-(``summary.json``'s wall seconds) per teacher and per held-out student. Times are CPU-process
+(``summary.json``'s wall seconds; a lockstep block's time shared among its runs) per teacher
+and per held-out student. Times are CPU-process
 seconds of the process that did the work, so on N cores the wall time of the whole comparison
 is about their sum / N when the cores stay busy.
 
@@ -34,7 +35,9 @@ def run_seconds(root: str) -> dict[tuple[str, str], list[float]]:
         parts = path.split(os.sep)
         with open(path) as fh:
             summary = json.load(fh)
-        out[(parts[-4], parts[-2].split("-", 1)[1])].append(float(summary["wall_seconds"]))
+        # a lockstep block's runs each record the block's time: count a share of it per run
+        share = float(summary["wall_seconds"]) / int(summary.get("lockstep_members", 1))
+        out[(parts[-4], parts[-2].split("-", 1)[1])].append(share)
     return out
 
 
