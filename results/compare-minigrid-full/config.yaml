@@ -16,6 +16,10 @@ teachers:
 - alp-gmm
 - plr
 - accel
+- minimax
+- paired
+- single-task
+- meta
 teacher_options: {}
 students: heldout
 seeds: 5
