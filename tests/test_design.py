@@ -10,11 +10,17 @@ import torch
 from click.testing import CliRunner
 
 import utsd
+from utsd.domains import make_family
 from utsd.errors import UTSDError
 from utsd.experiments.design import ExternalStudent
 from utsd.experiments.train import TrainConfig, train_teacher
 
 TINY = {"budget": 64, "horizon": 3, "eval_episodes": 5}
+#: Bit-Flipping's default validation set (configs/bitflip/validation/) and its size K.
+DEFAULT_SET = [
+    make_family("bitflip").theta_to_json(t) for t in make_family("bitflip").default_validation_set()
+]
+K = len(DEFAULT_SET)
 
 
 @pytest.fixture(scope="module")
@@ -59,7 +65,7 @@ def drive(session, stream, steps: int | None = None):
 def test_human_session_replays_the_human_sequence_until_competent():
     session = utsd.load_teacher("human", domain="bitflip").start(seed=0)
     k = len(session.validation_set)
-    assert session.validation_set == list(range(1, 13))  # Bit-Flipping's default set
+    assert session.validation_set == DEFAULT_SET  # Bit-Flipping's default set
     with pytest.raises(UTSDError, match="initial scores"):
         session.ask()
     session.tell([0.0] * k)
@@ -78,8 +84,8 @@ def test_human_session_replays_the_human_sequence_until_competent():
 
 def test_fixed_sequence_option_horizon_and_initial_scores():
     teacher = utsd.load_teacher("human", domain="bitflip", sequence=[3, 5])
-    session = teacher.start(seed=0, mdp={"horizon": 3}, initial_scores=[0.0] * 12)
-    drive(session, iter([[0.1] * 12] * 3))
+    session = teacher.start(seed=0, mdp={"horizon": 3}, initial_scores=[0.0] * K)
+    drive(session, iter([[0.1] * K] * 3))
     assert session.sequence == [3, 5, 5] and session.truncated and not session.terminated
 
 
@@ -96,12 +102,12 @@ def test_dr_is_seeded_and_validation_set_can_be_given():
 @pytest.mark.parametrize(
     "bad, needle",
     [
-        ([0.5] * 11, "11 value"),
-        ([0.5] * 11 + [1.2], "outside"),
-        ([0.5] * 11 + [-0.1], "outside"),
-        ([0.5] * 11 + [float("nan")], "finite"),
-        ([0.5] * 11 + ["x"], "not a number"),
-        ([0.5] * 11 + [True], "not a number"),
+        ([0.5] * (K - 1), f"{K - 1} value"),
+        ([0.5] * (K - 1) + [1.2], "outside"),
+        ([0.5] * (K - 1) + [-0.1], "outside"),
+        ([0.5] * (K - 1) + [float("nan")], "finite"),
+        ([0.5] * (K - 1) + ["x"], "not a number"),
+        ([0.5] * (K - 1) + [True], "not a number"),
         ("0.5", "expected a list"),
         (None, "expected a list"),
     ],
@@ -135,9 +141,9 @@ def equivalent_after_save_load(checkpoint, tmp_path, save_at: int, pending: bool
     teacher = utsd.load_teacher(checkpoint, domain="bitflip")
     a = teacher.start(seed=5, mdp={"horizon": 6})
     b = teacher.start(seed=5, mdp={"horizon": 6})
-    stream_a, stream_b = scores_stream(12, 1), scores_stream(12, 1)
+    stream_a, stream_b = scores_stream(K, 1), scores_stream(K, 1)
     for s, stream in ((a, stream_a), (b, stream_b)):
-        s.tell([0.0] * 12)
+        s.tell([0.0] * K)
         drive(s, stream, save_at)
     if pending:
         a.ask(), b.ask()
@@ -159,16 +165,16 @@ def test_trained_sac_teachers_survive_save_and_load(trained, tmp_path, kind, sav
 def test_the_meta_teacher_adapts_from_the_told_context(trained):
     """Its acting state is the context told in the session: a loaded session has it too."""
     teacher = utsd.load_teacher(trained("meta"), domain="bitflip", eval_latent="mean")
-    session = teacher.start(seed=0, mdp={"horizon": 6}, initial_scores=[0.0] * 12)
+    session = teacher.start(seed=0, mdp={"horizon": 6}, initial_scores=[0.0] * K)
     before = session._teacher.posterior()
-    drive(session, scores_stream(12), 2)
+    drive(session, scores_stream(K), 2)
     after = session._teacher.posterior()
     assert not np.allclose(before[1], after[1])  # the posterior narrowed with the context
 
 
 def test_a_saved_session_is_json_and_a_checkpoint_copy(trained, tmp_path):
     session = utsd.load_teacher(trained("meta"), domain="bitflip").start(seed=0)
-    session.tell([0.0] * 12)
+    session.tell([0.0] * K)
     session.ask()
     session.save(tmp_path / "s")
     data = json.loads((tmp_path / "s" / "session.json").read_text())
@@ -186,8 +192,8 @@ def test_a_saved_session_is_json_and_a_checkpoint_copy(trained, tmp_path):
 
 def test_human_and_dr_survive_save_and_load(tmp_path):
     for name in ("human", "dr"):
-        a = utsd.load_teacher(name, domain="bitflip").start(seed=2, initial_scores=[0.0] * 12)
-        drive(a, scores_stream(12), 3)
+        a = utsd.load_teacher(name, domain="bitflip").start(seed=2, initial_scores=[0.0] * K)
+        drive(a, scores_stream(K), 3)
         a.save(tmp_path / name)
         b = utsd.load_session(tmp_path / name)
         assert b.ask() == a.ask() and b.history == a.history
@@ -218,10 +224,10 @@ def drive_told(session, kind, stream, steps=None):
 @pytest.mark.parametrize("kind", ["paired", "minimax"])
 def test_adversaries_without_returns_act_with_their_trained_policy(trained, kind):
     teacher = utsd.load_teacher(trained(kind), domain="bitflip")
-    session = teacher.start(seed=0, mdp={"horizon": 5}, initial_scores=[0.0] * 12)
+    session = teacher.start(seed=0, mdp={"horizon": 5}, initial_scores=[0.0] * K)
     assert session.told_returns == (("student", "antagonist") if kind == "paired" else ("student",))
     weights = adversary_weights(session)
-    drive(session, scores_stream(12), 2)
+    drive(session, scores_stream(K), 2)
     after = adversary_weights(session)
     assert all(torch.equal(weights[k], after[k]) for k in weights)
     assert session._teacher.updates == utsd.load_teacher(trained(kind))._make().updates
@@ -233,9 +239,9 @@ def test_adversaries_learn_online_from_told_returns(trained, kind):
     from utsd.teachers.paired import paired_regret
 
     teacher = utsd.load_teacher(trained(kind), domain="bitflip")
-    session = teacher.start(seed=0, mdp={"horizon": 5}, initial_scores=[0.0] * 12)
+    session = teacher.start(seed=0, mdp={"horizon": 5}, initial_scores=[0.0] * K)
     before, updates = adversary_weights(session), session._teacher.updates
-    drive_told(session, kind, scores_stream(12), 2)
+    drive_told(session, kind, scores_stream(K), 2)
     after = adversary_weights(session)
     assert any(not torch.equal(before[k], after[k]) for k in before)
     assert session._teacher.updates == updates + 2
@@ -251,9 +257,9 @@ def test_adversaries_learn_online_from_told_returns(trained, kind):
 @pytest.mark.parametrize("kind", ["paired", "minimax"])
 def test_adversaries_that_learned_replay_exactly_after_save_and_load(trained, tmp_path, kind):
     teacher = utsd.load_teacher(trained(kind), domain="bitflip")
-    a = teacher.start(seed=3, mdp={"horizon": 6}, initial_scores=[0.0] * 12)
-    b = teacher.start(seed=3, mdp={"horizon": 6}, initial_scores=[0.0] * 12)
-    sa, sb = scores_stream(12, 2), scores_stream(12, 2)
+    a = teacher.start(seed=3, mdp={"horizon": 6}, initial_scores=[0.0] * K)
+    b = teacher.start(seed=3, mdp={"horizon": 6}, initial_scores=[0.0] * K)
+    sa, sb = scores_stream(K, 2), scores_stream(K, 2)
     drive_told(a, kind, sa, 3), drive_told(b, kind, sb, 3)
     a.save(tmp_path / "s")
     a = utsd.load_session(tmp_path / "s")
@@ -274,19 +280,19 @@ def test_adversaries_that_learned_replay_exactly_after_save_and_load(trained, tm
 )
 def test_bad_told_returns_are_one_line_errors(trained, returns, match):
     session = utsd.load_teacher(trained("minimax"), domain="bitflip").start(
-        seed=0, initial_scores=[0.0] * 12
+        seed=0, initial_scores=[0.0] * K
     )
     session.ask()
     with pytest.raises(UTSDError, match=match):
-        session.tell([0.5] * 12, returns=returns)
+        session.tell([0.5] * K, returns=returns)
     assert session.t == 0 and session.pending is not None  # nothing was recorded
 
 
 def test_teachers_that_learn_from_scores_take_no_returns():
-    session = utsd.load_teacher("dr", domain="bitflip").start(seed=0, initial_scores=[0.0] * 12)
+    session = utsd.load_teacher("dr", domain="bitflip").start(seed=0, initial_scores=[0.0] * K)
     session.ask()
     with pytest.raises(UTSDError, match="learns from the scores alone"):
-        session.tell([0.5] * 12, returns={"student": [1.0]})
+        session.tell([0.5] * K, returns={"student": [1.0]})
 
 
 # --------------------------------------------------------------------------- the CLI
@@ -309,15 +315,15 @@ def test_cli_design_start_step_done(cli, tmp_path):
     s = tmp_path / "session"
     res = cli("design", "--teacher", "human", "--session", s, "--horizon", 4)
     assert res.exit_code == 0, res.output
-    assert "1 2 3 4 5 6 7 8 9 10 11 12" in res.output and "--scores" in res.output
-    res = cli("design", "--session", s, "--scores", ",".join(["0"] * 12))
+    assert " ".join(map(str, DEFAULT_SET)) in res.output and "--scores" in res.output
+    res = cli("design", "--session", s, "--scores", ",".join(["0"] * K))
     assert res.exit_code == 0 and "step 1/4: train the student on θ = 1" in res.output
-    res = cli("design", "--session", s, "--scores", ",".join(["0.5"] * 12))
+    res = cli("design", "--session", s, "--scores", ",".join(["0.5"] * K))
     assert "θ = 2" in res.output
-    res = cli("design", "--session", s, "--scores", ",".join(["1"] * 12))
+    res = cli("design", "--session", s, "--scores", ",".join(["1"] * K))
     assert res.exit_code == 0 and "done after 2 environment(s)" in res.output
     assert "competent" in res.output and "sequence: 1 2" in res.output
-    res = cli("design", "--session", s, "--scores", ",".join(["1"] * 12))
+    res = cli("design", "--session", s, "--scores", ",".join(["1"] * K))
     assert res.exit_code == 2 and "done" in res.output
 
 
@@ -325,9 +331,9 @@ def test_cli_design_start_step_done(cli, tmp_path):
     "scores, needle",
     [
         ("0.1,0.2", "2 value(s)"),
-        (",".join(["0.5"] * 11 + ["1.5"]), "outside [0, 1]"),
-        (",".join(["0.5"] * 11 + ["nan"]), "finite"),
-        (",".join(["0.5"] * 11 + ["abc"]), "not a number"),
+        (",".join(["0.5"] * (K - 1) + ["1.5"]), "outside [0, 1]"),
+        (",".join(["0.5"] * (K - 1) + ["nan"]), "finite"),
+        (",".join(["0.5"] * (K - 1) + ["abc"]), "not a number"),
     ],
 )
 def test_cli_design_bad_scores(cli, tmp_path, scores, needle):
@@ -343,10 +349,10 @@ def test_cli_design_with_a_checkpoint_matches_the_api(cli, trained, tmp_path):
     s = tmp_path / "session"
     ckpt = trained("meta")
     assert cli("design", "--teacher-checkpoint", ckpt, "--session", s, "--seed", 3).exit_code == 0
-    api = utsd.load_teacher(ckpt, domain="bitflip").start(seed=3, initial_scores=[0.0] * 12)
-    res = cli("design", "--session", s, "--scores", ",".join(["0"] * 12))
+    api = utsd.load_teacher(ckpt, domain="bitflip").start(seed=3, initial_scores=[0.0] * K)
+    res = cli("design", "--session", s, "--scores", ",".join(["0"] * K))
     assert res.exit_code == 0 and f"θ = {api.ask()}\n" in res.output
-    for scores in ([0.2] * 12, [0.4] * 12):
+    for scores in ([0.2] * K, [0.4] * K):
         api.tell(scores)
         res = cli("design", "--session", s, "--scores", ",".join(map(str, scores)))
         assert f"θ = {api.ask()}\n" in res.output
@@ -357,14 +363,14 @@ def test_cli_design_tells_minimax_its_returns_like_the_api(cli, trained, tmp_pat
     s = tmp_path / "session"
     ckpt = trained("minimax")
     assert cli("design", "--teacher-checkpoint", ckpt, "--session", s, "--seed", 2).exit_code == 0
-    api = utsd.load_teacher(ckpt, domain="bitflip").start(seed=2, initial_scores=[0.0] * 12)
-    res = cli("design", "--session", s, "--scores", ",".join(["0"] * 12))
+    api = utsd.load_teacher(ckpt, domain="bitflip").start(seed=2, initial_scores=[0.0] * K)
+    res = cli("design", "--session", s, "--scores", ",".join(["0"] * K))
     assert "--returns R1,R2,..." in res.output and "--antagonist-returns" not in res.output
     for step in range(2):
         api.ask()
-        api.tell([0.3] * 12, returns={"student": [-1.0 + step, -0.5]})
+        api.tell([0.3] * K, returns={"student": [-1.0 + step, -0.5]})
         res = cli(
-            "design", "--session", s, "--scores", ",".join(["0.3"] * 12),
+            "design", "--session", s, "--scores", ",".join(["0.3"] * K),
             "--returns", f"{-1.0 + step},-0.5",
         )  # fmt: skip
         assert res.exit_code == 0, res.output
@@ -372,7 +378,7 @@ def test_cli_design_tells_minimax_its_returns_like_the_api(cli, trained, tmp_pat
     assert utsd.load_session(s)._teacher.rewards == api._teacher.rewards
     res = cli("design", "--session", s, "--returns", "1,2")
     assert res.exit_code == 2 and "come with the --scores" in res.output
-    res = cli("design", "--session", s, "--scores", ",".join(["0.3"] * 12), "--returns", "x")
+    res = cli("design", "--session", s, "--scores", ",".join(["0.3"] * K), "--returns", "x")
     assert res.exit_code == 2 and "--returns: value 1" in res.output
 
 

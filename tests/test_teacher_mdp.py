@@ -28,7 +28,8 @@ def test_teacher_mdp_passes_env_checker(bitflip):
 def test_step_trains_reencodes_and_truncates_at_horizon(bitflip):
     mdp = tiny_mdp(bitflip)
     obs, info = mdp.reset(seed=0)
-    assert obs.shape == (12,) and info["t"] == 0 and "test_score" in info
+    k = len(bitflip.default_validation_set())
+    assert obs.shape == (k,) and info["t"] == 0 and "test_score" in info
     steps = 0
     for t in range(1, 4):
         obs, reward, term, trunc, info = mdp.step(t - 1)

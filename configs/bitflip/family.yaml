@@ -21,6 +21,13 @@ students:
 # students (docs/architecture.md, "QD validation set").
 references: ["ppo@0", "ppo@4000", "ppo@16000", "dqn@2000", "dqn@8000"]
 
+# The default validation set (`--validation default`): the K = 6 QD set θ = 1, 2, 5, 8, 10, 12,
+# built with the difficulty measure so that it keeps the hardest task (docs/results.md, "QD
+# validation set"):
+#   utsd validation-set --domain bitflip --difficulty --out configs/bitflip/validation
+# `--validation all` (every m, the test set's θ) is the ablation beside it.
+validation: validation/validation_set.json
+
 # The fixed-best teacher's sequence: the best of 51 candidate fixed sequences on the training
 # population (3 students of every member, validation `all`, the mdp settings above), found by
 #   utsd fixed-search --domain bitflip --validation all --seeds 3 \

@@ -77,11 +77,11 @@ def test_direct_gives_the_target_task_every_step(bitflip):
 
 
 def test_alp_gmm_in_ask_tell_learns_from_told_competence():
-    session = utsd.load_teacher("alp-gmm", domain="bitflip", bootstrap=2).start(
-        seed=0, initial_scores=[0.0] * 12
-    )
+    session = utsd.load_teacher("alp-gmm", domain="bitflip", bootstrap=2).start(seed=0)
+    k = len(session.validation_set)
+    session.tell([0.0] * k)
     assert session.told_returns == ("student",)
     for c in (0.2, 0.6, 0.9, 0.95):
         session.ask()
-        session.tell([c] * 12, returns={"student": [c]})
+        session.tell([c] * k, returns={"student": [c]})
     assert session._teacher.competence == pytest.approx([0.2, 0.6, 0.9, 0.95])

@@ -175,7 +175,7 @@ def _ctx(bitflip, seed=0):
 
 def test_adversary_learns_towards_its_reward(bitflip):
     teacher = _TargetReward(bitflip, lr=0.01)
-    obs = np.zeros(12, dtype=np.float32)
+    obs = np.zeros(len(bitflip.default_validation_set()), dtype=np.float32)
     x = torch.as_tensor(np.append(obs, 0.0)[None], dtype=torch.float32)
     for seed in range(30):
         _train_target(teacher, bitflip, seed)
@@ -274,7 +274,7 @@ def test_minimax_saves_and_loads_identical_actions(bitflip, tmp_path):
     teacher.save(str(tmp_path))
     loaded = make_teacher("minimax", bitflip)
     loaded.load(str(tmp_path))
-    obs = np.linspace(0, 1, 12).astype(np.float32)
+    obs = np.linspace(0, 1, len(bitflip.default_validation_set())).astype(np.float32)
     actions = []
     for t in (teacher, loaded):
         t.begin(_ctx(bitflip, seed=7))
@@ -284,7 +284,7 @@ def test_minimax_saves_and_loads_identical_actions(bitflip, tmp_path):
 
 
 def _train_target(teacher, bitflip, seed):
-    obs = np.zeros(12, dtype=np.float32)
+    obs = np.zeros(len(bitflip.default_validation_set()), dtype=np.float32)
     teacher.begin(_ctx(bitflip, seed=seed))
     for t in range(4):
         teacher.observe(Transition(obs, teacher.act(obs, {"t": t}), 0.0, obs, False, False, {}))

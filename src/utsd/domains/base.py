@@ -197,14 +197,16 @@ class EnvFamily(abc.ABC):
 
     def default_validation_set(self) -> list[Theta]:
         """The validation set of ``--validation default``: the set file that ``validation:`` in
-        the domain's ``family.yaml`` names (built by ``utsd validation-set``), else the test
-        set (a stand-in until a domain's set is built; Bit-Flipping's 12 tasks are both)."""
+        the domain's ``family.yaml`` names (built by ``utsd validation-set`` for the family's
+        default settings), else — no such key, or a family built with other settings — the test
+        set."""
         path = self.defaults().validation_path
         if path is None:
             return self.test_set()
-        from utsd.validation.store import load_validation_set  # the validation layer is above
+        from utsd.validation.store import load_default_set  # the validation layer is above
 
-        return load_validation_set(path, self).thetas
+        thetas = load_default_set(path, self)
+        return self.test_set() if thetas is None else thetas
 
     def draw_theta(self, theta: Theta, ax: Any) -> None:
         """Draw the environment of θ on a matplotlib ``Axes``. Optional: where a family

@@ -42,6 +42,17 @@ def load_validation_set(path: str | os.PathLike, family: EnvFamily) -> Validatio
     return ValidationSet.from_json(read_json(path), family, str(path))
 
 
+def load_default_set(path: str | os.PathLike, family: EnvFamily) -> list[Theta] | None:
+    """θ of a domain's default set file (``validation:`` in its ``family.yaml``), or None when
+    the file was built for other family settings (e.g. ``n_bits=6``): a domain's stored set is
+    calibrated for its default family, and other settings fall back to the family's own rule.
+    A missing or corrupt file is one :class:`UTSDError` naming it."""
+    data = read_json(Path(path))
+    if isinstance(data, dict) and data.get("family") not in (None, family_signature(family)):
+        return None
+    return ValidationSet.from_json(data, family, str(path)).thetas
+
+
 def cache_key(family: EnvFamily, method: str, config: QDConfig, seed: int) -> str:
     """A hash of everything the set depends on: family settings, method, config and seed."""
     blob = json.dumps(
