@@ -159,7 +159,8 @@ def design(
     prints the validation θ to measure the untrained student on; each call with --scores
     records a measurement and prints the next θ to train on, until the session is done.
     """
-    from utsd.experiments.design import SESSION_FILE, load_session, load_teacher
+    from utsd.experiments.design import load_teacher
+    from utsd.experiments.design_session import SESSION_FILE, load_session
 
     path = Path(session_dir)
     if (path / SESSION_FILE).is_file():
