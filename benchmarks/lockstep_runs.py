@@ -5,7 +5,9 @@ Plans a comparison's runs for one teacher and one held-out student on the batche
 flags change them), runs them one job each (`sequence_job`) and then all together as one
 lockstep population (`lockstep_runs_job`), in this process, one torch thread, and prints the
 wall time of both, the ratio, and whether every run came out the same (sequence, student
-steps, and test scores within 1e-6).
+steps, and test scores within 1e-6). They need not: a member differs from its run alone where
+batched kernels round differently with more members, which a long sequence can amplify; the
+exit status is 0 either way.
 
     python benchmarks/lockstep_runs.py --domain bitflip --student ppo:net=128x128 --seeds 5
     python benchmarks/lockstep_runs.py --domain minigrid --student ppo:net=256x256 --seeds 5
@@ -84,7 +86,7 @@ def main(argv: list[str] | None = None) -> int:
             for a, b in zip(alone, together)
         )
     )
-    return 0 if same else 1
+    return 0
 
 
 if __name__ == "__main__":

@@ -1,5 +1,6 @@
-"""Held-out runs taught in lockstep (``compare`` with ``lockstep_runs``): the same runs as one
-job each, blocks of seeds k // N, a block with an unfinished run redone whole."""
+"""Held-out runs taught in lockstep (``compare`` with ``lockstep_runs``): on these small
+Bit-Flipping runs the same runs as one job each (in general a member may differ by the rounding
+of batched kernels), blocks of seeds k // N, a block with an unfinished run redone whole."""
 
 from __future__ import annotations
 

@@ -77,9 +77,12 @@ class CompareConfig(ExperimentProtocol):
     student_backend: str = "sb3"
     #: Held-out runs on the batched backend taught side by side: the seeds k of one (teacher,
     #: held-out student) with the same k // N in one lockstep population (0: every run in its
-    #: own job). A member is the run it would be alone up to float rounding, several times
-    #: cheaper; a block with an unfinished run is redone whole, so results do not depend on
-    #: where a comparison was interrupted.
+    #: own job), several times cheaper. A member has the seeds of the run it would be alone
+    #: and differs from it only where batched kernels round differently with more members
+    #: (a one-output layer's matrix-vector products), which a long sequence can amplify, so a
+    #: lockstep run is an equally valid draw rather than the same run and a comparison keeps
+    #: the setting it was made with. A block with an unfinished run is redone whole, so
+    #: results do not depend on where a comparison was interrupted.
     lockstep_runs: int = 0
 
     def run_backend(self, family, spec) -> str:
