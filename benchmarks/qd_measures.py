@@ -12,7 +12,6 @@ cell of the behaviour grid and why.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import sys
 
 import numpy as np
@@ -32,13 +31,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--episodes", type=int, default=QDConfig.episodes, help="per θ and policy")
     ap.add_argument("--seed", type=int, default=0, help="seed of the reference students")
     ap.add_argument(
-        "--difficulty", action="store_true", help="add the best reference score as a measure"
+        "--difficulty",
+        action=argparse.BooleanOptionalAction,
+        help="add the best reference score as a measure (default: the domain's)",
     )
     args = ap.parse_args(argv)
     setup_process()
     family = make_family(args.domain)
     refs = {"references": tuple(args.reference)} if args.reference else {}
-    config = QDConfig(episodes=args.episodes, **refs).for_family(family)
+    config = QDConfig(episodes=args.episodes, difficulty=args.difficulty, **refs).for_family(family)
     policies = train_references(
         family, parse_references(config.references), args.seed, config.chunk
     )
@@ -47,7 +48,6 @@ def main(argv: list[str] | None = None) -> int:
         if args.theta
         else np.stack([np.asarray(t, float) for t in all_thetas(family)])
     )
-    config = dataclasses.replace(config, difficulty=args.difficulty)
     objective, measures, scores = ReferenceEvaluator(
         family, policies, config.episodes, config.eval_seed, config.difficulty
     )(thetas)

@@ -99,7 +99,9 @@ def main(argv: list[str] | None = None) -> int:
         help="reference student (repeatable; default: the builder's)",
     )
     ap.add_argument(
-        "--difficulty", action="store_true", help="QD measures add the best reference score"
+        "--difficulty",
+        action=argparse.BooleanOptionalAction,
+        help="QD measures add the best reference score (default: the domain's)",
     )
     ap.add_argument("--out", help="write the sets, snapshots and correlations as JSON")
     args = ap.parse_args(argv)

@@ -27,6 +27,9 @@ references: ["ppo@0", "ppo@4000", "ppo@16000", "dqn@2000", "dqn@8000"]
 #   utsd validation-set --domain bitflip --difficulty --out configs/bitflip/validation
 # `--validation all` (every m, the test set's θ) is the ablation beside it.
 validation: validation/validation_set.json
+# The QD builder adds the difficulty measure (the best reference score on θ) on this domain:
+# without it m = 10, 11 and 12 share one behaviour cell and the set loses m = 11 and 12.
+qd: {difficulty: true}
 
 # The fixed-best teacher's sequence: the best of 51 candidate fixed sequences on the training
 # population (3 students of every member, validation `all`, the mdp settings above), found by

@@ -48,7 +48,7 @@ def test_config_without_the_measure_keeps_its_dict_and_cache_key(family):
     assert "difficulty" not in plain.to_dict()  # sets built before the option keep their keys
     hard = QDConfig(references=("ppo@0", "dqn@100"), difficulty=True)
     assert QDConfig.from_dict(hard.to_dict()) == hard
-    assert QDConfig.from_dict(plain.to_dict()) == plain
+    assert QDConfig.from_dict(plain.to_dict()).difficulty is False  # stored: resolved
     assert cache_key(family, "qd", plain, 0) != cache_key(family, "qd", hard, 0)
     with pytest.raises(UTSDError, match="difficulty"):
         QDConfig(difficulty="yes")
@@ -99,4 +99,18 @@ def test_a_set_built_with_the_measure_round_trips_and_names_it(tmp_path, family)
 def test_cli_help_shows_the_flag_and_its_default():
     out = CliRunner().invoke(main, ["validation-set", "--help"]).output
     assert "--difficulty / --no-difficulty" in out
-    assert "best reference score" in out and "default: no-difficulty" in out
+    assert "best reference score" in out and "default: the domain's" in out
+
+
+def test_the_domain_decides_where_the_config_leaves_it_open(family):
+    assert QDConfig().for_family(family).difficulty is True  # qd: in bitflip's family.yaml
+    assert QDConfig(difficulty=False).for_family(family).difficulty is False
+    assert QDConfig().for_family(make_family("minigrid")).difficulty is False
+    from utsd.domains.defaults import FamilyDefaults
+
+    assert FamilyDefaults.from_mapping({"qd": {"difficulty": True}}, "f.yaml").qd == {
+        "difficulty": True
+    }
+    for bad in ({"difficulty": "yes"}, {"cells": 3}):
+        with pytest.raises(UTSDError, match="qd takes difficulty"):
+            FamilyDefaults.from_mapping({"qd": bad}, "f.yaml")

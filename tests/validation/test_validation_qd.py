@@ -32,6 +32,7 @@ SMALL = QDConfig(
     episodes=10,
     chunk=512,
     references=("ppo@0", "ppo@2048", "dqn@1500"),
+    difficulty=False,  # the family's own measures (test_difficulty_measure.py adds the other)
 )
 TINY_STUDENT = "ppo:n_envs=2,n_steps=32,batch_size=32,n_epochs=1"
 
@@ -234,7 +235,12 @@ class LengthOnlyBitFlip(BitFlipFamily):
 def test_other_measure_sets_build_and_plot(tmp_path, cls):
     fam = cls()
     config = QDConfig(
-        size=4, iterations=4, batch_size=4, episodes=5, references=("ppo@0", "ppo@512")
+        size=4,
+        iterations=4,
+        batch_size=4,
+        episodes=5,
+        references=("ppo@0", "ppo@512"),
+        difficulty=False,
     )
     vset = build_validation_set(fam, "qd", config, seed=0)
     assert np.asarray(vset.measures).shape == (len(vset.thetas), len(fam.measure_names))
@@ -269,6 +275,7 @@ def test_cli_writes_json_and_png_and_refuses_to_overwrite(tmp_path):
         "ppo@512",
         "--seed",
         "5",
+        "--no-difficulty",
         "--no-progress",
     ]
     result = CliRunner().invoke(main, args)

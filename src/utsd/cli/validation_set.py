@@ -96,10 +96,10 @@ def _parse_grid(text: str | None) -> tuple[int, ...] | None:
 )
 @click.option(
     "--difficulty/--no-difficulty",
-    default=False,
-    show_default=True,
+    default=None,
     help="Add the best reference score on θ as a behaviour measure, so tasks that look alike "
-    "but differ in difficulty get cells of their own.",
+    "but differ in difficulty get cells of their own [default: the domain's (qd: in "
+    "configs/<domain>/family.yaml), else no].",
 )
 @click.option("--overwrite", is_flag=True, help=f"Replace an existing {FILENAME} in --out.")
 @click.option("--progress/--no-progress", default=True, help="Show a progress bar.")

@@ -22,7 +22,9 @@ from utsd.errors import UTSDError
 #: ``configs`` first, then the source tree's.
 CONFIG_ROOTS = (Path("configs"), Path(__file__).resolve().parents[3] / "configs")
 FAMILY_FILE = "family.yaml"
-KEYS = ("mdp", "students", "references", "paper", "populations", "fixed_best", "validation")
+KEYS = ("mdp", "students", "references", "paper", "populations", "fixed_best", "validation", "qd")
+#: Keys of ``qd`` in ``family.yaml``: settings of the QD validation-set builder.
+QD_KEYS = ("difficulty",)
 
 
 def find_config_dir(domain: str) -> Path | None:
@@ -46,7 +48,9 @@ class FamilyDefaults:
     - ``config_dir``: the domain's config folder, if it has one;
     - ``fixed_best``: the ``fixed-best`` teacher's frozen sequence (``utsd fixed-search``);
     - ``validation``: the domain's default validation set, a ``validation_set.json`` built by
-      ``utsd validation-set`` (a path relative to ``config_dir``; none: the family's own rule).
+      ``utsd validation-set`` (a path relative to ``config_dir``; none: the family's own rule);
+    - ``qd``: the QD builder's settings for this domain (``difficulty``: add the best
+      reference score as a behaviour measure).
     """
 
     mdp: Mapping[str, Any] = dataclasses.field(default_factory=dict)
@@ -59,6 +63,7 @@ class FamilyDefaults:
     #: (``utsd fixed-search``), frozen here.
     fixed_best: tuple[Any, ...] = ()
     validation: str | None = None
+    qd: Mapping[str, Any] = dataclasses.field(default_factory=dict)
 
     @property
     def validation_path(self) -> Path | None:
@@ -79,7 +84,7 @@ class FamilyDefaults:
             raise UTSDError(
                 f"{source}: unknown key(s) {', '.join(unknown)}; valid keys: {', '.join(KEYS)}"
             )
-        for key in ("mdp", "students", "paper", "populations"):
+        for key in ("mdp", "students", "paper", "populations", "qd"):
             if not isinstance(data.get(key) or {}, Mapping):
                 raise UTSDError(f"{source}: {key} must be a mapping")
         students = data.get("students") or {}
@@ -92,10 +97,18 @@ class FamilyDefaults:
         fixed_best = data.get("fixed_best") or ()
         if isinstance(fixed_best, (str, Mapping)):
             raise UTSDError(f"{source}: fixed_best must be a list of θ")
+        qd = dict(data.get("qd") or {})
+        unknown = sorted(set(qd) - set(QD_KEYS))
+        if unknown or not isinstance(qd.get("difficulty", False), bool):
+            raise UTSDError(
+                f"{source}: qd takes {', '.join(QD_KEYS)} (true or false), got "
+                f"{', '.join(f'{k}={v!r}' for k, v in qd.items())}"
+            )
         validation = data.get("validation")
         if validation is not None and not isinstance(validation, str):
             raise UTSDError(f"{source}: validation must be the path of a validation_set.json")
         return cls(
+            qd=qd,
             validation=validation,
             fixed_best=tuple(fixed_best),
             mdp=dict(data.get("mdp") or {}),

@@ -48,7 +48,7 @@ class QDConfig:
     references: tuple[str, ...] = ()  # SPEC@STEPS reference students (): the domain's
     chunk: int = 1000  # steps per Domain-Randomized task when training them
     eval_seed: int = 2024  # root of the per-θ evaluation seeds
-    difficulty: bool = False  # add the best reference score as a behaviour measure
+    difficulty: bool | None = None  # add the best reference score as a measure (None: domain's)
 
     def __post_init__(self) -> None:
         for key in ("size", "iterations", "batch_size", "episodes", "chunk"):
@@ -59,9 +59,12 @@ class QDConfig:
             not self.grid or any(not isinstance(g, (int, np.integer)) or g < 1 for g in self.grid)
         ):
             raise UTSDError(f"validation-set grid={self.grid!r} must be positive cell counts")
-        if not isinstance(self.difficulty, (bool, np.bool_)):
-            raise UTSDError(f"validation-set difficulty={self.difficulty!r} must be true or false")
-        object.__setattr__(self, "difficulty", bool(self.difficulty))
+        if self.difficulty is not None:
+            if not isinstance(self.difficulty, (bool, np.bool_)):
+                raise UTSDError(
+                    f"validation-set difficulty={self.difficulty!r} must be true or false"
+                )
+            object.__setattr__(self, "difficulty", bool(self.difficulty))
         if not 0.0 < float(self.sigma) <= 1.0:
             raise UTSDError(f"validation-set sigma={self.sigma!r} must lie in (0, 1]")
         if self.grid is not None:
@@ -69,18 +72,24 @@ class QDConfig:
         object.__setattr__(self, "references", tuple(str(r) for r in self.references))
 
     def for_family(self, family: EnvFamily) -> QDConfig:
-        """This config with the domain's reference students (``family.defaults().references``)
-        where it names none."""
-        if self.references:
-            return self
-        refs = tuple(family.defaults().references)
+        """This config with the domain's settings where it leaves them open: its reference
+        students (``family.defaults().references``) and whether to add the difficulty measure
+        (``qd: {difficulty: ...}`` in the domain's ``family.yaml``, else no)."""
+        defaults = family.defaults()
+        config = self
+        if config.difficulty is None:
+            wanted = bool(defaults.qd.get("difficulty", False))
+            config = dataclasses.replace(config, difficulty=wanted)
+        if config.references:
+            return config
+        refs = tuple(defaults.references)
         if not refs:
             raise UTSDError(
                 f"{family.name}: no reference students for the QD validation set; "
                 "give them (SPEC@STEPS) or list them under references in the "
                 "domain's family.yaml"
             )
-        return dataclasses.replace(self, references=refs)
+        return dataclasses.replace(config, references=refs)
 
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
@@ -100,6 +109,8 @@ class QDConfig:
                 f"{', '.join(sorted(names))}"
             )
         clean = dict(data)
+        # a stored config was resolved for its family; files from before the option lack it
+        clean.setdefault("difficulty", False)
         for key in ("grid", "references"):
             if clean.get(key) is not None:
                 clean[key] = tuple(clean[key])
