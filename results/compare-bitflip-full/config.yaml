@@ -1,5 +1,14 @@
 domain: bitflip
 domain_options: {}
+mdp:
+  budget: 5000
+  horizon: 12
+  epsilon: 0.05
+  eval_episodes: 100
+  step_cost: 0.2
+validation: all
+population: null
+seed: 0
 teachers:
 - human
 - dr
@@ -9,17 +18,12 @@ teachers:
 - accel
 - single-task
 - meta
+- direct
+- fixed-best
+- alp-gmm
 teacher_options: {}
 students: heldout
-population: null
 seeds: 5
-mdp:
-  budget: 5000
-  horizon: 12
-  epsilon: 0.05
-  eval_episodes: 100
-  step_cost: 0.2
-validation: all
 train:
   episodes: 320
   checkpoint_every: 16
@@ -28,3 +32,7 @@ train:
   workers: 1
 teacher_checkpoints: {}
 teacher_mdp: {}
+executor: process
+address: null
+student_backend: sb3
+lockstep_runs: 0
