@@ -190,7 +190,11 @@ def checkpoint_for(path: str, seed: int) -> str:
 def run_job(job: dict[str, Any]) -> dict[str, Any]:
     """One training sequence of the comparison (:func:`~utsd.experiments.jobs.sequence_job`,
     which writes its run directory); the numbers the progress bar shows."""
-    summary = sequence_job(job)
+    return progress_row(job, sequence_job(job))
+
+
+def progress_row(job: dict[str, Any], summary: dict[str, Any]) -> dict[str, Any]:
+    """What the progress bar shows of one finished run."""
     return {
         "out": job["out"],
         "sequence_length": summary["sequence_length"],
@@ -269,14 +273,7 @@ def run_item(item: dict[str, Any], run: Callable = run_job) -> list[dict[str, An
     :func:`run_job` returns for each of its jobs."""
     if not item["lockstep"]:
         return [run(job) for job in item["jobs"]]
-    return [
-        {
-            "out": job["out"],
-            "sequence_length": summary["sequence_length"],
-            "final_test_score": summary["final_test_score"],
-        }
-        for job, summary in zip(item["jobs"], lockstep_runs_job(item["jobs"]))
-    ]
+    return [progress_row(j, s) for j, s in zip(item["jobs"], lockstep_runs_job(item["jobs"]))]
 
 
 TrainFn = Callable[..., str]
@@ -454,7 +451,7 @@ def run_comparison(
                 config, teacher, k, out, resume, validation_set, progress=progress, **extra
             )
     jobs = plan_runs(config, root, checkpoints, validation_set)
-    # a block with an unfinished run is redone whole (its finished runs are rewritten alike)
+    # a block with an unfinished run is redone whole (its finished runs are rewritten too)
     todo = [
         item
         for item in work_items(config, jobs)
