@@ -36,8 +36,13 @@ from tqdm.auto import tqdm
 from utsd.domains.base import EnvFamily
 from utsd.errors import UTSDError
 from utsd.experiments.jobs import lockstep_job, sequence_job
-from utsd.experiments.protocol import ExperimentProtocol
 from utsd.experiments.run import run_sequence
+from utsd.experiments.train_config import (
+    TrainConfig,
+    batchable,
+    load_train_config,
+    resolve_train_backend,
+)
 from utsd.runtime import (
     derive_seed,
     prepare_run_dir,
@@ -48,76 +53,16 @@ from utsd.runtime import (
     write_yaml_atomic,
 )
 from utsd.runtime.checkpoint import CHECKPOINTS, LATEST, resolve_checkpoint
-from utsd.runtime.executor import check_executor, executor_workers, make_executor
+from utsd.runtime.executor import executor_workers, make_executor
 from utsd.runtime.rundir import finish_run_dir
 from utsd.runtime.tensorboard import TrainingLog, closing_log, resolve_tensorboard
-from utsd.students import check_student, make_student
-from utsd.students.population import Population, load_population
+from utsd.students import make_student
+from utsd.students.population import load_population
 from utsd.teacher_mdp import TeacherMDPConfig
 from utsd.teachers import TEACHERS, LearningTeacher, Teacher, is_trainable, make_teacher
 
 TRAINER_STATE = "trainer.json"
 KEEP_CHECKPOINTS = 2
-TRAIN_BACKENDS = ("auto", "batched", "sb3")
-
-
-def resolve_train_backend(
-    family: EnvFamily, population: Population, backend: str, teacher: Teacher | None = None
-) -> str:
-    """``auto`` → ``batched`` if ``family`` steps a whole population natively
-    (``steps_natively``), the teacher learns (its actors run in lockstep copies), and the
-    population has members the batched backend trains; else ``sb3``. Explicit choices pass
-    through."""
-    if backend != "auto":
-        return backend
-    if not family.steps_natively:
-        return "sb3"
-    if teacher is not None and not isinstance(teacher, LearningTeacher):
-        return "sb3"
-    try:
-        batchable(family, population)
-    except UTSDError:
-        return "sb3"
-    return "batched"
-
-
-@dataclasses.dataclass
-class TrainConfig(ExperimentProtocol):
-    """Configuration of ``utsd train-teacher`` (saved as ``DIR/config.yaml``): the protocol
-    (domain, MDP, validation set, training population, seed) plus the teacher and the loop."""
-
-    teacher: str = "meta"
-    teacher_options: dict[str, Any] = dataclasses.field(default_factory=dict)
-    episodes: int = 320
-    workers: int | None = None
-    #: Where collection jobs run: "process" (local worker processes) or "ray" (Ray tasks on a
-    #: local Ray, or on the cluster at ``address``, e.g. "auto").
-    executor: str = "process"
-    address: str | None = None
-    checkpoint_every: int = 10
-    #: "sb3": one SB3 student per episode (serial or in worker processes); "batched": each
-    #: round of ``batch_students`` episodes is split into one lockstep batch per worker, whose
-    #: students (one sampled spec) the population-batched backend trains together (PPO and DQN
-    #: members of the population only); "auto": batched where the family steps a population
-    #: natively, else sb3.
-    student_backend: str = "auto"
-    batch_students: int = 16
-
-    def __post_init__(self) -> None:
-        if self.student_backend not in TRAIN_BACKENDS:
-            raise UTSDError(
-                f"unknown student backend {self.student_backend!r}; choose one of: "
-                f"{', '.join(TRAIN_BACKENDS)}"
-            )
-        if not isinstance(self.batch_students, int) or self.batch_students < 1:
-            raise UTSDError(f"batch_students={self.batch_students!r} must be a positive integer")
-        for key in ("episodes", "checkpoint_every"):
-            val = getattr(self, key)
-            if not isinstance(val, int) or isinstance(val, bool) or val < 1:
-                raise UTSDError(f"{key}={val!r} must be a positive integer")
-        if self.workers is not None and (not isinstance(self.workers, int) or self.workers < 1):
-            raise UTSDError(f"workers={self.workers!r} must be a positive integer")
-        check_executor(self.executor, self.address)
 
 
 def _one_episode(job: dict[str, Any]) -> list[dict[str, Any]]:
@@ -392,25 +337,6 @@ class TeacherTrainer:
         }
 
 
-def batchable(family, population: Population, backend: str = "batched") -> Population:
-    """The members of ``population`` that the population backend ``backend`` can train."""
-    keep = []
-    for spec, weight in zip(population.members, population.weights):
-        try:
-            check_student(family, spec, backend)
-        except UTSDError:
-            continue
-        keep.append((spec, weight))
-    if not keep:
-        raise UTSDError(
-            f"population {population.name} has no member the {backend} backend can "
-            "train; use --student-backend sb3"
-        )
-    return Population(
-        population.name + "(batched)", tuple(s for s, _ in keep), tuple(w for _, w in keep)
-    )
-
-
 def trainable_teachers() -> list[str]:
     return [name for name in TEACHERS if is_trainable(name)]
 
@@ -451,13 +377,6 @@ def compact_training(out: str | os.PathLike) -> Path | None:
         if stale.is_dir() and stale != target:
             shutil.rmtree(stale, ignore_errors=True)
     return target
-
-
-def load_train_config(out: str | os.PathLike) -> TrainConfig:
-    path = Path(out) / "config.yaml"
-    if not path.is_file():
-        raise UTSDError(f"--resume: {out} holds no training run (no config.yaml)")
-    return TrainConfig.from_yaml(str(path))
 
 
 def train_teacher(

@@ -1,0 +1,104 @@
+"""The configuration of ``utsd train-teacher`` (:class:`TrainConfig`, saved as
+``DIR/config.yaml``) and the choice of student backend for a training population."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from pathlib import Path
+from typing import Any
+
+from utsd.domains.base import EnvFamily
+from utsd.errors import UTSDError
+from utsd.experiments.protocol import ExperimentProtocol
+from utsd.runtime.executor import check_executor
+from utsd.students import check_student
+from utsd.students.population import Population
+from utsd.teachers import LearningTeacher, Teacher
+
+TRAIN_BACKENDS = ("auto", "batched", "sb3")
+
+
+def resolve_train_backend(
+    family: EnvFamily, population: Population, backend: str, teacher: Teacher | None = None
+) -> str:
+    """``auto`` → ``batched`` if ``family`` steps a whole population natively
+    (``steps_natively``), the teacher learns (its actors run in lockstep copies), and the
+    population has members the batched backend trains; else ``sb3``. Explicit choices pass
+    through."""
+    if backend != "auto":
+        return backend
+    if not family.steps_natively:
+        return "sb3"
+    if teacher is not None and not isinstance(teacher, LearningTeacher):
+        return "sb3"
+    try:
+        batchable(family, population)
+    except UTSDError:
+        return "sb3"
+    return "batched"
+
+
+@dataclasses.dataclass
+class TrainConfig(ExperimentProtocol):
+    """Configuration of ``utsd train-teacher`` (saved as ``DIR/config.yaml``): the protocol
+    (domain, MDP, validation set, training population, seed) plus the teacher and the loop."""
+
+    teacher: str = "meta"
+    teacher_options: dict[str, Any] = dataclasses.field(default_factory=dict)
+    episodes: int = 320
+    workers: int | None = None
+    #: Where collection jobs run: "process" (local worker processes) or "ray" (Ray tasks on a
+    #: local Ray, or on the cluster at ``address``, e.g. "auto").
+    executor: str = "process"
+    address: str | None = None
+    checkpoint_every: int = 10
+    #: "sb3": one SB3 student per episode (serial or in worker processes); "batched": each
+    #: round of ``batch_students`` episodes is split into one lockstep batch per worker, whose
+    #: students (one sampled spec) the population-batched backend trains together (PPO and DQN
+    #: members of the population only); "auto": batched where the family steps a population
+    #: natively, else sb3.
+    student_backend: str = "auto"
+    batch_students: int = 16
+
+    def __post_init__(self) -> None:
+        if self.student_backend not in TRAIN_BACKENDS:
+            raise UTSDError(
+                f"unknown student backend {self.student_backend!r}; choose one of: "
+                f"{', '.join(TRAIN_BACKENDS)}"
+            )
+        if not isinstance(self.batch_students, int) or self.batch_students < 1:
+            raise UTSDError(f"batch_students={self.batch_students!r} must be a positive integer")
+        for key in ("episodes", "checkpoint_every"):
+            val = getattr(self, key)
+            if not isinstance(val, int) or isinstance(val, bool) or val < 1:
+                raise UTSDError(f"{key}={val!r} must be a positive integer")
+        if self.workers is not None and (not isinstance(self.workers, int) or self.workers < 1):
+            raise UTSDError(f"workers={self.workers!r} must be a positive integer")
+        check_executor(self.executor, self.address)
+
+
+def batchable(family, population: Population, backend: str = "batched") -> Population:
+    """The members of ``population`` that the population backend ``backend`` can train."""
+    keep = []
+    for spec, weight in zip(population.members, population.weights):
+        try:
+            check_student(family, spec, backend)
+        except UTSDError:
+            continue
+        keep.append((spec, weight))
+    if not keep:
+        raise UTSDError(
+            f"population {population.name} has no member the {backend} backend can "
+            "train; use --student-backend sb3"
+        )
+    return Population(
+        population.name + "(batched)", tuple(s for s, _ in keep), tuple(w for _, w in keep)
+    )
+
+
+def load_train_config(out: str | os.PathLike) -> TrainConfig:
+    path = Path(out) / "config.yaml"
+    if not path.is_file():
+        raise UTSDError(f"--resume: {out} holds no training run (no config.yaml)")
+    return TrainConfig.from_yaml(str(path))
