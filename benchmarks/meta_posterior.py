@@ -9,6 +9,8 @@ same teachers on members of the training population instead (fresh seeds; nothin
 
     python benchmarks/meta_posterior.py results/compare-bitflip-full
     python benchmarks/meta_posterior.py results/compare-bitflip-full --students train --seeds 2
+    python benchmarks/meta_posterior.py - --config configs/bitflip/compare_headline.yaml \
+        --checkpoint runs/adapt-kl0.01-s{seed} --seeds 1
 
 Reported per student (mean over the runs' steps):
 - σ²: mean posterior variance per latent dimension (1 = the prior: the context says nothing);
@@ -35,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+import yaml
 
 from utsd.experiments.compare import CompareConfig, checkpoint_for, plan_runs, run_job
 from utsd.teachers.pearl import PEARLTeacher
@@ -83,11 +86,11 @@ def instrument(log: list[dict]) -> None:
 def _jobs(args, config: CompareConfig, root: str) -> list[dict]:
     family = config.make_family()
     validation_set = [family.theta_to_json(t) for t in config.validation_set(family)]
-    record = Path(args.record)
-    checkpoints = {
-        ("meta", k): checkpoint_for(str(record / "train" / "meta" / f"seed{k}"), k)
-        for k in config.seed_range
-    }
+    pattern = args.checkpoint or str(Path(args.record) / "train" / "meta" / "seed{seed}")
+    checkpoints = {("meta", k): checkpoint_for(pattern, k) for k in config.seed_range}
+    config.teacher_options = {"meta": dict(o.split("=", 1) for o in args.teacher_option)}
+    for key, value in config.teacher_options["meta"].items():
+        config.teacher_options["meta"][key] = yaml.safe_load(value)
     if args.students == "train":
         config.students = "train"  # the population's training members, as held-out runs
     config.teachers = ["meta"]
@@ -98,12 +101,24 @@ def _jobs(args, config: CompareConfig, root: str) -> list[dict]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("record", help="a comparison record with train/meta/seed<k>/ and runs/meta/")
+    ap.add_argument(
+        "--config",
+        default="",
+        help="run this comparison config instead of the record's (no record to check against)",
+    )
+    ap.add_argument(
+        "--checkpoint",
+        default="",
+        help="trained meta-teachers to use, {seed} = k (default: the record's train/meta/seed{k})",
+    )
+    ap.add_argument("--teacher-option", action="append", default=[], help="KEY=VALUE (YAML)")
     ap.add_argument("--students", choices=["heldout", "train"], default="heldout")
     ap.add_argument("--seeds", type=int, default=5, help="comparison seeds 0..N-1")
     ap.add_argument("--json", default="", help="write per-step logs here")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
-    config = CompareConfig.from_yaml(os.path.join(args.record, "config.yaml"))
+    config = CompareConfig.from_yaml(args.config or os.path.join(args.record, "config.yaml"))
+    check = args.students == "heldout" and not args.config and not args.checkpoint
     log: list[dict] = []
     instrument(log)
     per_student, finals, final_vars, mismatches = defaultdict(list), defaultdict(list), [], 0
@@ -114,7 +129,7 @@ def main(argv: list[str] | None = None) -> int:
             new = json.loads((Path(job["out"]) / "summary.json").read_text())
             rel = Path(job["out"]).relative_to(root)
             recorded = Path(args.record) / rel / "summary.json"
-            if args.students == "heldout":
+            if check:
                 old = json.loads(recorded.read_text())
                 if old["sequence"] != new["sequence"]:
                     mismatches += 1
@@ -132,7 +147,8 @@ def main(argv: list[str] | None = None) -> int:
             finals[label].append(np.asarray(steps[-1]["mu"]))
             final_vars.append(steps[-1]["var"])
             print(f"{rel}: {new['sequence']} final test {summary['final_test_score']:.3f}")
-    print(f"\nreruns whose sequence differs from the record: {mismatches}")
+    if check:
+        print(f"\nreruns whose sequence differs from the record: {mismatches}")
     head = f"{'student':28s} {'steps':>5s} {'σ²':>6s} {'KL':>6s} {'TV(μ,0)':>8s}"
     print(head + f" {'mode μ≠0':>9s} {'modes/32 z':>10s} {'stalls':>6s} {'repeat':>6s}")
     for label, steps in per_student.items():
