@@ -87,7 +87,8 @@ def _jobs(args, config: CompareConfig, root: str) -> list[dict]:
     family = config.make_family()
     validation_set = [family.theta_to_json(t) for t in config.validation_set(family)]
     pattern = args.checkpoint or str(Path(args.record) / "train" / "meta" / "seed{seed}")
-    checkpoints = {("meta", k): checkpoint_for(pattern, k) for k in config.seed_range}
+    seeds = [k for k in config.seed_range if k < args.seeds]
+    checkpoints = {("meta", k): checkpoint_for(pattern, k) for k in seeds}
     config.teacher_options = {"meta": dict(o.split("=", 1) for o in args.teacher_option)}
     for key, value in config.teacher_options["meta"].items():
         config.teacher_options["meta"][key] = yaml.safe_load(value)

@@ -1,0 +1,35 @@
+# The meta-teacher with a 10x weaker information bottleneck (kl_weight 0.01 instead of PEARL's
+# 0.1) on the headline's protocol (configs/bitflip/compare_headline.yaml: same held-out
+# students, seeds, MDP, QD validation set and teacher training), so that its runs pair with the
+# headline's teachers student by student:
+#
+#   utsd compare --config configs/bitflip/compare_meta_kl.yaml --workers 1 --out results/compare-bitflip-meta-kl0.01
+#   python benchmarks/paired_across.py results/compare-bitflip-meta-kl0.01:meta=meta-kl0.01 \
+#       results/compare-bitflip-headline:single-task results/compare-bitflip-headline:meta
+#
+# and --resume after an interruption. Why (docs/results.md, "What the latent context does"):
+# with kl_weight 0.1 the trained meta-teacher's policy does not depend on z (total-variation
+# distance between π(·|s, μ) and π(·|s, 0) ≤ 0.008 on the held-out students; the greedy
+# action changes in 2 of 145 steps) and the students' posterior means do not separate
+# (`python benchmarks/meta_posterior.py results/compare-bitflip-full`). In training the KL term
+# (0.1 x 4 students x ~1 nat) outweighs the critic's loss (~0.12). Cost: five meta-teacher
+# trainings (about 20-60 min each on one core, depending on what runs beside) and 20 SB3 runs.
+domain: bitflip
+teachers: [meta]
+teacher_options:
+  meta: {kl_weight: 0.01}
+students: heldout
+seeds: 5
+mdp:
+  budget: 5000
+  horizon: 12
+  epsilon: 0.05
+  eval_episodes: 100
+  step_cost: 0.2
+validation: default
+train:
+  episodes: 320
+  checkpoint_every: 16
+  student_backend: batched
+  batch_students: 16
+  workers: 1
