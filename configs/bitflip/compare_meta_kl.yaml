@@ -7,7 +7,12 @@
 #   python benchmarks/paired_across.py results/compare-bitflip-meta-kl0.01:meta=meta-kl0.01 \
 #       results/compare-bitflip-headline:single-task results/compare-bitflip-headline:meta
 #
-# and --resume after an interruption. Why (docs/results.md, "What the latent context does"):
+# and --resume after an interruption. Seed 0's training in the record was made first, alone, by
+# `utsd train-teacher --domain bitflip --teacher meta --workers 1 --student-backend batched
+# --batch-students 16 --episodes 320 --checkpoint-every 16 --budget 5000 --horizon 12
+# --eval-episodes 100 --epsilon 0.05 --step-cost 0.2 --seed 0 --teacher-option kl_weight=0.01`
+# (the same training: its default validation set is the list compare passes), then moved in.
+# Why (docs/results.md, "What the latent context does"):
 # with kl_weight 0.1 the trained meta-teacher's policy does not depend on z (total-variation
 # distance between π(·|s, μ) and π(·|s, 0) ≤ 0.008 on the held-out students; the greedy
 # action changes in 2 of 145 steps) and the students' posterior means do not separate
