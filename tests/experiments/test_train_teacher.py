@@ -443,3 +443,22 @@ def test_resume_is_bit_identical_to_an_uninterrupted_training(
     assert sorted(a) == sorted(b)
     for name in a:
         assert np.array_equal(a[name], b[name]), name
+
+
+def test_compare_refuses_an_unfinished_training_as_teacher_checkpoint(trained, tmp_path):
+    """A train-teacher directory whose latest checkpoint is not its last episode (an
+    interrupted training) is not silently used as a trained teacher; one of its checkpoint
+    folders named directly is."""
+    from utsd.experiments.compare import checkpoint_for
+
+    out, _, _ = trained
+    assert checkpoint_for(str(out), 0) == str(resolve_checkpoint(out))
+    stopped = tmp_path / "stopped"
+    shutil.copytree(out, stopped)
+    # as a training asked for 5 episodes looks when it was interrupted after its 2nd
+    config = yaml.safe_load((stopped / "config.yaml").read_text())
+    (stopped / "config.yaml").write_text(yaml.safe_dump({**config, "episodes": 5}))
+    with pytest.raises(UTSDError, match="stopped at episode 2 of 5"):
+        checkpoint_for(str(stopped), 0)
+    folder = resolve_checkpoint(stopped)
+    assert checkpoint_for(str(folder), 0) == str(folder)

@@ -38,6 +38,7 @@ from utsd.errors import UTSDError
 from utsd.experiments.jobs import lockstep_job, sequence_job
 from utsd.experiments.run import run_sequence
 from utsd.experiments.train_config import (
+    TRAINER_STATE,
     TrainConfig,
     batchable,
     load_train_config,
@@ -61,7 +62,6 @@ from utsd.students.population import load_population
 from utsd.teacher_mdp import TeacherMDPConfig
 from utsd.teachers import TEACHERS, LearningTeacher, Teacher, is_trainable, make_teacher
 
-TRAINER_STATE = "trainer.json"
 KEEP_CHECKPOINTS = 2
 
 

@@ -16,6 +16,8 @@ from utsd.students import check_student
 from utsd.students.population import Population
 from utsd.teachers import LearningTeacher, Teacher
 
+#: The loop's counters saved beside every checkpoint.
+TRAINER_STATE = "trainer.json"
 TRAIN_BACKENDS = ("auto", "batched", "sb3")
 
 
@@ -102,3 +104,22 @@ def load_train_config(out: str | os.PathLike) -> TrainConfig:
     if not path.is_file():
         raise UTSDError(f"--resume: {out} holds no training run (no config.yaml)")
     return TrainConfig.from_yaml(str(path))
+
+
+def training_progress(
+    out: str | os.PathLike, checkpoint: str | os.PathLike
+) -> tuple[int, int] | None:
+    """(episodes done at ``checkpoint``, episodes asked for) where ``out`` is a train-teacher
+    directory and ``checkpoint`` one of its checkpoints; None for anything else (a bare
+    checkpoint folder, or one without the loop's counters)."""
+    from utsd.runtime import read_json
+
+    config, state = Path(out) / "config.yaml", Path(checkpoint) / TRAINER_STATE
+    if not (Path(out) / "checkpoints").is_dir() or not config.is_file() or not state.is_file():
+        return None
+    try:
+        done = int(read_json(state)["episodes_done"])
+        episodes = int(TrainConfig.from_yaml(str(config)).episodes)
+    except (UTSDError, KeyError, TypeError, ValueError):
+        return None
+    return done, episodes
