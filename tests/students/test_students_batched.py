@@ -21,7 +21,7 @@ from utsd.students.batched import (
     gae_advantages,
     make_population,
 )
-from utsd.students.batched_core import foreach_adam_step
+from utsd.students.batched_ops import foreach_adam_step
 from utsd.teacher_mdp import TeacherMDPConfig
 from utsd.teachers import make_teacher
 from utsd.vec_teacher_mdp import VecTeacherMDP

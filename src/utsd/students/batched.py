@@ -15,13 +15,9 @@ from collections.abc import Sequence
 from utsd.domains.base import EnvFamily
 from utsd.errors import UTSDError
 from utsd.students.backends import StudentBackend
-from utsd.students.batched_core import (
-    BatchedPopulation,
-    BatchedStudent,
-    batched_adam_step,
-    clip_coefficients,
-)
+from utsd.students.batched_core import BatchedPopulation, BatchedStudent
 from utsd.students.batched_dqn import DQNPopulation, check_dqn_spec
+from utsd.students.batched_ops import batched_adam_step, clip_coefficients
 from utsd.students.batched_ppo import (
     PPOPopulation,
     check_ppo_spec,

@@ -36,8 +36,8 @@ from gymnasium import spaces
 
 from utsd.domains.base import EnvFamily, PolicyFn
 from utsd.errors import UTSDError
-from utsd.students.batched_core import (
-    BatchedPopulation,
+from utsd.students.batched_core import BatchedPopulation
+from utsd.students.batched_ops import (
     buffer_views,
     fan_in_uniform,
     hyper_from_spec,

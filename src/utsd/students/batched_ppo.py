@@ -32,8 +32,8 @@ from gymnasium import spaces
 
 from utsd.domains.base import EnvFamily, PolicyFn
 from utsd.errors import UTSDError
-from utsd.students.batched_core import (
-    BatchedPopulation,
+from utsd.students.batched_core import BatchedPopulation
+from utsd.students.batched_ops import (
     hyper_from_spec,
     mlp_forward,
     orthogonal,
