@@ -40,6 +40,7 @@ import torch
 import yaml
 
 from utsd.experiments.compare import CompareConfig, checkpoint_for, plan_runs, run_job
+from utsd.teachers.context import kl_to_standard_normal
 from utsd.teachers.pearl import PEARLTeacher
 
 
@@ -69,7 +70,7 @@ def instrument(log: list[dict]) -> None:
             {
                 "task": self._task,
                 "var": float(np.mean(var)),
-                "kl": float(0.5 * np.sum(var + mu**2 - 1.0 - np.log(var))),
+                "kl": float(kl_to_standard_normal(torch.as_tensor(mu), torch.as_tensor(var))),
                 "mu": mu.tolist(),
                 "tv_mu_0": float(0.5 * np.abs(p_mu - p_0).sum()),
                 "mode_mu_ne_0": int(np.argmax(p_mu) != np.argmax(p_0)),
@@ -126,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as root:
         for job in _jobs(args, config, root):
             start = len(log)
-            summary = json.loads(json.dumps(run_job(job)))
+            summary = run_job(job)
             new = json.loads((Path(job["out"]) / "summary.json").read_text())
             rel = Path(job["out"]).relative_to(root)
             recorded = Path(args.record) / rel / "summary.json"

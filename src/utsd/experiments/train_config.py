@@ -11,6 +11,7 @@ from typing import Any
 from utsd.domains.base import EnvFamily
 from utsd.errors import UTSDError
 from utsd.experiments.protocol import ExperimentProtocol
+from utsd.runtime import read_json
 from utsd.runtime.executor import check_executor
 from utsd.students import check_student
 from utsd.students.population import Population
@@ -112,8 +113,6 @@ def training_progress(
     """(episodes done at ``checkpoint``, episodes asked for) where ``out`` is a train-teacher
     directory and ``checkpoint`` one of its checkpoints; None for anything else (a bare
     checkpoint folder, or one without the loop's counters)."""
-    from utsd.runtime import read_json
-
     config, state = Path(out) / "config.yaml", Path(checkpoint) / TRAINER_STATE
     if not (Path(out) / "checkpoints").is_dir() or not config.is_file() or not state.is_file():
         return None
