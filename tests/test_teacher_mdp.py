@@ -145,3 +145,30 @@ def test_termination_reads_the_validation_scores_never_the_test_scores(bitflip, 
     else:  # perfect on the test set, never competent on validation: runs to H
         assert not term and trunc and t == 4 and info["test_score"] == 1.0
         assert reward == pytest.approx(-1.0 - mdp.config.step_cost)
+
+
+def test_track_test_final_measures_the_test_set_only_where_the_episode_ends(bitflip):
+    """``track_test="final"``: no test scores before the last state, the states of a run that
+    never measures the test set, and the final test score of a test-only rollout on the same
+    fixed episodes."""
+    never, final = tiny_mdp(bitflip, track_test=False), tiny_mdp(bitflip, track_test="final")
+    never.reset(seed=0)
+    _, info_f = final.reset(seed=0)
+    assert "test_score" not in info_f
+    for t in range(1, 4):
+        obs_n, rew_n, term_n, trunc_n, _ = never.step(t - 1)
+        obs_f, rew_f, term_f, trunc_f, info_f = final.step(t - 1)
+        assert np.array_equal(obs_n, obs_f) and rew_n == rew_f
+        assert (term_n, trunc_n) == (term_f, trunc_f)
+        assert ("test_score" in info_f) == (term_f or trunc_f)
+    assert trunc_f
+    cfg = final.config
+    alone = final.student.evaluate(final.test_set, cfg.eval_episodes, cfg.eval_seed)
+    assert np.array_equal(info_f["test_scores"], alone)
+    assert info_f["test_score"] == pytest.approx(float(np.mean(alone)))
+
+
+@pytest.mark.parametrize("value", ["always", 1, None])
+def test_track_test_takes_true_final_or_false(value):
+    with pytest.raises(UTSDError, match="track_test"):
+        TeacherMDPConfig(budget=10, horizon=2, track_test=value)

@@ -7,7 +7,9 @@
 - termination: every validation score ≥ 1 − ε; truncation at the horizon H.
 
 Validation and test envs are evaluated together in one batched rollout, on the same fixed
-episodes at every step (``eval_seed``), so the state changes only when the student does.
+episodes at every step (``eval_seed``), so the state changes only when the student does. Where
+measuring the test set costs more than training (Lunar-Lander: long episodes, 20 test θ),
+``track_test="final"`` measures it only in the state that ends an episode.
 """
 
 from __future__ import annotations
@@ -28,6 +30,8 @@ from utsd.validation.encoding import encode, is_competent, teacher_reward
 
 #: Upper bounds of the integer settings: a typo of a few zeros is refused, not run for days.
 LIMITS = {"budget": 100_000_000, "horizon": 10_000, "eval_episodes": 100_000}
+#: The values of ``track_test`` (see :class:`TeacherMDPConfig`).
+TRACK_TEST = (True, False, "final")
 
 
 @dataclasses.dataclass
@@ -43,7 +47,13 @@ class TeacherMDPConfig:
     epsilon: float = 0.05
     eval_episodes: int = 100
     eval_seed: int = 12345
-    track_test: bool = True
+    #: When the test set is measured: True = in every state (adaptation curves; validation
+    #: and test in one rollout), "final" = only in the state that ends the episode (the final
+    #: test score, from a rollout of the test θ alone), False = never. With "final" and False
+    #: the validation set is measured alone, on its own fixed episodes: the same states as each
+    #: other, but where a family draws a rollout's episodes jointly (Bit-Flipping) not the
+    #: episodes of True, so such a run is another draw of the same protocol.
+    track_test: bool | str = True
     #: Constant cost per environment in the reward (see ``teacher_reward``): without it the
     #: meta-teacher never learned to end sequences early (docs/results.md, "Meta-teacher").
     step_cost: float = 0.2
@@ -65,6 +75,10 @@ class TeacherMDPConfig:
             raise UTSDError(f"step_cost={self.step_cost!r} must be a finite non-negative number")
         if isinstance(self.eval_seed, bool) or not isinstance(self.eval_seed, (int, np.integer)):
             raise UTSDError(f"eval_seed={self.eval_seed!r} must be an integer")
+        if not any(self.track_test is v for v in TRACK_TEST[:2]) and self.track_test != "final":
+            raise UTSDError(
+                f"track_test={self.track_test!r}: choose true (every state), final or false"
+            )
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> TeacherMDPConfig:
@@ -159,6 +173,18 @@ class TeacherMDP(gym.Env):
         k = len(self.validation_set)
         return encode(scores[:k]), (scores[k:] if with_test else None)
 
+    def measure_state(
+        self, student: Student, t: int
+    ) -> tuple[np.ndarray, np.ndarray | None, tuple[float, bool, bool] | None]:
+        """(Enc(π), test scores or None, (reward, terminated, truncated) or None at t = 0) of
+        the state after step t, measuring the test set as ``config.track_test`` says."""
+        track = self.config.track_test
+        enc, test = self.measure(student, track is True)
+        outcome = step_outcome(enc, t, self.config) if t else None
+        if track == "final" and outcome is not None and (outcome[1] or outcome[2]):
+            test = student.evaluate(self.test_set, self.config.eval_episodes, self.config.eval_seed)
+        return enc, test, outcome
+
     def _info(self, enc: np.ndarray, test: np.ndarray | None) -> dict[str, Any]:
         steps = self.student.steps_trained if self.student else 0
         return step_info(self._t, self._sequence, enc, test, steps)
@@ -175,7 +201,7 @@ class TeacherMDP(gym.Env):
             raise UTSDError("TeacherMDP.reset needs a student_factory or options['student']")
         self._t = 0
         self._sequence = []
-        enc, test = self.measure(self.student, self.config.track_test)
+        enc, test, _ = self.measure_state(self.student, 0)
         return enc, self._info(enc, test)
 
     def step(self, action: Any):
@@ -185,6 +211,5 @@ class TeacherMDP(gym.Env):
         self.student.learn(theta, self.config.budget)
         self._t += 1
         self._sequence.append(theta)
-        enc, test = self.measure(self.student, self.config.track_test)
-        reward, terminated, truncated = step_outcome(enc, self._t, self.config)
+        enc, test, (reward, terminated, truncated) = self.measure_state(self.student, self._t)
         return enc, reward, terminated, truncated, self._info(enc, test)

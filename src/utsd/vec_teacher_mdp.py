@@ -20,7 +20,7 @@ import numpy as np
 from utsd.domains.base import EnvFamily, Theta
 from utsd.errors import UTSDError
 from utsd.students.batched_core import BatchedPopulation
-from utsd.teacher_mdp import TeacherMDP, TeacherMDPConfig, step_info, step_outcome
+from utsd.teacher_mdp import TeacherMDP, TeacherMDPConfig, step_info
 
 
 class VecTeacherMDP:
@@ -52,10 +52,11 @@ class VecTeacherMDP:
         """The single teacher MDP whose validation/test sets and config every member shares."""
         return self._mdp
 
-    def _measure(self, i: int) -> tuple[np.ndarray, dict[str, Any]]:
+    def _measure(self, i: int) -> tuple[np.ndarray, dict[str, Any], tuple | None]:
         student = self.population.member(i)
-        enc, test = self._mdp.measure(student, self.config.track_test)
-        return enc, step_info(int(self.t[i]), self.sequences[i], enc, test, student.steps_trained)
+        t = int(self.t[i])
+        enc, test, outcome = self._mdp.measure_state(student, t)
+        return enc, step_info(t, self.sequences[i], enc, test, student.steps_trained), outcome
 
     def reset(self) -> tuple[np.ndarray, list[dict[str, Any]]]:
         """Measure every member as it is now and start every MDP at t = 0."""
@@ -64,7 +65,7 @@ class VecTeacherMDP:
         self.sequences = [[] for _ in range(self.num_envs)]
         infos = []
         for i in range(self.num_envs):
-            self._obs[i], info = self._measure(i)
+            self._obs[i], info, _ = self._measure(i)
             infos.append(info)
         return self._obs.copy(), infos
 
@@ -87,9 +88,6 @@ class VecTeacherMDP:
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         for i in running:
             self.t[i] += 1
-            self._obs[i], infos[i] = self._measure(i)
-            rewards[i], terminated[i], truncated[i] = step_outcome(
-                self._obs[i], int(self.t[i]), self.config
-            )
+            self._obs[i], infos[i], (rewards[i], terminated[i], truncated[i]) = self._measure(i)
             self.done[i] = terminated[i] or truncated[i]
         return self._obs.copy(), rewards, terminated, truncated, infos

@@ -462,3 +462,18 @@ def test_compare_refuses_an_unfinished_training_as_teacher_checkpoint(trained, t
         checkpoint_for(str(stopped), 0)
     folder = resolve_checkpoint(stopped)
     assert checkpoint_for(str(folder), 0) == str(folder)
+
+
+def test_train_teacher_cli_tracks_the_test_set_only_at_the_end_when_asked(tmp_path, population):
+    """``--track-test final``: every episode still logs its final test score (measured in its
+    last state only), and the setting is saved with the training's MDP."""
+    out = tmp_path / "final"
+    args = ["train-teacher", "--population", population, "--episodes", "2", "--workers", "1"]
+    args += ["--budget", "128", "--horizon", "2", "--eval-episodes", "5", "--seed", "1"]
+    args += ["--batch-students", "2", "--track-test", "final", "--out", str(out)]
+    args += ["--no-progress"] + [f"--teacher-option={k}={v}" for k, v in TINY.items()]
+    res = CliRunner().invoke(main, args)
+    assert res.exit_code == 0, res.output
+    rows = _rows(out)
+    assert len(rows) == 2 and all(0.0 <= r["final_test_score"] <= 1.0 for r in rows)
+    assert yaml.safe_load((out / "config.yaml").read_text())["mdp"]["track_test"] == "final"

@@ -398,3 +398,33 @@ def test_auto_backend_runs_ppo_batched_and_a2c_on_sb3_and_a_resume_keeps_it(tmp_
         main, ["compare", *args, "--student-backend", "sb3", "--resume", "--out", str(out)]
     )
     assert res.exit_code == 2 and "different config" in res.output
+
+
+def test_compare_passes_track_test_to_its_trainings_only(tmp_path):
+    """``train: {track_test: final}``: the comparison's trainings measure the test set only in
+    an episode's last state, its held-out runs in every state (adaptation curves); a bad value
+    is refused before anything runs."""
+    import yaml
+
+    config = {
+        "teachers": ["meta"],
+        "seeds": 1,
+        "students": ["ppo:n_envs=2,n_steps=32,batch_size=32,n_epochs=1"],
+        "mdp": {"budget": 64, "horizon": 2, "eval_episodes": 5},
+        "train": {"episodes": 1, "workers": 1, "track_test": "final"},
+        "teacher_options": {"meta": {"hidden": [16], "encoder_hidden": [16]}},
+    }
+    path = tmp_path / "cmp.yaml"
+    path.write_text(yaml.safe_dump(config))
+    out = tmp_path / "cmp"
+    res = CliRunner().invoke(main, ["compare", "--config", str(path), "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    trained = yaml.safe_load((out / "train" / "meta" / "seed0" / "config.yaml").read_text())
+    assert trained["mdp"]["track_test"] == "final"
+    (run,) = load_runs(str(out))
+    assert run["initial_test_score"] is not None and None not in run["test_scores"]
+    config["train"]["track_test"] = "sometimes"
+    path.write_text(yaml.safe_dump(config))
+    res = CliRunner().invoke(main, ["compare", "--config", str(path), "--out", str(out) + "2"])
+    assert res.exit_code != 0 and "track_test" in res.output and "Traceback" not in res.output
+    assert not os.path.exists(str(out) + "2")

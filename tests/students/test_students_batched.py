@@ -212,6 +212,27 @@ def test_vec_teacher_mdp_steps_members_in_lockstep(family):
     assert pop.steps.tolist() == [256] * 3
 
 
+def test_vec_teacher_mdp_tracks_the_test_set_as_configured(family):
+    """``track_test="final"`` in lockstep: test scores only in each member's last state, the
+    states of a lockstep run that never measures the test set, and every state measured with
+    ``True``."""
+    runs = {}
+    for track in (True, False, "final"):
+        pop = PPOPopulation(family, small_spec(family), [1, 2])
+        cfg = TeacherMDPConfig(budget=128, horizon=2, eval_episodes=5, track_test=track)
+        vec = VecTeacherMDP(family, pop, family.default_validation_set(), cfg)
+        obs, infos = vec.reset()
+        steps = [(obs, [("test_score" in i) for i in infos])]
+        for _ in range(2):
+            obs, rew, term, trunc, infos = vec.step([0, 1])
+            steps.append((obs, [("test_score" in i) for i in infos]))
+        runs[track] = steps
+    for (obs_n, tested_n), (obs_f, _) in zip(runs[False], runs["final"]):
+        assert np.array_equal(obs_n, obs_f) and not any(tested_n)
+    assert all(all(tested) for _, tested in runs[True])
+    assert [tested for _, tested in runs["final"]] == [[False] * 2, [False] * 2, [True] * 2]
+
+
 @pytest.mark.slow
 def test_learning_matches_sb3_ppo_in_distribution():
     """Final test scores of 10 seeds after m = 1..4 (5k steps each, calibrated PPO defaults):

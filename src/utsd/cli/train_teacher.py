@@ -18,6 +18,9 @@ from utsd.domains import DEFAULT_DOMAIN
 from utsd.errors import UTSDError
 from utsd.experiments.train import TrainConfig, load_train_config, train_teacher
 
+#: --track-test's words for the values of ``TeacherMDPConfig.track_test``.
+TRACK_TEST_FLAG = {"every": True, "final": "final", "none": False}
+
 
 @click.command("train-teacher")
 @click.option("--domain", default=None, help=DOMAIN_HELP)
@@ -51,6 +54,14 @@ from utsd.experiments.train import TrainConfig, load_train_config, train_teacher
 @mdp_options(DOMAIN_DEFAULT)
 @click.option(
     "--step-cost", type=float, help="Constant reward cost per environment [default: 0.2]."
+)
+@click.option(
+    "--track-test",
+    type=click.Choice(["every", "final", "none"]),
+    default=None,
+    help="When the test set is measured: every state, only the state ending an episode (its "
+    "final test score in metrics.jsonl; where measuring costs more than training, e.g. "
+    "Lunar-Lander), or never. The teacher never sees it [default: every].",
 )
 @click.option("--seed", type=int, default=None, help="Seed of the whole training run [default: 0].")
 @click.option(
@@ -88,6 +99,7 @@ def train_teacher_cmd(
     epsilon,
     eval_episodes,
     step_cost,
+    track_test,
     seed,
     student_backend,
     batch_students,
@@ -102,6 +114,7 @@ def train_teacher_cmd(
         "epsilon": epsilon,
         "eval_episodes": eval_episodes,
         "step_cost": step_cost,
+        "track_test": None if track_test is None else TRACK_TEST_FLAG[track_test],
     }
     if resume:
         given = {

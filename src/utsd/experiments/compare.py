@@ -150,6 +150,9 @@ def train_for_comparison(
     from utsd.experiments.train import TrainConfig, train_teacher
     from utsd.runtime.checkpoint import resolve_checkpoint
 
+    train = dict(config.train)
+    # the training's own test tracking (the teacher never sees it; see TeacherMDPConfig)
+    track = {"track_test": train.pop("track_test")} if "track_test" in train else {}
     train_cfg = TrainConfig(
         domain=config.domain,
         domain_options=config.domain_options,
@@ -157,11 +160,11 @@ def train_for_comparison(
         teacher_options=config.teacher_options.get(teacher, {}),
         population=config.population,
         validation=validation_set,
-        mdp=config.mdp_for(teacher),
+        mdp={**config.mdp_for(teacher), **track},
         seed=seed,
         executor=config.executor,
         address=config.address,
-        **config.train,
+        **train,
     )
     started = os.path.isfile(os.path.join(out, "config.yaml"))
     if resume and started:

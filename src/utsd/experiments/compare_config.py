@@ -32,7 +32,8 @@ class CompareConfig(ExperimentProtocol):
     students: Any = "heldout"
     seeds: int = 5
     #: Settings of teacher training (``episodes``, ``workers``, ``checkpoint_every``,
-    #: ``student_backend``, ``batch_students``).
+    #: ``student_backend``, ``batch_students``, and ``track_test``: the trainings' own test
+    #: tracking, e.g. ``final`` where measuring the test set costs more than training).
     train: dict[str, Any] = dataclasses.field(default_factory=dict)
     #: Already trained teachers to use instead of training them here: teacher -> a checkpoint
     #: or train-teacher directory. The same teacher serves every seed, unless the path holds
@@ -120,6 +121,7 @@ class CompareConfig(ExperimentProtocol):
             "checkpoint_every",
             "student_backend",
             "batch_students",
+            "track_test",
         }
         unknown = sorted(set(self.train) - train_keys)
         if unknown:
@@ -127,6 +129,8 @@ class CompareConfig(ExperimentProtocol):
                 f"train: unknown key(s) {', '.join(unknown)}; valid keys: "
                 f"{', '.join(sorted(train_keys))}"
             )
+        if "track_test" in self.train:
+            self.mdp_config(family, {"track_test": self.train["track_test"]})
         for name, changes in self.teacher_mdp.items():
             if (
                 name not in self.teachers
