@@ -428,3 +428,28 @@ def test_compare_passes_track_test_to_its_trainings_only(tmp_path):
     res = CliRunner().invoke(main, ["compare", "--config", str(path), "--out", str(out) + "2"])
     assert res.exit_code != 0 and "track_test" in res.output and "Traceback" not in res.output
     assert not os.path.exists(str(out) + "2")
+
+
+def test_report_of_runs_that_measured_the_test_set_only_at_the_end(tmp_path):
+    """Held-out runs with ``track_test: final`` have final test scores but no curve: the report
+    has every table and leaves out the adaptation figure instead of failing."""
+    import yaml
+
+    config = {
+        "teachers": ["human", "dr"],
+        "seeds": 1,
+        "students": ["ppo:n_envs=2,n_steps=32,batch_size=32,n_epochs=1"],
+        "mdp": {"budget": 64, "horizon": 2, "eval_episodes": 5, "track_test": "final"},
+    }
+    path = tmp_path / "cmp.yaml"
+    path.write_text(yaml.safe_dump(config))
+    out = tmp_path / "cmp"
+    args = ["compare", "--config", str(path), "--workers", "1", "--out", str(out)]
+    res = CliRunner().invoke(main, args)
+    assert res.exit_code == 0, res.output
+    runs = load_runs(str(out))
+    assert all(r["initial_test_score"] is None and r["final_test_score"] is not None for r in runs)
+    results = json.loads((out / "results.json").read_text())
+    assert "adaptation" not in results["figures"] and "generalization" in results["figures"]
+    assert all(t["curve_mean"] is None for t in results["teachers"].values())
+    assert not (out / "figures" / "adaptation.png").exists()

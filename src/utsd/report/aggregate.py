@@ -59,9 +59,16 @@ def teacher_seed(summary: dict[str, Any]) -> int:
     return int(summary.get("teacher_seed", summary.get("seed", 0)))
 
 
+def has_curve(summary: dict[str, Any]) -> bool:
+    """Whether a run measured the test set in every state (``track_test`` true)."""
+    scores = [summary.get("initial_test_score")] + list(summary["test_scores"])
+    return all(s is not None for s in scores)
+
+
 def aggregate(runs: list[dict[str, Any]], horizon: int | None = None) -> dict[str, Any]:
     """Per-teacher statistics: sequence length and final test score (mean ± sd over seeds),
-    adaptation curves (mean ± s.e. over seeds) and the per-seed × per-student score matrix."""
+    adaptation curves (mean ± s.e. over seeds; None for a teacher with a run that measured the
+    test set only at the end) and the per-seed × per-student score matrix."""
     if horizon is None:
         horizon = max(int(r.get("horizon", r["sequence_length"])) for r in runs)
     by_teacher: dict[str, dict[int, list[dict[str, Any]]]] = defaultdict(lambda: defaultdict(list))
@@ -72,8 +79,16 @@ def aggregate(runs: list[dict[str, Any]], horizon: int | None = None) -> dict[st
         seed_ids = sorted(seeds)
         lengths = np.array([np.mean([r["sequence_length"] for r in seeds[s]]) for s in seed_ids])
         finals = np.array([np.mean([r["final_test_score"] for r in seeds[s]]) for s in seed_ids])
-        curves = np.array(
-            [np.mean([adaptation_curve(r, horizon) for r in seeds[s]], axis=0) for s in seed_ids]
+        tracked = all(has_curve(r) for s in seed_ids for r in seeds[s])
+        curves = (
+            np.array(
+                [
+                    np.mean([adaptation_curve(r, horizon) for r in seeds[s]], axis=0)
+                    for s in seed_ids
+                ]
+            )
+            if tracked
+            else None
         )
         students = sorted({_student_key(r) for r in runs if r["teacher"] == teacher})
         matrix = np.full((len(seed_ids), len(students)), np.nan)
@@ -101,8 +116,10 @@ def aggregate(runs: list[dict[str, Any]], horizon: int | None = None) -> dict[st
                 [min(int(r["sequence_length"]), horizon) for v in seeds.values() for r in v],
                 minlength=horizon + 1,
             ).tolist(),
-            "curve_mean": curves.mean(axis=0).tolist(),
-            "curve_se": (curves.std(axis=0, ddof=1) / np.sqrt(n)).tolist()
+            "curve_mean": None if curves is None else curves.mean(axis=0).tolist(),
+            "curve_se": None
+            if curves is None
+            else (curves.std(axis=0, ddof=1) / np.sqrt(n)).tolist()
             if n > 1
             else [0.0] * (horizon + 1),
             "students": students,

@@ -173,13 +173,14 @@ def build_report(root: str, reps: int = 2000) -> dict[str, Any]:
         "sequence_length": figures.sequence_length_bars(
             stats, os.path.join(fig_dir, "sequence_length.png"), domain, horizon
         ),
-        "adaptation": figures.adaptation_curves(
-            stats, os.path.join(fig_dir, "adaptation.png"), domain
-        ),
-        "aggregate": figures.aggregate_intervals(
-            intervals, os.path.join(fig_dir, "aggregate.png"), domain
-        ),
     }
+    if any(s["curve_mean"] is not None for s in stats.values()):  # runs with test per step
+        paths["adaptation"] = figures.adaptation_curves(
+            stats, os.path.join(fig_dir, "adaptation.png"), domain
+        )
+    paths["aggregate"] = figures.aggregate_intervals(
+        intervals, os.path.join(fig_dir, "aggregate.png"), domain
+    )
     family = drawing_family(domain, config)
     if family is not None:
         paths["environments"] = figures.environment_pictures(

@@ -112,9 +112,10 @@ def adaptation_figure(stats: dict[str, Any], domain: str):
     A sequence that ended (its student competent) keeps its last score for the later steps.
     The figure says so: a triangle marks each step where sequences ended (its area grows with
     the number of runs), and a teacher's curve is dashed after its last sequence ended, where
-    it holds scores instead of measuring training.
+    it holds scores instead of measuring training. Teachers whose runs measured the test set
+    only at the end (no curve) are left out.
     """
-    names = list(stats)
+    names = [n for n in stats if stats[n].get("curve_mean") is not None]
     col = _colors(names)
     fig, ax = plt.subplots(figsize=(6.5, 4.2))
     for n in names:
