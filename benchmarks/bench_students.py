@@ -56,7 +56,7 @@ from utsd.students.batched import (
     make_population,
     towers_forward,
 )
-from utsd.students.batched_ppo import ppo_gradients
+from utsd.students.ppo_ops import ppo_gradients
 from utsd.students.sb3 import AbsoluteLinearEpsilon
 from utsd.teacher_mdp import TeacherMDPConfig
 from utsd.teachers import make_teacher
@@ -483,7 +483,7 @@ def dqn_ceiling(family, spec, population: int, repeats: int) -> dict[str, Any]:
     observations and one update (online and target forward on a minibatch, Huber loss,
     backward, clipping, Adam): ``single`` as SB3 builds it, ``batched`` for ``population``
     students in utsd's stacked Q-networks."""
-    from utsd.students.batched_dqn import dqn_gradients, huber_loss, q_forward
+    from utsd.students.dqn_ops import dqn_gradients, huber_loss, q_forward
 
     hyper = {"batch_size": 32, **dict(spec.hyper)}
     obs_dim = int(np.prod(family.observation_space.shape))

@@ -310,7 +310,7 @@ def test_one_ppo_update_matches_sb3_exactly(family):
 def test_hand_derived_gradients_equal_autograd_on_the_ppo_loss(family, ent_coef):
     """ppo_gradients against autograd on the loss written with the pure functions, for
     several members, ratios on both sides of the clip range and advantages of both signs."""
-    from utsd.students.batched_ppo import (
+    from utsd.students.ppo_ops import (
         clipped_surrogate_loss,
         init_member_params,
         ppo_gradients,
@@ -363,7 +363,7 @@ def test_flat_weight_buffer_keeps_views_and_subsets_in_step(family):
 
 
 def test_values_after_rollout_bootstraps_each_truncation_with_its_own_terminal_value():
-    from utsd.students.batched_ppo import init_member_params, towers_forward, values_after_rollout
+    from utsd.students.ppo_ops import init_member_params, towers_forward, values_after_rollout
 
     gen = torch.Generator().manual_seed(3)
     k, e, d, steps = 3, 4, 5, 6

@@ -17,7 +17,7 @@ from utsd.experiments.run import run_sequence
 from utsd.runtime import setup_process
 from utsd.students import make_student, parse_spec
 from utsd.students.batched import DQNPopulation, make_population
-from utsd.students.batched_dqn import PopulationReplay, dqn_targets, huber_loss, linear_epsilon
+from utsd.students.dqn_ops import PopulationReplay, dqn_targets, huber_loss, linear_epsilon
 from utsd.teacher_mdp import TeacherMDPConfig
 from utsd.teachers import make_teacher
 
@@ -237,7 +237,7 @@ def test_learning_matches_sb3_dqn_in_distribution():
 def test_hand_derived_gradients_equal_autograd_on_the_huber_loss():
     """dqn_gradients against autograd on huber_loss, with TD errors on both sides of ±1 and
     units on both sides of the ReLU."""
-    from utsd.students.batched_dqn import dqn_gradients, init_q_params, q_forward
+    from utsd.students.dqn_ops import dqn_gradients, init_q_params, q_forward
 
     k, b, d, a = 3, 24, 6, 4
     gen = torch.Generator().manual_seed(0)

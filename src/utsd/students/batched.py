@@ -18,9 +18,8 @@ from utsd.students.backends import StudentBackend
 from utsd.students.batched_core import BatchedPopulation, BatchedStudent
 from utsd.students.batched_dqn import DQNPopulation, check_dqn_spec
 from utsd.students.batched_ops import batched_adam_step, clip_coefficients
-from utsd.students.batched_ppo import (
-    PPOPopulation,
-    check_ppo_spec,
+from utsd.students.batched_ppo import PPOPopulation, check_ppo_spec
+from utsd.students.ppo_ops import (
     clipped_surrogate_loss,
     gae_advantages,
     normalize_advantages,
