@@ -445,10 +445,10 @@ def test_resume_is_bit_identical_to_an_uninterrupted_training(
         assert np.array_equal(a[name], b[name]), name
 
 
-def test_compare_refuses_an_unfinished_training_as_teacher_checkpoint(trained, tmp_path):
+def test_an_unfinished_training_is_refused_as_teacher_checkpoint(trained, tmp_path):
     """A train-teacher directory whose latest checkpoint is not its last episode (an
-    interrupted training) is not silently used as a trained teacher; one of its checkpoint
-    folders named directly is."""
+    interrupted training) is not silently used as a trained teacher — by compare, run, transfer
+    or the ask/tell API; one of its checkpoint folders named directly is."""
     from utsd.experiments.compare import checkpoint_for
 
     out, _, _ = trained
@@ -462,6 +462,18 @@ def test_compare_refuses_an_unfinished_training_as_teacher_checkpoint(trained, t
         checkpoint_for(str(stopped), 0)
     folder = resolve_checkpoint(stopped)
     assert checkpoint_for(str(folder), 0) == str(folder)
+    # utsd run and transfer refuse it the same way, in one line
+    for cmd in (["run"], ["transfer", "--seeds", "1"]):
+        args = cmd + ["--teacher", "meta", "--teacher-checkpoint", str(stopped), "--budget", "64"]
+        res = CliRunner().invoke(main, args + ["--out", str(tmp_path / cmd[0]), "--no-progress"])
+        assert res.exit_code != 0 and "stopped at episode 2 of 5" in res.output, res.output
+        assert "Traceback" not in res.output and not (tmp_path / cmd[0]).exists()
+    # and so does the ask/tell API
+    import utsd
+
+    with pytest.raises(UTSDError, match="stopped at episode 2 of 5"):
+        utsd.load_teacher(str(stopped))
+    assert utsd.load_teacher(str(out)) is not None
 
 
 def test_train_teacher_cli_tracks_the_test_set_only_at_the_end_when_asked(tmp_path, population):

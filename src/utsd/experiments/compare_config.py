@@ -10,7 +10,7 @@ from typing import Any
 
 from utsd.errors import UTSDError
 from utsd.experiments.protocol import ExperimentProtocol
-from utsd.experiments.train_config import training_progress
+from utsd.experiments.train_config import trained_checkpoint
 from utsd.runtime.executor import check_executor
 from utsd.students import StudentSpec, check_student, parse_spec
 from utsd.students.population import load_population
@@ -162,18 +162,7 @@ def checkpoint_for(path: str, seed: int) -> str:
     replaced by the seed (a path without it serves every seed). A train-teacher directory
     must hold a finished training (its latest checkpoint is used); a checkpoint folder is
     used as it is."""
-    from utsd.runtime.checkpoint import resolve_checkpoint
-
     rest = path.replace("{seed}", "")
     if "{" in rest or "}" in rest:
         raise UTSDError(f"teacher checkpoint {path!r}: the only placeholder is {{seed}}")
-    where = path.replace("{seed}", str(seed))
-    checkpoint = resolve_checkpoint(where)
-    progress = training_progress(where, checkpoint)
-    if progress is not None and progress[0] < progress[1]:
-        raise UTSDError(
-            f"teacher checkpoint {where}: its training stopped at episode {progress[0]} of "
-            f"{progress[1]}; finish it (--resume the command that made it) or name one of its "
-            "checkpoints/epNNNNNN folders to use that one"
-        )
-    return str(checkpoint)
+    return str(trained_checkpoint(path.replace("{seed}", str(seed))))

@@ -55,7 +55,8 @@ import numpy as np
 
 from utsd.domains import DEFAULT_DOMAIN, FAMILIES, EnvFamily, Theta, make_family
 from utsd.errors import UTSDError
-from utsd.runtime.checkpoint import META, checkpoint_kind, resolve_checkpoint
+from utsd.experiments.train_config import trained_checkpoint
+from utsd.runtime.checkpoint import META, checkpoint_kind
 from utsd.runtime.rundir import read_json
 from utsd.students.base import Student
 from utsd.students.spec import StudentSpec
@@ -290,7 +291,7 @@ def load_teacher(
     checkpoint: Path | None = None
     family_default = None
     if os.path.isdir(ref):
-        checkpoint = resolve_checkpoint(ref)
+        checkpoint = trained_checkpoint(ref)
         name = checkpoint_kind(checkpoint)
         meta = read_json(checkpoint / META)
         family_default = meta.get("family") if isinstance(meta, dict) else None

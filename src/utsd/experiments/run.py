@@ -20,8 +20,8 @@ from tqdm.auto import tqdm
 from utsd.domains import EnvFamily
 from utsd.errors import UTSDError
 from utsd.experiments.protocol import ExperimentProtocol
+from utsd.experiments.train_config import trained_checkpoint
 from utsd.runtime import derive_seed, prepare_run_dir, setup_process, write_json_atomic
-from utsd.runtime.checkpoint import resolve_checkpoint
 from utsd.runtime.rundir import finish_run_dir, read_json, read_manifest, write_yaml_atomic
 from utsd.runtime.tensorboard import log_run, resolve_tensorboard
 from utsd.students import Student, StudentSpec, check_student, make_student, parse_spec
@@ -59,7 +59,7 @@ class RunConfig(ExperimentProtocol):
                     f"teacher {self.teacher!r} learns nothing, so it takes no "
                     "checkpoint; use --teacher meta (or another trainable teacher)"
                 )
-            teacher.load(str(resolve_checkpoint(self.teacher_checkpoint)))
+            teacher.load(str(trained_checkpoint(self.teacher_checkpoint)))
         elif teacher.trainable and not self.untrained:
             raise UTSDError(
                 f"teacher {self.teacher!r} learns across students: give --teacher-checkpoint "

@@ -122,3 +122,20 @@ def training_progress(
     except (UTSDError, KeyError, TypeError, ValueError):
         return None
     return done, episodes
+
+
+def trained_checkpoint(where: str | os.PathLike) -> Path:
+    """The checkpoint a run, transfer, design session or comparison uses for ``where``: a
+    train-teacher directory must hold a finished training (its latest checkpoint); a checkpoint
+    folder named directly is used as it is, finished or not."""
+    from utsd.runtime.checkpoint import resolve_checkpoint
+
+    checkpoint = resolve_checkpoint(where)
+    progress = training_progress(where, checkpoint)
+    if progress is not None and progress[0] < progress[1]:
+        raise UTSDError(
+            f"teacher checkpoint {where}: its training stopped at episode {progress[0]} of "
+            f"{progress[1]}; finish it (--resume the command that made it) or name one of its "
+            "checkpoints/epNNNNNN folders to use that one"
+        )
+    return checkpoint

@@ -27,8 +27,9 @@ from tqdm.auto import tqdm
 from utsd.errors import UTSDError
 from utsd.experiments.jobs import sequence_job
 from utsd.experiments.protocol import ExperimentProtocol
+from utsd.experiments.train_config import trained_checkpoint
 from utsd.runtime import derive_seed, prepare_run_dir, write_json_atomic, write_text_atomic
-from utsd.runtime.checkpoint import checkpoint_kind, resolve_checkpoint
+from utsd.runtime.checkpoint import checkpoint_kind
 from utsd.runtime.executor import check_executor, check_workers, make_executor
 from utsd.runtime.rundir import finish_run_dir
 from utsd.students.population import load_population
@@ -146,7 +147,7 @@ def run_transfer(
     probe = make_teacher(teacher_name, family, **config.teacher_options)
     checkpoint = None
     if config.teacher_checkpoint is not None:
-        checkpoint = str(resolve_checkpoint(config.teacher_checkpoint))
+        checkpoint = str(trained_checkpoint(config.teacher_checkpoint))
         probe.load(checkpoint)  # fail here, not in every worker, on a bad checkpoint
     elif probe.trainable:
         raise UTSDError(f"teacher {teacher_name!r} is trainable: give --teacher-checkpoint")
