@@ -6,7 +6,8 @@ the family's validation set and on its test set (``--eval-episodes`` greedy epis
 the family's default 20); the benchmark times the training (B = ``--budget`` student steps per
 member) and the two measurements separately, and counts the env steps each measurement took
 (episodes last up to 1,000 steps, so a student that hovers costs more to measure than one that
-crashes). It prints one row per teacher step and the totals, as JSON with ``--json``.
+crashes), and reports the test set's landing (``is_success``) and crash fractions beside the
+normalized score. It prints one row per teacher step and the totals, as JSON with ``--json``.
 
     python benchmarks/lunar_step_cost.py                 # 4 PPO students, 3 steps of 25k
     python benchmarks/lunar_step_cost.py --steps 1 --population 2
@@ -29,15 +30,19 @@ EVAL_SEED = 12345
 FAMILY = "utsd.domains.lunar:LunarFamily"
 
 
-def measure(population, family, thetas, episodes: int) -> tuple[float, int, float]:
-    """(seconds, env steps, mean score) of measuring every member on ``thetas``."""
+def measure(population, family, thetas, episodes: int) -> tuple[float, int, float, float, float]:
+    """(seconds, env steps, mean score, success fraction, crash fraction) of measuring every
+    member on ``thetas``; success is the env's ``is_success`` (landed between the flags)."""
     start = time.perf_counter()
-    steps, scores = 0, []
+    steps, scores, success, crashed = 0, [], [], []
     for i in range(population.size):
         result = population.member(i).rollout(thetas, episodes, EVAL_SEED)
         steps += int(result.lengths.sum())
         scores.append(family.score(result).mean())
-    return time.perf_counter() - start, steps, float(np.mean(scores))
+        success.append(result.successes.mean())
+        crashed.append(result.extras["crashed"].mean())
+    seconds = time.perf_counter() - start
+    return seconds, steps, float(np.mean(scores)), float(np.mean(success)), float(np.mean(crashed))
 
 
 def main(argv: list[str] | None = None) -> list[dict]:
@@ -63,8 +68,10 @@ def main(argv: list[str] | None = None) -> list[dict]:
             start = time.perf_counter()
             population.learn([theta] * args.population, args.budget)
             train_s = time.perf_counter() - start
-        val_s, val_steps, val_score = measure(population, family, validation, episodes)
-        test_s, test_steps, test_score = measure(population, family, test, episodes)
+        val_s, val_steps, val_score, _, _ = measure(population, family, validation, episodes)
+        test_s, test_steps, test_score, success, crashed = measure(
+            population, family, test, episodes
+        )
         rows.append(
             {
                 "step": t,
@@ -75,6 +82,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
                 "test_env_steps": test_steps,
                 "validation_score": round(val_score, 3),
                 "test_score": round(test_score, 3),
+                "test_success": round(success, 3),
+                "test_crashed": round(crashed, 3),
             }
         )
         if not args.json:
