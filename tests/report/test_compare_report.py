@@ -432,7 +432,8 @@ def test_compare_passes_track_test_to_its_trainings_only(tmp_path):
 
 def test_report_of_runs_that_measured_the_test_set_only_at_the_end(tmp_path):
     """Held-out runs with ``track_test: final`` have final test scores but no curve: the report
-    has every table and leaves out the adaptation figure instead of failing."""
+    has every table and leaves out the adaptation figure instead of failing. With one seed it
+    prints no intervals."""
     import yaml
 
     config = {
@@ -453,3 +454,7 @@ def test_report_of_runs_that_measured_the_test_set_only_at_the_end(tmp_path):
     assert "adaptation" not in results["figures"] and "generalization" in results["figures"]
     assert all(t["curve_mean"] is None for t in results["teachers"].values())
     assert not (out / "figures" / "adaptation.png").exists()
+    # one seed: no sd, no bootstrap or t interval (a zero-width one would read as certainty)
+    report = (out / "report.md").read_text()
+    assert "(one seed)" in report and "(one seed: no interval)" in report
+    assert "± 0.00" not in report and ": no difference detected" not in report

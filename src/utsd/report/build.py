@@ -210,8 +210,23 @@ def build_report(root: str, reps: int = 2000) -> dict[str, Any]:
 def _interval(iv: dict[str, float] | None, digits: int) -> str:
     if iv is None:
         return "—"
+    if iv.get("n", 2) < 2:
+        return f"{iv['mean']:+.{digits}f} (one seed: no interval)"
     text = f"{iv['mean']:+.{digits}f} [{iv['low']:+.{digits}f}, {iv['high']:+.{digits}f}]"
     return text if detected(iv) else text + ": no difference detected"
+
+
+def _spread(stats: dict[str, Any], key: str, digits: int, seeds: int) -> str:
+    """Mean ± sd over seeds (one seed has no sd)."""
+    mean = f"{stats[key + '_mean']:.{digits}f}"
+    return mean if seeds < 2 else f"{mean} ± {stats[key + '_sd']:.{digits}f}"
+
+
+def _bootstrap(iv: dict[str, float], key: str, seeds: int) -> str:
+    """An rliable estimate with its interval; one seed has no spread to resample."""
+    if seeds < 2:
+        return f"{iv[key]:.3f} (one seed)"
+    return f"{iv[key]:.3f} [{iv[key + '_low']:.3f}, {iv[key + '_high']:.3f}]"
 
 
 def paired_lines(paired: dict[str, Any] | None) -> list[str]:
@@ -253,15 +268,14 @@ def render_markdown(results: dict[str, Any]) -> str:
     ]
     for name, s in results["teachers"].items():
         iv = results["rliable"][name]
+        n = len(s["seeds"])
         competent = s.get("sequence_length_competent_mean")
         lines.append(
-            f"| {name} | {len(s['seeds'])} | {s['sequence_length_mean']:.2f} ± "
-            f"{s['sequence_length_sd']:.2f} | {s['final_test_mean']:.3f} ± {s['final_test_sd']:.3f}"
-            f" | {s.get('competent_runs', '?')}/{s['runs']} "
+            f"| {name} | {n} | {_spread(s, 'sequence_length', 2, n)} | "
+            f"{_spread(s, 'final_test', 3, n)} | {s.get('competent_runs', '?')}/{s['runs']} "
             f"({100 * s['competent_fraction']:.0f}%) | "
-            f"{'—' if competent is None else f'{competent:.2f}'} | {iv['iqm']:.3f} "
-            f"[{iv['iqm_low']:.3f}, {iv['iqm_high']:.3f}] | {iv['optimality_gap']:.3f} "
-            f"[{iv['optimality_gap_low']:.3f}, {iv['optimality_gap_high']:.3f}] | "
+            f"{'—' if competent is None else f'{competent:.2f}'} | "
+            f"{_bootstrap(iv, 'iqm', n)} | {_bootstrap(iv, 'optimality_gap', n)} | "
             f"{paper.get(name, '—')} |"
         )
     lines += paired_lines(results.get("paired"))

@@ -31,7 +31,9 @@ def mean_interval(values: np.ndarray, level: float = 0.95) -> dict[str, float]:
 
 
 def detected(interval: dict[str, float]) -> bool:
-    """True where the interval excludes zero."""
+    """True where the interval excludes zero (never for a single seed, which has none)."""
+    if interval.get("n", 2) < 2:
+        return False
     return interval["low"] > 0 or interval["high"] < 0
 
 

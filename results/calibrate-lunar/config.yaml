@@ -1,0 +1,30 @@
+domain: lunar
+domain_options: {}
+mdp:
+  track_test: final
+validation: default
+population: null
+seed: 0
+teachers:
+- human
+- direct
+teacher_options: {}
+students:
+- algo: ppo
+- algo: ppo
+  net:
+  - 128
+  - 128
+- algo: ppo
+  lr: 0.0001
+- algo: ppo
+  pretrain: 50000
+seeds: 1
+train:
+  workers: 1
+teacher_checkpoints: {}
+teacher_mdp: {}
+executor: process
+address: null
+student_backend: batched
+lockstep_runs: 0
