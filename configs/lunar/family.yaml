@@ -24,13 +24,15 @@ mdp:
 # Student settings per algorithm (rl-baselines3-zoo's LunarLander settings, adapted to 25k-step
 # tasks; schedules replaced by constants). PPO as measured by the issue's author: 8 envs x 256
 # steps = 2,048 steps per update, ~12 updates per environment, gamma 0.999. The same PPO serves
-# both action modes; DQN and A2C are discrete only, SAC and TD3 continuous only.
+# both action modes; DQN and A2C are discrete only, SAC and TD3 continuous only. DQN's
+# gradient_steps is the zoo's -1 (one gradient step per env step collected) written out for its
+# one env and train_freq 4, which the batched backend needs.
 students:
   ppo: {net: [64, 64], lr: 3.0e-4, n_envs: 8, n_steps: 256, batch_size: 64, n_epochs: 4,
         gamma: 0.999, gae_lambda: 0.98, ent_coef: 0.01}
   dqn: {net: [256, 256], lr: 6.3e-4, n_envs: 1, batch_size: 128, buffer_size: 50000,
         learning_starts: 1000, gamma: 0.99, target_update_interval: 250, train_freq: 4,
-        gradient_steps: -1, explore_steps: 25000, exploration_final_eps: 0.1}
+        gradient_steps: 4, explore_steps: 25000, exploration_final_eps: 0.1}
   a2c: {net: [64, 64], lr: 8.3e-4, n_envs: 8, n_steps: 5, gamma: 0.995, ent_coef: 1.0e-5}
   sac: {net: [256, 256], lr: 7.3e-4, n_envs: 1, batch_size: 256, buffer_size: 300000,
         learning_starts: 5000, gamma: 0.99, tau: 0.01, train_freq: 1, gradient_steps: 1}
