@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from utsd.domains import make_family
-from utsd.domains.bitflip import BitFlipPopulationVec
+from utsd.domains.bitflip_vec import BitFlipPopulationVec
 from utsd.domains.population_vec import PopulationVecEnv
 
 

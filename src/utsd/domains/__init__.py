@@ -6,7 +6,8 @@ from collections.abc import Callable
 from typing import Any
 
 from utsd.domains.base import EnvFamily, RolloutResult, Theta
-from utsd.domains.bitflip import BitFlipEnv, BitFlipFamily, BitFlipVecEnv, bitflip_score
+from utsd.domains.bitflip import BitFlipFamily, bitflip_score
+from utsd.domains.bitflip_vec import BitFlipEnv, BitFlipVecEnv
 from utsd.domains.defaults import FamilyDefaults
 from utsd.domains.lunar import LunarFamily
 from utsd.domains.maze import MazeFamily
