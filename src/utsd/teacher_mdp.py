@@ -6,6 +6,10 @@
 - reward: :func:`utsd.validation.encoding.teacher_reward` (eq. 5, normalized);
 - termination: every validation score ≥ 1 − ε; truncation at the horizon H.
 
+With ``stop_at_competence=False`` the student keeps training to H after it first becomes
+competent (the paper's over-fitting question, Figures 7 and 8: does training past competence
+lower the test score?); the state of first competence is then measured on the test set too.
+
 Validation and test envs are evaluated together in one batched rollout, on the same fixed
 episodes at every step (``eval_seed``), so the state changes only when the student does. Where
 measuring the test set costs more than training (Lunar-Lander: long episodes, 20 test θ),
@@ -57,6 +61,10 @@ class TeacherMDPConfig:
     #: Constant cost per environment in the reward (see ``teacher_reward``): without it the
     #: meta-teacher never learned to end sequences early (docs/results.md, "Meta-teacher").
     step_cost: float = 0.2
+    #: End the episode when every validation score is ≥ 1 − ε (the paper's rule). False keeps
+    #: training to the horizon H, so one run measures the test score both at first competence
+    #: (where it would have stopped) and after all H environments.
+    stop_at_competence: bool = True
 
     def __post_init__(self) -> None:
         for key, most in LIMITS.items():
@@ -75,6 +83,8 @@ class TeacherMDPConfig:
             raise UTSDError(f"step_cost={self.step_cost!r} must be a finite non-negative number")
         if isinstance(self.eval_seed, bool) or not isinstance(self.eval_seed, (int, np.integer)):
             raise UTSDError(f"eval_seed={self.eval_seed!r} must be an integer")
+        if not isinstance(self.stop_at_competence, bool):
+            raise UTSDError(f"stop_at_competence={self.stop_at_competence!r} must be true or false")
         if not any(self.track_test is v for v in TRACK_TEST[:2]) and self.track_test != "final":
             raise UTSDError(
                 f"track_test={self.track_test!r}: choose true (every state), final or false"
@@ -125,9 +135,10 @@ def step_info(
 def step_outcome(enc: np.ndarray, t: int, config: TeacherMDPConfig) -> tuple[float, bool, bool]:
     """(reward, terminated, truncated) after step t with encoding Enc(π_t): the reward of eq. 5
     (:func:`~utsd.validation.encoding.teacher_reward`), termination at competence on every
-    validation environment, truncation at the horizon H."""
+    validation environment (unless ``config.stop_at_competence`` is False), truncation at the
+    horizon H."""
     reward = teacher_reward(enc, config.step_cost)
-    terminated = is_competent(enc, config.epsilon)
+    terminated = config.stop_at_competence and is_competent(enc, config.epsilon)
     return reward, terminated, (not terminated) and t >= config.horizon
 
 
@@ -164,6 +175,7 @@ class TeacherMDP(gym.Env):
         self.student: Student | None = None
         self._t = 0
         self._sequence: list[Theta] = []
+        self._competent = False
 
     # ----------------------------------------------------------------- measurement
     def measure(self, student: Student, with_test: bool) -> tuple[np.ndarray, np.ndarray | None]:
@@ -174,15 +186,21 @@ class TeacherMDP(gym.Env):
         return encode(scores[:k]), (scores[k:] if with_test else None)
 
     def measure_state(
-        self, student: Student, t: int
+        self, student: Student, t: int, competent_before: bool = False
     ) -> tuple[np.ndarray, np.ndarray | None, tuple[float, bool, bool] | None]:
         """(Enc(π), test scores or None, (reward, terminated, truncated) or None at t = 0) of
-        the state after step t, measuring the test set as ``config.track_test`` says."""
+        the state after step t, measuring the test set as ``config.track_test`` says: with
+        "final", in the state that ends the episode and, when the episode goes on past
+        competence, in the first competent state (``competent_before`` False)."""
         track = self.config.track_test
         enc, test = self.measure(student, track is True)
         outcome = step_outcome(enc, t, self.config) if t else None
-        if track == "final" and outcome is not None and (outcome[1] or outcome[2]):
-            test = student.evaluate(self.test_set, self.config.eval_episodes, self.config.eval_seed)
+        if track == "final" and outcome is not None:
+            first = not competent_before and is_competent(enc, self.config.epsilon)
+            if outcome[1] or outcome[2] or first:
+                test = student.evaluate(
+                    self.test_set, self.config.eval_episodes, self.config.eval_seed
+                )
         return enc, test, outcome
 
     def _info(self, enc: np.ndarray, test: np.ndarray | None) -> dict[str, Any]:
@@ -202,6 +220,7 @@ class TeacherMDP(gym.Env):
         self._t = 0
         self._sequence = []
         enc, test, _ = self.measure_state(self.student, 0)
+        self._competent = is_competent(enc, self.config.epsilon)
         return enc, self._info(enc, test)
 
     def step(self, action: Any):
@@ -211,5 +230,8 @@ class TeacherMDP(gym.Env):
         self.student.learn(theta, self.config.budget)
         self._t += 1
         self._sequence.append(theta)
-        enc, test, (reward, terminated, truncated) = self.measure_state(self.student, self._t)
+        enc, test, (reward, terminated, truncated) = self.measure_state(
+            self.student, self._t, self._competent
+        )
+        self._competent = self._competent or is_competent(enc, self.config.epsilon)
         return enc, reward, terminated, truncated, self._info(enc, test)

@@ -21,6 +21,7 @@ from utsd.domains.base import EnvFamily, Theta
 from utsd.errors import UTSDError
 from utsd.students.batched_core import BatchedPopulation
 from utsd.teacher_mdp import TeacherMDP, TeacherMDPConfig, step_info
+from utsd.validation.encoding import is_competent
 
 
 class VecTeacherMDP:
@@ -44,6 +45,7 @@ class VecTeacherMDP:
         self.action_space = self._mdp.action_space
         self.t = np.zeros(self.num_envs, dtype=np.int64)
         self.done = np.zeros(self.num_envs, dtype=bool)
+        self.competent = np.zeros(self.num_envs, dtype=bool)
         self.sequences: list[list[Theta]] = [[] for _ in range(self.num_envs)]
         self._obs = np.zeros((self.num_envs, self.observation_space.shape[0]), dtype=np.float32)
 
@@ -55,13 +57,15 @@ class VecTeacherMDP:
     def _measure(self, i: int) -> tuple[np.ndarray, dict[str, Any], tuple | None]:
         student = self.population.member(i)
         t = int(self.t[i])
-        enc, test, outcome = self._mdp.measure_state(student, t)
+        enc, test, outcome = self._mdp.measure_state(student, t, bool(self.competent[i]))
+        self.competent[i] = self.competent[i] or is_competent(enc, self.config.epsilon)
         return enc, step_info(t, self.sequences[i], enc, test, student.steps_trained), outcome
 
     def reset(self) -> tuple[np.ndarray, list[dict[str, Any]]]:
         """Measure every member as it is now and start every MDP at t = 0."""
         self.t[:] = 0
         self.done[:] = False
+        self.competent[:] = False
         self.sequences = [[] for _ in range(self.num_envs)]
         infos = []
         for i in range(self.num_envs):

@@ -458,3 +458,62 @@ def test_report_of_runs_that_measured_the_test_set_only_at_the_end(tmp_path):
     report = (out / "report.md").read_text()
     assert "(one seed)" in report and "(one seed: no interval)" in report
     assert "± 0.00" not in report and ": no difference detected" not in report
+
+
+def test_past_competence_pairs_the_test_score_at_competence_with_the_one_after_h():
+    from utsd.report.past_competence import past_competence, past_competence_lines
+
+    def run(seed, student, at, test_at, final):
+        return {
+            "teacher": "human",
+            "teacher_seed": seed,
+            "student_index": student,
+            "stop_at_competence": False,
+            "competent_at": at,
+            "competent_test_score": test_at,
+            "final_test_score": final,
+        }
+
+    runs = [
+        run(0, 0, 3, 0.9, 0.7),
+        run(0, 1, 5, 0.8, 0.8),  # seed 0: mean of −0.2 and 0.0 = −0.1
+        run(1, 0, 4, 1.0, 0.7),
+        run(1, 1, None, None, 0.2),  # never competent: not paired, counted in "all runs"
+    ]
+    table = past_competence(runs, ["human", "dr"])
+    d = table["human"]
+    assert list(table) == ["human"] and (d["runs"], d["competent_runs"]) == (4, 3)
+    assert d["competent_at_mean"] == pytest.approx(4.0)
+    assert d["test_at_competence_mean"] == pytest.approx(0.9)
+    assert d["test_after_h_mean"] == pytest.approx(0.7333333)
+    assert d["test_after_h_all_mean"] == pytest.approx(0.6)
+    assert d["difference"]["mean"] == pytest.approx(-0.2) and d["difference"]["n"] == 2
+    text = "\n".join(past_competence_lines(table, 12))
+    assert "| human | 3/4 | 4.00 | 0.900 | 0.733 | -0.200 [" in text
+    assert past_competence([{**r, "stop_at_competence": None} for r in runs], ["human"]) is None
+
+
+def test_report_of_runs_trained_past_competence(tmp_path):
+    """``stop_at_competence: false``: every run trains to H and records its first competence;
+    the report adds the over-fitting section and its figure."""
+    import yaml
+
+    config = {
+        "teachers": ["human"],
+        "seeds": 2,
+        "students": ["ppo:n_envs=2,n_steps=32,batch_size=32,n_epochs=1"],
+        "mdp": {"budget": 64, "horizon": 2, "eval_episodes": 5, "stop_at_competence": False},
+    }
+    path = tmp_path / "cmp.yaml"
+    path.write_text(yaml.safe_dump(config))
+    out = tmp_path / "cmp"
+    res = CliRunner().invoke(
+        main, ["compare", "--config", str(path), "--workers", "1", "--out", str(out)]
+    )
+    assert res.exit_code == 0, res.output
+    runs = load_runs(str(out))
+    assert len(runs) == 2 and all(r["sequence_length"] == 2 and "competent_at" in r for r in runs)
+    results = json.loads((out / "results.json").read_text())
+    assert results["past_competence"]["human"]["runs"] == 2
+    assert (out / "figures" / "past_competence.png").is_file()
+    assert "## Training past competence (over-fitting)" in (out / "report.md").read_text()

@@ -82,6 +82,13 @@ from utsd.experiments.run import RunConfig, execute_run
     is_flag=True,
     help="Let a learning teacher without --teacher-checkpoint act with its untrained policy.",
 )
+@click.option(
+    "--past-competence",
+    is_flag=True,
+    help="Keep training to H after the student first becomes competent (the over-fitting "
+    "measurement; mdp stop_at_competence: false): the summary gives the test score at first "
+    "competence and after H [default: stop at competence].",
+)
 @tensorboard_flag()
 @click.option("--progress/--no-progress", default=True, help="Show a progress bar.")
 def run(
@@ -103,6 +110,7 @@ def run(
     overwrite,
     resume,
     untrained,
+    past_competence,
     tensorboard,
     progress,
 ):
@@ -127,6 +135,8 @@ def run(
         config.teacher_checkpoint = teacher_checkpoint
     if untrained:
         config.untrained = True
+    if past_competence:
+        config.mdp["stop_at_competence"] = False
     config.teacher_options.update(teacher_options_from(teacher_option_items))
     if sequence is not None:
         if config.teacher not in ("human", "fixed"):
@@ -138,11 +148,25 @@ def run(
     print_sequence_table(summary)
     click.echo(
         f"sequence length {summary['sequence_length']} "
-        f"({'competent' if summary['terminated'] else 'not competent'} on the validation "
-        f"set), final test score {summary['final_test_score']:.3f}, "
+        f"({status_words(summary)}), final test score {summary['final_test_score']:.3f}, "
         f"{summary['wall_seconds']:.1f} s"
     )
+    if summary.get("stop_at_competence") is False:
+        at, test = summary["competent_at"], summary["competent_test_score"]
+        click.echo(
+            "never competent on the validation set"
+            if at is None
+            else f"first competent after {at} environments"
+            + ("" if test is None else f", test score there {test:.3f}")
+        )
     click.echo(f"wrote {out}/summary.json")
+
+
+def status_words(summary: dict) -> str:
+    """How the sequence ended, in words."""
+    if summary.get("stop_at_competence") is False:
+        return "trained past competence to H"
+    return f"{'competent' if summary['terminated'] else 'not competent'} on the validation set"
 
 
 def parse_sequence(text: str) -> list:

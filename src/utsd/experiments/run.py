@@ -27,6 +27,7 @@ from utsd.runtime.tensorboard import log_run, resolve_tensorboard
 from utsd.students import Student, StudentSpec, check_student, make_student, parse_spec
 from utsd.teacher_mdp import TeacherMDP, TeacherMDPConfig
 from utsd.teachers import Teacher, TeachingContext, Transition, make_teacher
+from utsd.validation.encoding import is_competent
 
 
 @dataclasses.dataclass
@@ -104,6 +105,10 @@ class SequenceRecord:
         self.initial_test = info.get("test_score")
         self.rows: list[dict[str, Any]] = []
         self.start = time.perf_counter()
+        # first competent state (step, test score there): reported for runs that go on past it
+        self.competent: tuple[int, float | None] | None = (
+            (0, self.initial_test) if is_competent(obs, mdp.config.epsilon) else None
+        )
 
     def add(self, next_obs: np.ndarray, reward: float, info: dict[str, Any]) -> dict[str, Any]:
         row = {
@@ -115,6 +120,8 @@ class SequenceRecord:
             "student_steps": info["student_steps"],
         }
         self.rows.append(row)
+        if self.competent is None and is_competent(next_obs, self.mdp.config.epsilon):
+            self.competent = (row["step"], row["test_score"])
         return row
 
     def summary(
@@ -157,8 +164,18 @@ class SequenceRecord:
             "validation_set": [family.theta_to_json(t) for t in self.mdp.validation_set],
             "teacher_metrics": teacher_metrics,
             **self.teacher.extra_summary(),
+            **self.past_competence(),
             "wall_seconds": time.perf_counter() - self.start,
         }
+
+    def past_competence(self) -> dict[str, Any]:
+        """For a run that trains past competence (``stop_at_competence`` False): the step of
+        first competence and the test score there (None if never competent); other runs end
+        at that step, so their summaries keep the record's keys."""
+        if self.mdp.config.stop_at_competence:
+            return {}
+        step, test = self.competent if self.competent is not None else (None, None)
+        return {"stop_at_competence": False, "competent_at": step, "competent_test_score": test}
 
 
 def run_sequence(

@@ -15,6 +15,7 @@ from utsd.errors import UTSDError
 from utsd.report import figures
 from utsd.report.aggregate import aggregate, load_runs, rliable_intervals
 from utsd.report.paired import detected, paired_against, reference_teacher
+from utsd.report.past_competence import past_competence, past_competence_lines
 from utsd.runtime.config import load_yaml_mapping
 from utsd.runtime.rundir import write_json_atomic, write_text_atomic
 
@@ -181,6 +182,11 @@ def build_report(root: str, reps: int = 2000) -> dict[str, Any]:
     paths["aggregate"] = figures.aggregate_intervals(
         intervals, os.path.join(fig_dir, "aggregate.png"), domain
     )
+    past = past_competence(runs, list(stats))
+    if past:
+        paths["past_competence"] = figures.past_competence_bars(
+            past, os.path.join(fig_dir, "past_competence.png"), domain, horizon
+        )
     family = drawing_family(domain, config)
     if family is not None:
         paths["environments"] = figures.environment_pictures(
@@ -201,6 +207,7 @@ def build_report(root: str, reps: int = 2000) -> dict[str, Any]:
         "runs": len(runs),
         "training": training_summary(root),
         "paired": {"reference": reference, "against": paired_against(runs, list(stats), reference)},
+        **({"past_competence": past} if past else {}),
     }
     write_json_atomic(os.path.join(root, "results.json"), results)
     write_text_atomic(os.path.join(root, "report.md"), render_markdown(results))
@@ -282,12 +289,14 @@ def render_markdown(results: dict[str, Any]) -> str:
     lines += ["", "Typical sequences (the run with the median length):", ""]
     for name, s in results["teachers"].items():
         lines.append(f"- {name}: {s['typical_sequence']}")
+    lines += past_competence_lines(results.get("past_competence"), horizon)
     lines += ["", "## Figures", ""]
     titles = {
         "generalization": "Generalization after ≤ H environments (Figure 4)",
         "sequence_length": "Sequence length",
         "adaptation": "Adaptation on held-out students (Figure 5)",
         "aggregate": "IQM and optimality gap (Figure 9)",
+        "past_competence": "Training past competence (Figure 7's question)",
         "environments": "Environments: human sequence, validation set, test set",
         "sequences": "A typical sequence of each teacher",
     }

@@ -101,6 +101,27 @@ def sequence_length_bars(stats: dict[str, Any], path: str, domain: str, horizon:
     return _save(fig, path)
 
 
+def past_competence_bars(table: dict[str, Any], path: str, domain: str, horizon: int) -> str:
+    """Figure 7's question: per teacher, the test score at first competence beside the test
+    score after H environments, over the runs that became competent
+    (:func:`utsd.report.past_competence.past_competence`)."""
+    names = list(table)
+    x = np.arange(len(names))
+    fig, ax = plt.subplots(figsize=(max(5.0, 1.1 * len(names) + 1.5), 3.6))
+    for offset, key, label in (
+        (-0.2, "test_at_competence_mean", "at first competence"),
+        (0.2, "test_after_h_mean", f"after H = {horizon} environments"),
+    ):
+        values = [table[n][key] if table[n][key] is not None else 0.0 for n in names]
+        ax.bar(x + offset, values, width=0.4, label=label)
+    ax.set_xticks(x, [f"{n}\n({table[n]['competent_runs']}/{table[n]['runs']})" for n in names])
+    ax.set_ylim(0, 1.05)
+    ax.set_ylabel("normalized test score")
+    ax.set_title(f"{domain}: training past competence (competent runs / runs)")
+    ax.legend(loc="lower right", fontsize=8)
+    return _save(fig, path)
+
+
 def adaptation_curves(stats: dict[str, Any], path: str, domain: str) -> str:
     """Figure 5 (:func:`adaptation_figure`) saved to ``path``."""
     return _save(adaptation_figure(stats, domain), path)
