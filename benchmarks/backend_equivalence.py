@@ -2,7 +2,8 @@
 teachers, seeds and students, one per backend (``utsd compare --student-backend``), per
 held-out student: competent runs, mean sequence length, final test score, and the difference
 between the backends with a 95% Welch interval ("no difference detected" where it spans zero),
-plus the wall time per run.
+plus the competent counts with Fisher's exact test and the wall time per run. Each backend may
+be several comparison directories joined by commas (more seeds of the same protocol).
 
     S="ppo:net=128x128;ppo:lr=2e-3,pretrain=10000;dqn:net=32x32"
     for be in batched sb3; do
@@ -39,14 +40,15 @@ def welch(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float]:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("first", help="comparison directory of the first backend")
-    ap.add_argument("second", help="comparison directory of the second backend")
+    ap.add_argument("first", help="comparison directories of the first backend (DIR[,DIR...])")
+    ap.add_argument("second", help="comparison directories of the second backend")
     args = ap.parse_args(argv)
     by = {}
-    for name, root in (("first", args.first), ("second", args.second)):
+    for name, roots in (("first", args.first), ("second", args.second)):
         groups = defaultdict(list)
-        for r in load_runs(root):
-            groups[f"{r['teacher']} teaching {r['student_label']}"].append(r)
+        for root in roots.split(","):
+            for r in load_runs(root):
+                groups[f"{r['teacher']} teaching {r['student_label']}"].append(r)
         by[name] = groups
     for label in sorted(by["first"]):
         a, b = by["first"][label], by["second"].get(label, [])
@@ -65,7 +67,11 @@ def main(argv: list[str] | None = None) -> int:
         ca, cb = sum(r["terminated"] for r in a), sum(r["terminated"] for r in b)
         wa = np.mean([r["wall_seconds"] for r in a])
         wb = np.mean([r["wall_seconds"] for r in b])
-        print(f"  competent  {ca}/{len(a)} vs {cb}/{len(b)}; wall per run {wa:.1f} s vs {wb:.1f} s")
+        p = stats.fisher_exact([[ca, len(a) - ca], [cb, len(b) - cb]])[1]
+        print(
+            f"  competent  {ca}/{len(a)} vs {cb}/{len(b)} (Fisher's exact p = {p:.3f}); "
+            f"wall per run {wa:.1f} s vs {wb:.1f} s"
+        )
     return 0
 
 
