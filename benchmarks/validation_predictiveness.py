@@ -31,6 +31,7 @@ import argparse
 import json
 import sys
 import time
+from types import SimpleNamespace
 
 import numpy as np
 from scipy import stats
@@ -103,6 +104,11 @@ def main(argv: list[str] | None = None) -> int:
         action=argparse.BooleanOptionalAction,
         help="QD measures add the best reference score (default: the domain's)",
     )
+    ap.add_argument(
+        "--default-set",
+        action=argparse.BooleanOptionalAction,
+        help="also score the family's default validation set (default: on, except Bit-Flipping)",
+    )
     ap.add_argument("--out", help="write the sets, snapshots and correlations as JSON")
     args = ap.parse_args(argv)
     sys.stdout.reconfigure(line_buffering=True)  # show progress when piped to a file
@@ -139,6 +145,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     if family.integer_theta:
         sets["all"] = build_validation_set(family, "all", config, args.seed, policies=policies)
+    if args.default_set if args.default_set is not None else not bitflip:
+        # the family's own default (e.g. Lunar-Lander's 3 x 2 cell-centre grid, a uniform grid
+        # of the QD set's size where `uniform` rounds to 2 x 2); not placed in the QD grid
+        sets["default"] = SimpleNamespace(
+            thetas=family.default_validation_set(), coverage=float("nan"), qd_score=float("nan")
+        )
     print(
         f"validation sets ({args.domain}, seed {args.seed}, references "
         f"{' '.join(config.references)}, {time.perf_counter() - start:.0f} s):"
@@ -210,7 +222,12 @@ def main(argv: list[str] | None = None) -> int:
         with open(args.out, "w") as fh:
             json.dump(
                 {
-                    "sets": {n: v.to_json(family) for n, v in sets.items()},
+                    "sets": {
+                        n: v.to_json(family)
+                        if hasattr(v, "to_json")
+                        else {"thetas": [family.theta_to_json(t) for t in v.thetas]}
+                        for n, v in sets.items()
+                    },
                     "snapshots": rows,
                     "correlations": table,
                     "args": vars(args),
