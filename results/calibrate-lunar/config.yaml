@@ -8,6 +8,7 @@ seed: 0
 teachers:
 - human
 - direct
+- dr
 teacher_options: {}
 students:
 - algo: ppo
@@ -19,6 +20,14 @@ students:
   lr: 0.0001
 - algo: ppo
   pretrain: 50000
+- algo: ppo
+  lr: 0.0002
+- algo: dqn
+- algo: dqn
+  net:
+  - 128
+  - 128
+  lr: 0.001
 seeds: 1
 train:
   workers: 1
