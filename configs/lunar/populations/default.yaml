@@ -2,13 +2,17 @@
 # Training"). Each entry is a student spec; missing keys take configs/lunar/family.yaml's
 # settings. `weight` is the sampling weight. The continuous mode (`continuous: true`) uses
 # continuous.yaml as its default population instead: DQN and A2C need the discrete actions.
-# Not yet calibrated on this domain (the spread of learning speed across members is a guess).
+# Calibrated with one seed per member (results/calibrate-lunar, docs/results.md "Lunar-Lander
+# calibration"): the human sequence makes every member competent, in 3 (DQN 128x128) to 9 (DQN
+# 256x256) environments, and training on the hardest θ throughout makes at most one competent.
+# PPO at lr 1e-4 learnt nothing in 300k steps under any teacher and was replaced by lr 2e-4
+# (competent in 7 under the human sequence): the slowest learner that still learns.
 # Training students: PPO and DQN of different sizes, learning rates and pre-training amounts.
 # DQN takes one gradient step per env step and trains several times slower per sequence.
 train:
   - {algo: ppo}                          # 64x64, lr 3e-4
   - {algo: ppo, net: [128, 128]}
-  - {algo: ppo, lr: 1.0e-4}
+  - {algo: ppo, lr: 2.0e-4}
   - {algo: ppo, pretrain: 50000}
   - {algo: dqn, weight: 0.5}             # 256x256, lr 6.3e-4
   - {algo: dqn, net: [128, 128], lr: 1.0e-3, weight: 0.5}
