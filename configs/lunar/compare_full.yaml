@@ -31,7 +31,7 @@ mdp:
   eval_episodes: 10   # greedy episodes per validation and test θ (calibration used 20)
   step_cost: 0.2      # reward cost per environment (only learning teachers see rewards)
   track_test: true    # test score after every step: Figure 8's adaptation curves
-validation: default   # the 3 x 2 grid (configs/lunar: the QD set awaits its predictiveness)
+validation: default   # the 3 x 2 grid (docs/results.md, "Lunar-Lander calibration": the QD set is the ablation)
 student_backend: auto # batched PPO and DQN, A2C on SB3
 lockstep_runs: 5      # the five seeds of one (teacher, student) in one batched population
 train:
