@@ -9,8 +9,8 @@
 #   utsd compare --config configs/bitflip/compare_headline.yaml --workers 2 --out results/compare-bitflip-headline
 #
 # and --resume after an interruption. Cost on the 2-core machine: about the full protocol's
-# (docs/results.md, "Where the full protocol's time goes": 9.2 CPU-hours) plus 60 SB3 runs of
-# the three new baselines, about 5 hours; the `all` ablation beside it is
+# (docs/results.md, "Where the full protocol's time goes": 9.2 CPU-hours) plus 60 runs of
+# the three new baselines, about 5 hours with SB3 held-out runs (less with the batched ones below); the `all` ablation beside it is
 # results/compare-bitflip-full with the same three baselines added (--teachers ... --resume).
 domain: bitflip
 teachers: [human, dr, direct, fixed-best, alp-gmm, minimax, paired, plr, accel, single-task, meta]
@@ -23,6 +23,13 @@ mdp:
   eval_episodes: 100
   step_cost: 0.2
 validation: default
+# Held-out runs: PPO and DQN on the batched backend, five seeds of one (teacher, student) taught
+# as one lockstep population, A2C on SB3. With 20 seeds per backend under the human sequence the
+# two backends showed no difference in final test score or competent runs for the PPO held-out
+# students (docs/results.md, "The held-out students on either backend"); set before any of this
+# comparison's held-out runs was made (its trainings do not depend on it).
+student_backend: auto
+lockstep_runs: 5
 train:
   episodes: 320
   checkpoint_every: 16
