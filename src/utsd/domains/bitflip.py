@@ -150,6 +150,11 @@ class BitFlipFamily(EnvFamily):
     ) -> BitFlipPopulationVec:
         return BitFlipPopulationVec(self, groups)
 
+    def make_core(self, m: np.ndarray, rng: np.random.Generator) -> BitFlipCore:
+        """The batched Bit-Flipping state of one env per entry of ``m``, with this family's
+        settings (shared by :meth:`rollout` and :class:`BitFlipVecEnv`)."""
+        return BitFlipCore(self.n_bits, m, self.max_steps, rng, self.xor_features, self.rest_bits)
+
     def rollout(
         self, policy: PolicyFn, thetas: Sequence[Theta], episodes: int, seed: int
     ) -> RolloutResult:
@@ -158,14 +163,7 @@ class BitFlipFamily(EnvFamily):
         if episodes < 1:
             raise UTSDError(f"episodes={episodes} must be ≥ 1")
         m = np.repeat([int(t[0]) for t in thetas], episodes)
-        core = BitFlipCore(
-            self.n_bits,
-            m,
-            self.max_steps,
-            np.random.default_rng(seed),
-            self.xor_features,
-            self.rest_bits,
-        )
+        core = self.make_core(m, np.random.default_rng(seed))
         n = m.shape[0]
         core.reset_idx(np.arange(n))
         distance = core.distance.copy()

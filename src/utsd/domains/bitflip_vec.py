@@ -180,14 +180,7 @@ class BitFlipVecEnv(CoreVecEnv):
     def __init__(self, family: BitFlipFamily, thetas: Sequence[Theta], seed: int | None = None):
         self.family = family
         m = np.array([int(family.validate(t, bounds="any")[0]) for t in thetas], dtype=np.int64)
-        core = BitFlipCore(
-            family.n_bits,
-            m,
-            family.max_steps,
-            np.random.default_rng(seed),
-            family.xor_features,
-            family.rest_bits,
-        )
+        core = family.make_core(m, np.random.default_rng(seed))
         super().__init__(core, len(m), family.observation_space, family.action_space)
 
     def set_thetas(self, thetas: Sequence[Theta]) -> np.ndarray:
@@ -219,9 +212,7 @@ class BitFlipPopulationVec(CorePopulationVec):
             dtype=np.int64,
         )
         self.rngs = [np.random.default_rng(seed) for _, seed in groups]
-        self.core = BitFlipCore(
-            family.n_bits, m, family.max_steps, self.rngs[0], family.xor_features, family.rest_bits
-        )
+        self.core = family.make_core(m, self.rngs[0])
         self._rows = np.arange(self.size * self.n_envs).reshape(self.size, self.n_envs)
 
     def _reset_member(self, i: int) -> None:

@@ -14,7 +14,7 @@ from utsd.domains import make_family
 from utsd.errors import UTSDError
 from utsd.report import figures
 from utsd.report.aggregate import aggregate, load_runs, rliable_intervals
-from utsd.report.paired import detected, paired_against, reference_teacher
+from utsd.report.paired import format_interval, paired_against, reference_teacher
 from utsd.report.past_competence import past_competence, past_competence_lines
 from utsd.runtime.config import load_yaml_mapping
 from utsd.runtime.rundir import write_json_atomic, write_text_atomic
@@ -214,15 +214,6 @@ def build_report(root: str, reps: int = 2000) -> dict[str, Any]:
     return results
 
 
-def _interval(iv: dict[str, float] | None, digits: int) -> str:
-    if iv is None:
-        return "—"
-    if iv.get("n", 2) < 2:
-        return f"{iv['mean']:+.{digits}f} (one seed: no interval)"
-    text = f"{iv['mean']:+.{digits}f} [{iv['low']:+.{digits}f}, {iv['high']:+.{digits}f}]"
-    return text if detected(iv) else text + ": no difference detected"
-
-
 def _spread(stats: dict[str, Any], key: str, digits: int, seeds: int) -> str:
     """Mean ± sd over seeds (one seed has no sd)."""
     mean = f"{stats[key + '_mean']:.{digits}f}"
@@ -253,8 +244,8 @@ def paired_lines(paired: dict[str, Any] | None) -> list[str]:
     for name, d in paired["against"].items():
         n = (d.get("sequence_length") or {}).get("n", 0)
         lines.append(
-            f"| {name} | {_interval(d.get('sequence_length'), 2)} | "
-            f"{_interval(d.get('final_test_score'), 3)} | {n} |"
+            f"| {name} | {format_interval(d.get('sequence_length'), 2)} | "
+            f"{format_interval(d.get('final_test_score'), 3)} | {n} |"
         )
     return lines
 

@@ -37,6 +37,17 @@ def detected(interval: dict[str, float]) -> bool:
     return interval["low"] > 0 or interval["high"] < 0
 
 
+def format_interval(iv: dict[str, float] | None, digits: int) -> str:
+    """A paired difference as the report prints it: mean [low, high], ": no difference
+    detected" where the interval spans zero, and no interval for a single seed."""
+    if iv is None:
+        return "—"
+    if iv.get("n", 2) < 2:
+        return f"{iv['mean']:+.{digits}f} (one seed: no interval)"
+    text = f"{iv['mean']:+.{digits}f} [{iv['low']:+.{digits}f}, {iv['high']:+.{digits}f}]"
+    return text if detected(iv) else text + ": no difference detected"
+
+
 def _by_seed_and_student(runs: list[dict[str, Any]], teacher: str) -> dict[int, dict[Any, dict]]:
     out: dict[int, dict[Any, dict]] = defaultdict(dict)
     for r in runs:

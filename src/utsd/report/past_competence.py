@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from utsd.report.paired import detected, mean_interval
+from utsd.report.paired import format_interval, mean_interval
 
 
 def is_past_competence(run: dict[str, Any]) -> bool:
@@ -90,14 +90,7 @@ def past_competence_lines(table: dict[str, Any] | None, horizon: int) -> list[st
         "| --- | --- | --- | --- | --- | --- | --- |",
     ]
     for name, d in table.items():
-        iv = d["difference"]
-        if iv is None:
-            diff = "—"
-        elif iv["n"] < 2:
-            diff = f"{iv['mean']:+.3f} (one seed: no interval)"
-        else:
-            diff = f"{iv['mean']:+.3f} [{iv['low']:+.3f}, {iv['high']:+.3f}]"
-            diff += "" if detected(iv) else ": no difference detected"
+        diff = format_interval(d["difference"], 3)
         lines.append(
             f"| {name} | {d['competent_runs']}/{d['runs']} | {_fmt(d['competent_at_mean'], 2)} | "
             f"{_fmt(d['test_at_competence_mean'])} | {_fmt(d['test_after_h_mean'])} | {diff} | "
