@@ -89,7 +89,7 @@ def test_resume_after_kill_does_not_redo_finished_runs(tmp_path):
     res = CliRunner().invoke(
         main, ["compare", *TINY[:-1], "--budget", "32", "--out", str(out), "--resume"]
     )
-    assert res.exit_code == 2 and "different config" in res.output
+    assert res.exit_code == 2 and "different config (changed: mdp.budget)" in res.output
     # a teacher can be added to a finished comparison; the earlier runs stay as they are
     added = list(TINY)
     added[1] = "human,dr,fixed"

@@ -53,6 +53,7 @@ def test_any_spec_string_is_accepted_or_named(text):
     except UTSDError:
         return
     assert spec.lr > 0 and math.isfinite(spec.lr) and spec.n_envs >= 1 and spec.pretrain >= 0
+    assert type(spec.seed) is int and spec.seed >= 0
     assert parse_spec(spec.to_string()) == spec  # the command-line form round-trips
 
 

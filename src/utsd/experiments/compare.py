@@ -195,10 +195,21 @@ def train_job(job: dict[str, Any]) -> str:
     )
 
 
-def resumable(earlier: dict[str, Any], now: dict[str, Any]) -> bool:
-    """A comparison may be resumed with the same settings, or with teachers added to it, with
+def trains_a_teacher(config: dict[str, Any]) -> bool:
+    """Whether a comparison (its stored form) trains a learning teacher itself: one compared
+    without a ``teacher_checkpoints`` entry. Only then do its ``train`` settings matter."""
+    given = config.get("teacher_checkpoints") or {}
+    return any(is_trainable(t) and t not in given for t in config.get("teachers") or [])
+
+
+def resume_conflicts(earlier: dict[str, Any], now: dict[str, Any]) -> list[str]:
+    """The settings that keep a comparison from being resumed with ``now`` (none: it may be).
+
+    A comparison may be resumed with the same settings, or with teachers added to it, with
     held-out students appended to its list (student i keeps its seed, so the runs already made
-    stay valid), or with more seeds (seed k's runs do not depend on how many there are)."""
+    stay valid), or with more seeds (seed k's runs do not depend on how many there are). Where
+    jobs run (``executor``, ``address``) does not change their results, nor do the ``train``
+    settings of a comparison that trains no teacher (``--workers`` is stored there)."""
     added = (
         "teachers",
         "teacher_options",
@@ -206,24 +217,48 @@ def resumable(earlier: dict[str, Any], now: dict[str, Any]) -> bool:
         "teacher_mdp",
         "students",
         "seeds",
+        "executor",
+        "address",
     )
-    # where jobs run does not change their results
-    added += ("executor", "address")
+    if not trains_a_teacher(earlier) and not trains_a_teacher(now):
+        added += ("train",)
     # keys that a comparison written before they existed did not store hold their defaults
     earlier = {**json.loads(json.dumps(CompareConfig().to_dict())), **earlier}
-    same = all(earlier.get(k) == now.get(k) for k in set(earlier) | set(now) if k not in added)
-    keeps = set(earlier.get("teachers", [])) <= set(now.get("teachers", []))
-    keeps = keeps and int(now.get("seeds", 0)) >= int(earlier.get("seeds", 0))
+    changed = [
+        _changed_key(k, earlier.get(k), now.get(k))
+        for k in sorted(set(earlier) | set(now))
+        if k not in added and earlier.get(k) != now.get(k)
+    ]
+    dropped = sorted(set(earlier.get("teachers", [])) - set(now.get("teachers", [])))
+    if dropped:
+        changed.append(f"teachers (dropped {', '.join(dropped)})")
+    if int(now.get("seeds", 0)) < int(earlier.get("seeds", 0)):
+        changed.append(f"seeds (fewer: {now.get('seeds')} < {earlier.get('seeds')})")
     old_students, new_students = earlier.get("students"), now.get("students")
     if isinstance(old_students, list) and isinstance(new_students, list):
-        keeps = keeps and new_students[: len(old_students)] == old_students
-    else:
-        keeps = keeps and old_students == new_students
+        if new_students[: len(old_students)] != old_students:
+            changed.append("students (the earlier ones must come first, unchanged)")
+    elif old_students != new_students:
+        changed.append("students")
     for key in ("teacher_options", "teacher_checkpoints", "teacher_mdp"):
         # a teacher already compared keeps its settings (none given stays none given)
         old, new = earlier.get(key) or {}, now.get(key) or {}
-        keeps = keeps and all(new.get(t) == old.get(t) for t in earlier.get("teachers", []))
-    return same and keeps
+        moved = [t for t in earlier.get("teachers", []) if new.get(t) != old.get(t)]
+        changed += [f"{key}.{t}" for t in moved]
+    return changed
+
+
+def _changed_key(key: str, old: Any, new: Any) -> str:
+    """``key``, or ``key.sub, key.other`` where both are mappings (e.g. ``mdp.budget``)."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        subs = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+        return ", ".join(f"{key}.{k}" for k in subs)
+    return key
+
+
+def resumable(earlier: dict[str, Any], now: dict[str, Any]) -> bool:
+    """Whether :func:`resume_conflicts` finds nothing."""
+    return not resume_conflicts(earlier, now)
 
 
 def run_comparison(
@@ -247,10 +282,12 @@ def run_comparison(
     unchanged = False
     if resume and os.path.isfile(os.path.join(root, "config.yaml")):
         earlier = load_yaml_mapping(os.path.join(root, "config.yaml"), "comparison config")
-        if not resumable(earlier, now):
+        conflicts = resume_conflicts(earlier, now)
+        if conflicts:
             raise UTSDError(
-                f"{root} holds a comparison with a different config; resume it with "
-                "the same settings or choose another --out"
+                f"{root} holds a comparison with a different config (changed: "
+                f"{', '.join(conflicts)}); resume it with the same settings or choose another "
+                "--out"
             )
         unchanged = {**json.loads(json.dumps(CompareConfig().to_dict())), **earlier} == now
     else:

@@ -90,11 +90,11 @@ def aggregate(runs: list[dict[str, Any]], horizon: int | None = None) -> dict[st
             if tracked
             else None
         )
-        students = sorted({_student_key(r) for r in runs if r["teacher"] == teacher})
+        students = sorted({student_key(r) for r in runs if r["teacher"] == teacher})
         matrix = np.full((len(seed_ids), len(students)), np.nan)
         for i, s in enumerate(seed_ids):
             for r in seeds[s]:
-                matrix[i, students.index(_student_key(r))] = r["final_test_score"]
+                matrix[i, students.index(student_key(r))] = r["final_test_score"]
         n = len(seed_ids)
         out[teacher] = {
             "seeds": seed_ids,
@@ -136,7 +136,7 @@ def _mean_or_none(values: list[float]) -> float | None:
     return float(np.mean(values)) if values else None
 
 
-def _student_key(summary: dict[str, Any]) -> str:
+def student_key(summary: dict[str, Any]) -> str:
     """Which held-out student a run taught (its index in the comparison, then its label)."""
     label = summary.get("student_label", summary["student"])
     return f"{summary['student_index']}-{label}" if "student_index" in summary else label

@@ -16,6 +16,7 @@ from utsd.report import figures
 from utsd.report.aggregate import aggregate, load_runs, rliable_intervals
 from utsd.report.paired import format_interval, paired_against, reference_teacher
 from utsd.report.past_competence import past_competence, past_competence_lines
+from utsd.report.per_student import per_student, per_student_lines
 from utsd.runtime.config import load_yaml_mapping
 from utsd.runtime.rundir import write_json_atomic, write_text_atomic
 
@@ -207,6 +208,7 @@ def build_report(root: str, reps: int = 2000) -> dict[str, Any]:
         "runs": len(runs),
         "training": training_summary(root),
         "paired": {"reference": reference, "against": paired_against(runs, list(stats), reference)},
+        "per_student": per_student(runs, list(stats)),
         **({"past_competence": past} if past else {}),
     }
     write_json_atomic(os.path.join(root, "results.json"), results)
@@ -277,6 +279,7 @@ def render_markdown(results: dict[str, Any]) -> str:
             f"{paper.get(name, '—')} |"
         )
     lines += paired_lines(results.get("paired"))
+    lines += per_student_lines(results.get("per_student"))
     lines += ["", "Typical sequences (the run with the median length):", ""]
     for name, s in results["teachers"].items():
         lines.append(f"- {name}: {s['typical_sequence']}")

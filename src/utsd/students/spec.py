@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 import os
 from collections.abc import Callable, Mapping
 from typing import Any
@@ -74,6 +75,13 @@ class StudentSpec:
             not isinstance(self.explore_steps, int) or self.explore_steps < 1
         ):
             raise UTSDError(f"student explore_steps={self.explore_steps!r} must be an integer ≥ 1")
+        if (
+            isinstance(self.seed, bool)
+            or not isinstance(self.seed, numbers.Integral)
+            or self.seed < 0
+        ):
+            raise UTSDError(f"student seed={self.seed!r} must be an integer ≥ 0")
+        object.__setattr__(self, "seed", int(self.seed))  # a numpy integer becomes an int
 
     def with_seed(self, seed: int) -> StudentSpec:
         return dataclasses.replace(self, seed=int(seed))

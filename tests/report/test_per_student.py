@@ -1,0 +1,57 @@
+"""The report's per-held-out-student table: each (teacher, student) cell over seeds alone."""
+
+import pytest
+
+from utsd.report.per_student import per_student, per_student_lines
+
+
+def run(teacher, seed, idx, length, final, terminated):
+    return {
+        "teacher": teacher,
+        "teacher_seed": seed,
+        "student_index": idx,
+        "student": f"s{idx}",
+        "student_label": f"s{idx}",
+        "sequence_length": length,
+        "final_test_score": final,
+        "terminated": terminated,
+        "run_dir": f"{teacher}{seed}{idx}",
+    }
+
+
+RUNS = [
+    run("a", 0, 0, 2, 1.0, True),
+    run("a", 1, 0, 4, 0.6, False),
+    run("a", 0, 1, 4, 0.2, False),
+    run("a", 1, 1, 4, 0.4, False),
+    run("b", 0, 0, 3, 0.9, True),
+]
+
+
+def test_cells_are_taken_over_seeds_per_student():
+    table = per_student(RUNS, ["a", "b"])
+    assert table["students"] == ["0-s0", "1-s1"]
+    a0 = table["teachers"]["a"]["0-s0"]
+    assert a0["runs"] == 2 and a0["competent_runs"] == 1
+    assert a0["final_test_mean"] == pytest.approx(0.8)
+    assert a0["final_test_sd"] == pytest.approx(0.2828427, rel=1e-6)
+    assert a0["sequence_length_mean"] == pytest.approx(3.0)
+    assert table["teachers"]["a"]["1-s1"]["final_test_mean"] == pytest.approx(0.3)
+    # a teacher that never taught a student has no cell, and one run has no spread
+    assert "1-s1" not in table["teachers"]["b"]
+    assert table["teachers"]["b"]["0-s0"]["final_test_sd"] == 0.0
+
+
+def test_markdown_has_a_column_per_student_and_a_dash_for_missing_cells():
+    lines = per_student_lines(per_student(RUNS, ["a", "b"]))
+    header = next(line for line in lines if line.startswith("| teacher |"))
+    assert header == "| teacher | 0-s0 | 1-s1 |"
+    row_a = next(line for line in lines if line.startswith("| a |"))
+    assert "0.800 ± 0.283 · 3.0 · 1/2" in row_a and "0.300 ± 0.141 · 4.0 · 0/2" in row_a
+    row_b = next(line for line in lines if line.startswith("| b |"))
+    assert row_b.endswith("| — |")
+
+
+def test_one_student_adds_no_table():
+    one = [r for r in RUNS if r["student_index"] == 0]
+    assert per_student_lines(per_student(one, ["a", "b"])) == []
