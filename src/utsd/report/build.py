@@ -7,7 +7,6 @@ import os
 import platform
 from typing import Any
 
-import numpy as np
 import yaml
 
 from utsd.domains import make_family
@@ -17,6 +16,7 @@ from utsd.report.aggregate import aggregate, load_runs, rliable_intervals
 from utsd.report.paired import format_interval, paired_against, reference_teacher
 from utsd.report.past_competence import past_competence, past_competence_lines
 from utsd.report.per_student import per_student, per_student_lines
+from utsd.report.training import training_summary
 from utsd.runtime.config import load_yaml_mapping
 from utsd.runtime.rundir import write_json_atomic, write_text_atomic
 
@@ -44,57 +44,6 @@ def machine_description() -> dict[str, Any]:
         "python": platform.python_version(),
         "torch": torch.__version__,
     }
-
-
-TRAINING_WINDOW = 32
-
-
-def training_summary(root: str, window: int = TRAINING_WINDOW) -> dict[str, Any]:
-    """The teacher trainings of a comparison (``root/train/<teacher>/seed<k>/metrics.jsonl``):
-    per teacher the seeds, episodes and wall time summed over its trainings (each episode row's
-    ``wall_seconds`` is its share of its lockstep batch's wall time), and how the teacher did
-    on its training students at the end: over the last ``window`` episodes of each training,
-    the mean sequence length, the fraction of episodes that ended with the student competent,
-    and the mean final normalized test score, each averaged over the seeds (``end``)."""
-    out: dict[str, Any] = {}
-    train_dir = os.path.join(root, "train")
-    if not os.path.isdir(train_dir):
-        return out
-    for teacher in sorted(os.listdir(train_dir)):
-        seeds, episodes, wall, ends = [], 0, 0.0, []
-        for name in sorted(os.listdir(os.path.join(train_dir, teacher))):
-            path = os.path.join(train_dir, teacher, name, "metrics.jsonl")
-            if not os.path.isfile(path):
-                continue
-            rows = []
-            with open(path) as fh:
-                for line in fh:
-                    try:
-                        rows.append(json.loads(line))
-                    except json.JSONDecodeError:
-                        continue  # a line cut off by an interruption
-            seeds.append(name)
-            episodes += len(rows)
-            wall += sum(float(r.get("wall_seconds", 0.0)) for r in rows)
-            last = rows[-window:]
-            if last:
-                ends.append(
-                    [
-                        float(np.mean([r.get(k, np.nan) for r in last]))
-                        for k in ("sequence_length", "terminated", "final_test_score")
-                    ]
-                )
-        if seeds:
-            out[teacher] = {"seeds": seeds, "episodes": episodes, "wall_seconds": wall}
-            if ends:
-                length, competent, final = np.mean(ends, axis=0)
-                out[teacher]["end"] = {
-                    "window": window,
-                    "sequence_length": float(length),
-                    "competent": float(competent),
-                    "final_test_score": float(final),
-                }
-    return out
 
 
 def _fingerprint(stats: Any) -> str:
@@ -183,6 +132,11 @@ def build_report(root: str, reps: int = 2000) -> dict[str, Any]:
     paths["aggregate"] = figures.aggregate_intervals(
         intervals, os.path.join(fig_dir, "aggregate.png"), domain
     )
+    training = training_summary(root)
+    if any("curve" in t for t in training.values()):
+        paths["training"] = figures.training_curves(
+            training, os.path.join(fig_dir, "training.png"), domain
+        )
     past = past_competence(runs, list(stats))
     if past:
         paths["past_competence"] = figures.past_competence_bars(
@@ -206,7 +160,7 @@ def build_report(root: str, reps: int = 2000) -> dict[str, Any]:
         "machine": runs_machine(root, stats, len(runs)),
         "figures": {k: os.path.relpath(v, root) for k, v in paths.items()},
         "runs": len(runs),
-        "training": training_summary(root),
+        "training": training,
         "paired": {"reference": reference, "against": paired_against(runs, list(stats), reference)},
         "per_student": per_student(runs, list(stats)),
         **({"past_competence": past} if past else {}),
@@ -252,6 +206,12 @@ def paired_lines(paired: dict[str, Any] | None) -> list[str]:
     return lines
 
 
+def _per_seed(training: dict[str, Any]) -> str:
+    """Episodes per seed: one number where every training has the same, else each one's."""
+    counts = training.get("episodes_per_seed") or []
+    return str(counts[0]) if len(set(counts)) == 1 else ", ".join(map(str, counts))
+
+
 def render_markdown(results: dict[str, Any]) -> str:
     domain, horizon = results["domain"], results["horizon"]
     paper = paper_numbers(results.get("config") or {})
@@ -293,6 +253,7 @@ def render_markdown(results: dict[str, Any]) -> str:
         "past_competence": "Training past competence (Figure 7's question)",
         "environments": "Environments: human sequence, validation set, test set",
         "sequences": "A typical sequence of each teacher",
+        "training": "Teacher training on its training students",
     }
     for key, rel in results["figures"].items():
         lines += [f"### {titles.get(key, key)}", "", f"![{key}]({rel})", ""]
@@ -307,7 +268,8 @@ def render_markdown(results: dict[str, Any]) -> str:
     for name, t in results.get("training", {}).items():
         lines.append(
             f"- teacher training, {name}: {len(t['seeds'])} seed(s), {t['episodes']} "
-            f"episodes, {t['wall_seconds'] / 60:.1f} min wall summed over trainings"
+            f"episodes in all ({_per_seed(t)} per seed), {t['wall_seconds'] / 60:.1f} min "
+            "wall summed over trainings"
             + (
                 f"; on its training students over each training's last "
                 f"{t['end']['window']} episodes: sequence length "

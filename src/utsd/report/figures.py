@@ -172,6 +172,33 @@ def adaptation_figure(stats: dict[str, Any], domain: str):
     return fig
 
 
+def training_curves(training: dict[str, Any], path: str, domain: str) -> str:
+    """Each learning teacher's training curve on its training students (mean ± s.e. over
+    seeds per window of episodes, report/training.py): final normalized test score and the
+    teacher's return. A curve that ends no higher than it starts is a teacher that learnt
+    nothing in its training budget."""
+    names = [n for n, t in training.items() if (t.get("curve") or {}).get("episodes")]
+    col = _colors(names)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    for ax, key, label in (
+        (axes[0], "final_test_score", "final normalized test score"),
+        (axes[1], "return", "teacher return"),
+    ):
+        for n in names:
+            c = training[n]["curve"]
+            x = np.asarray(c["episodes"])
+            mean, se = np.asarray(c[f"{key}_mean"]), np.asarray(c[f"{key}_se"])
+            ax.plot(x, mean, marker="o", ms=3, color=col[n], label=f"{n} ({max(c['seeds'])} seeds)")
+            ax.fill_between(x, mean - se, mean + se, color=col[n], alpha=0.2)
+        ax.set_xlabel("teacher training episodes (per seed)")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylim(0, 1.05)
+    axes[1].legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+    fig.suptitle(f"{domain}: teacher training on its training students (mean ± s.e. over seeds)")
+    return _save(fig, path)
+
+
 def aggregate_intervals(intervals: dict[str, dict[str, float]], path: str, domain: str) -> str:
     """Figure 9 (:func:`aggregate_figure`) saved to ``path``."""
     return _save(aggregate_figure(intervals, domain), path)
