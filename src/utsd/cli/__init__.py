@@ -116,6 +116,7 @@ from utsd.cli import demo as _demo  # noqa: E402
 from utsd.cli import design as _design  # noqa: E402
 from utsd.cli import fixed_search as _fixed_search  # noqa: E402
 from utsd.cli import run as _run  # noqa: E402
+from utsd.cli import status as _status  # noqa: E402
 from utsd.cli import train_teacher as _train_teacher  # noqa: E402
 from utsd.cli import transfer as _transfer  # noqa: E402
 from utsd.cli import validation_set as _validation_set  # noqa: E402
@@ -126,6 +127,7 @@ main.add_command(_train_teacher.compact_cmd)
 main.add_command(_transfer.transfer)
 main.add_command(_compare.compare)
 main.add_command(_compare.report)
+main.add_command(_status.status)
 main.add_command(_validation_set.validation_set)
 main.add_command(_demo.demo)
 main.add_command(_design.design)

@@ -1,0 +1,173 @@
+"""Where a comparison stands (``utsd status DIR``): which teacher trainings and held-out runs
+are finished, where each unfinished training would resume, and what is left, estimated from
+the comparison's own timings. A long comparison is built over several sittings with
+``--resume``; this says what the next one has to do before it starts, and reads files only.
+
+Estimates are process seconds as measured in this directory (a training's episodes'
+``wall_seconds``, a run's ``wall_seconds``, a lockstep block's shared by its members), so they
+hold for the machine and load they were measured under; a teacher or student with nothing
+measured yet is counted as unknown, never guessed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from utsd.errors import UTSDError
+from utsd.experiments.compare import plan_runs
+from utsd.experiments.compare_config import CompareConfig
+from utsd.experiments.jobs import SUMMARY_EXTRAS
+from utsd.experiments.train_config import TRAINER_STATE, TrainConfig
+from utsd.report.training import read_trainings
+from utsd.runtime.checkpoint import resolve_checkpoint
+from utsd.runtime.rundir import read_json
+from utsd.teachers import is_trainable
+
+
+def training_state(out: Path, total: int) -> dict[str, Any]:
+    """One training directory: episodes logged, the episode its newest checkpoint resumes
+    from (``resume_from``; 0 where none), and ``finished``."""
+    metrics = out / "metrics.jsonl"
+    logged = sum(1 for line in open(metrics) if line.strip()) if metrics.is_file() else 0
+    resume_from = 0
+    try:
+        state = read_json(resolve_checkpoint(out) / TRAINER_STATE)
+        resume_from = int(state["episodes_done"])
+    except (UTSDError, KeyError, TypeError, ValueError, OSError):
+        pass
+    return {
+        "episodes": total,
+        "logged": logged,
+        "resume_from": resume_from,
+        "finished": resume_from >= total,
+    }
+
+
+def comparison_status(root: str) -> dict[str, Any]:
+    """The state of the comparison in ``root`` (see the module docstring), as plain data."""
+    cfg_path = os.path.join(root, "config.yaml")
+    if not os.path.isfile(cfg_path):
+        raise UTSDError(f"{root} holds no comparison (no config.yaml): start it with utsd compare")
+    config = CompareConfig.from_yaml(cfg_path)
+    default_episodes = {f.name: f.default for f in dataclasses.fields(TrainConfig)}["episodes"]
+    total = int(config.train.get("episodes", default_episodes))
+    rows = read_trainings(root)
+    trainings: dict[str, Any] = {}
+    for teacher in filter(is_trainable, config.teachers):
+        if teacher in config.teacher_checkpoints:
+            continue
+        seeds = {
+            f"seed{k}": training_state(Path(root, "train", teacher, f"seed{k}"), total)
+            for k in config.seed_range
+        }
+        logged = [r for name in seeds for r in rows.get(teacher, {}).get(name, [])]
+        per_episode = (
+            float(np.mean([float(r.get("wall_seconds", 0.0)) for r in logged])) if logged else None
+        )
+        left = sum(total - s["resume_from"] for s in seeds.values() if not s["finished"])
+        trainings[teacher] = {
+            "seeds": seeds,
+            "seconds_per_episode": per_episode,
+            "episodes_left": left,
+            "seconds_left": None if per_episode is None else left * per_episode,
+        }
+    runs = run_status(config, root)
+    return {
+        "root": root,
+        "domain": config.domain,
+        "teachers": list(config.teachers),
+        "seeds": config.seeds,
+        "trainings": trainings,
+        "runs": runs,
+        "complete": all(t["episodes_left"] == 0 for t in trainings.values())
+        and all(r["done"] == r["expected"] for r in runs["teachers"].values()),
+    }
+
+
+def run_status(config: CompareConfig, root: str) -> dict[str, Any]:
+    """Finished held-out runs per teacher, and the process seconds the missing ones should
+    take: per held-out student, the mean over its finished runs (any teacher)."""
+    jobs = plan_runs(config, root, {}, [])
+    per_student: dict[int, list[float]] = defaultdict(list)
+    done_of: dict[str, list[bool]] = defaultdict(list)
+    for job in jobs:
+        path = os.path.join(job["out"], "summary.json")
+        done = os.path.isfile(path)
+        done_of[job["teacher"]].append(done)
+        if done:
+            with open(path) as fh:
+                summary = json.load(fh)
+            share = float(summary.get("wall_seconds", 0.0)) / int(
+                summary.get("lockstep_members", 1) or 1
+            )
+            per_student[job[SUMMARY_EXTRAS]["student_index"]].append(share)
+    seconds, unknown = 0.0, 0
+    for job in jobs:
+        if os.path.isfile(os.path.join(job["out"], "summary.json")):
+            continue
+        measured = per_student.get(job[SUMMARY_EXTRAS]["student_index"])
+        if measured:
+            seconds += float(np.mean(measured))
+        else:
+            unknown += 1
+    return {
+        "teachers": {t: {"done": sum(d), "expected": len(d)} for t, d in done_of.items()},
+        "seconds_left": seconds,
+        "runs_not_estimated": unknown,
+    }
+
+
+def format_status(status: dict[str, Any], workers: int = 2) -> str:
+    """The status as the lines ``utsd status`` prints."""
+    runs = status["runs"]
+    done = sum(r["done"] for r in runs["teachers"].values())
+    expected = sum(r["expected"] for r in runs["teachers"].values())
+    lines = [
+        f"{status['root']}: {status['domain']}, {len(status['teachers'])} teachers, "
+        f"{status['seeds']} seeds; " + ("complete" if status["complete"] else "not complete"),
+    ]
+    train_left, unknown = 0.0, []
+    for teacher, t in status["trainings"].items():
+        seeds = t["seeds"]
+        finished = [n for n, s in seeds.items() if s["finished"]]
+        fresh = [n for n, s in seeds.items() if not s["finished"] and not s["resume_from"]]
+        parts = [f"{len(finished)}/{len(seeds)} done"]
+        parts += [
+            f"{n} at {s['resume_from']}/{s['episodes']}"
+            for n, s in seeds.items()
+            if not s["finished"] and s["resume_from"]
+        ]
+        if fresh:
+            parts.append(f"{', '.join(fresh)} from the start")
+        if t["seconds_per_episode"] is not None:
+            parts.append(f"{t['seconds_per_episode']:.0f} s/episode")
+        lines.append(f"  train {teacher}: {'; '.join(parts)}")
+        if t["episodes_left"]:
+            if t["seconds_left"] is None:
+                unknown.append(teacher)
+            else:
+                train_left += t["seconds_left"]
+    lines.append(
+        "  runs: "
+        + ", ".join(f"{t} {r['done']}/{r['expected']}" for t, r in runs["teachers"].items())
+    )
+    lines.append(f"runs: {done} of {expected} finished")
+    left = train_left + runs["seconds_left"]
+    note = []
+    if unknown:
+        note.append(f"trainings of {', '.join(unknown)} not estimated (nothing measured yet)")
+    if runs["runs_not_estimated"]:
+        note.append(f"{runs['runs_not_estimated']} runs not estimated")
+    lines.append(
+        f"left: about {train_left / 3600:.1f} process-hours of training and "
+        f"{runs['seconds_left'] / 3600:.1f} of runs, so about {left / 3600 / workers:.1f} h "
+        f"on {workers} workers" + (f" ({'; '.join(note)})" if note else "")
+    )
+    return "\n".join(lines)

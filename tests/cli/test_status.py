@@ -1,0 +1,90 @@
+"""``utsd status``: what a comparison has finished and what is left, from its files alone."""
+
+import json
+
+import pytest
+import yaml
+from click.testing import CliRunner
+
+from utsd.cli import main
+from utsd.experiments.status import comparison_status
+
+ARGS = [
+    "compare",
+    "--teachers",
+    "human,meta",
+    "--seeds",
+    "1",
+    "--students",
+    "ppo:n_envs=2,n_steps=32,batch_size=32,n_epochs=1",
+    "--budget",
+    "64",
+    "--horizon",
+    "2",
+    "--eval-episodes",
+    "5",
+    "--train-episodes",
+    "2",
+    "--workers",
+    "1",
+    "--no-progress",
+]
+
+
+def test_status_of_a_finished_then_grown_comparison(tmp_path):
+    out = tmp_path / "cmp"
+    res = CliRunner().invoke(main, [*ARGS, "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    status = comparison_status(str(out))
+    assert status["complete"]
+    meta = status["trainings"]["meta"]
+    assert meta["seeds"]["seed0"] == {
+        "episodes": 2,
+        "logged": 2,
+        "resume_from": 2,
+        "finished": True,
+    }
+    assert meta["episodes_left"] == 0 and meta["seconds_per_episode"] > 0
+    assert status["runs"]["teachers"] == {
+        "human": {"done": 1, "expected": 1},
+        "meta": {"done": 1, "expected": 1},
+    }
+    # one more seed in the stored config: its training and runs are left, estimated from the
+    # first seed's timings; a lost run summary is counted as left too
+    config = yaml.safe_load((out / "config.yaml").read_text())
+    config["seeds"] = 2
+    (out / "config.yaml").write_text(yaml.safe_dump(config))
+    summary = next((out / "runs" / "human" / "seed0").glob("*/summary.json"))
+    wall = json.loads(summary.read_text())["wall_seconds"]
+    summary.unlink()
+    status = comparison_status(str(out))
+    assert not status["complete"]
+    meta = status["trainings"]["meta"]
+    assert meta["seeds"]["seed1"] == {
+        "episodes": 2,
+        "logged": 0,
+        "resume_from": 0,
+        "finished": False,
+    }
+    assert meta["episodes_left"] == 2
+    assert meta["seconds_left"] == pytest.approx(2 * meta["seconds_per_episode"])
+    assert status["runs"]["teachers"]["human"] == {"done": 0, "expected": 2}
+    assert status["runs"]["teachers"]["meta"] == {"done": 1, "expected": 2}
+    meta_wall = json.loads(next((out / "runs" / "meta").glob("*/*/summary.json")).read_text())
+    # the one measured run (meta's) prices each of the three missing runs of that student
+    assert status["runs"]["seconds_left"] == pytest.approx(3 * meta_wall["wall_seconds"])
+    assert wall > 0
+    res = CliRunner().invoke(main, ["status", str(out), "--workers", "1"])
+    assert res.exit_code == 0, res.output
+    assert "train meta: 1/2 done; seed1 from the start" in res.output
+    assert "runs: human 0/2, meta 1/2" in res.output
+    assert "runs: 1 of 4 finished" in res.output
+    res = CliRunner().invoke(main, ["status", str(out), "--json"])
+    assert res.exit_code == 0 and json.loads(res.output)["runs"]["teachers"]["meta"]["done"] == 1
+
+
+def test_a_directory_without_a_comparison_is_one_clear_error(tmp_path):
+    res = CliRunner().invoke(main, ["status", str(tmp_path)])
+    assert res.exit_code == 2
+    assert "holds no comparison (no config.yaml)" in res.output
+    assert "Traceback" not in res.output
