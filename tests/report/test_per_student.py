@@ -55,3 +55,18 @@ def test_markdown_has_a_column_per_student_and_a_dash_for_missing_cells():
 def test_one_student_adds_no_table():
     one = [r for r in RUNS if r["student_index"] == 0]
     assert per_student_lines(per_student(one, ["a", "b"])) == []
+
+
+def test_paired_cells_against_the_reference_pair_by_seed_within_a_student():
+    runs = RUNS + [run("b", 1, 0, 4, 0.4, False)]  # b now taught s0 in seeds 0 and 1
+    table = per_student(runs, ["a", "b"], reference="b")
+    assert table["reference"] == "b"
+    diff = table["teachers"]["a"]["0-s0"]["final_test_vs_reference"]
+    # seed 0: 1.0 − 0.9, seed 1: 0.6 − 0.4
+    assert diff["n"] == 2 and diff["mean"] == pytest.approx(0.15)
+    assert diff["low"] < 0.15 < diff["high"]
+    assert table["teachers"]["a"]["1-s1"]["final_test_vs_reference"] is None  # b never taught s1
+    assert "final_test_vs_reference" not in table["teachers"]["b"]["0-s0"]
+    lines = per_student_lines(table)
+    row = next(line for line in lines if line.startswith("| a | +"))
+    assert row.startswith("| a | +0.150 [") and row.endswith("| — |")

@@ -162,7 +162,7 @@ def build_report(root: str, reps: int = 2000) -> dict[str, Any]:
         "runs": len(runs),
         "training": training,
         "paired": {"reference": reference, "against": paired_against(runs, list(stats), reference)},
-        "per_student": per_student(runs, list(stats)),
+        "per_student": per_student(runs, list(stats), reference),
         **({"past_competence": past} if past else {}),
     }
     write_json_atomic(os.path.join(root, "results.json"), results)

@@ -15,12 +15,18 @@ from typing import Any
 import numpy as np
 
 from utsd.report.aggregate import student_key
+from utsd.report.paired import format_interval, paired_difference
 
 
-def per_student(runs: list[dict[str, Any]], teachers: list[str]) -> dict[str, Any]:
-    """``{"students": [...], "teachers": {teacher: {student: cell}}}`` with each cell holding
-    ``runs``, ``final_test_mean``, ``final_test_sd`` (0 for one run), ``sequence_length_mean``
-    and ``competent_runs``; students a teacher never taught have no cell."""
+def per_student(
+    runs: list[dict[str, Any]], teachers: list[str], reference: str | None = None
+) -> dict[str, Any]:
+    """``{"students": [...], "reference": ..., "teachers": {teacher: {student: cell}}}`` with
+    each cell holding ``runs``, ``final_test_mean``, ``final_test_sd`` (0 for one run),
+    ``sequence_length_mean``, ``competent_runs`` and, for a teacher other than ``reference``,
+    ``final_test_vs_reference``: its final test score minus the reference's on this student,
+    paired by seed, with a 95% Student-t interval over seeds (report/paired.py); students a
+    teacher never taught have no cell."""
     cells: dict[str, dict[str, list[dict[str, Any]]]] = defaultdict(lambda: defaultdict(list))
     for r in runs:
         cells[r["teacher"]][student_key(r)].append(r)
@@ -37,8 +43,13 @@ def per_student(runs: list[dict[str, Any]], teachers: list[str]) -> dict[str, An
                 "sequence_length_mean": float(np.mean([r["sequence_length"] for r in group])),
                 "competent_runs": int(sum(bool(r["terminated"]) for r in group)),
             }
+            if reference is not None and teacher != reference:
+                mine = [r for r in runs if student_key(r) == student]
+                row[student]["final_test_vs_reference"] = paired_difference(
+                    mine, teacher, reference, "final_test_score"
+                )
         out[teacher] = row
-    return {"students": students, "teachers": out}
+    return {"students": students, "reference": reference, "teachers": out}
 
 
 def per_student_lines(table: dict[str, Any] | None) -> list[str]:
@@ -65,5 +76,23 @@ def per_student_lines(table: dict[str, Any] | None) -> list[str]:
                 else f"{c['final_test_mean']:.3f} ± {c['final_test_sd']:.3f} · "
                 f"{c['sequence_length_mean']:.1f} · {c['competent_runs']}/{c['runs']}"
             )
+        lines.append(f"| {teacher} | " + " | ".join(cells) + " |")
+    ref = table.get("reference")
+    if ref is None:
+        return lines
+    lines += [
+        "",
+        f"Per held-out student, final test score teacher − {ref} (paired by seed; 95% "
+        "Student-t interval over seeds):",
+        "",
+        f"| teacher − {ref} | " + " | ".join(students) + " |",
+        "| --- |" + " --- |" * len(students),
+    ]
+    for teacher, row in table["teachers"].items():
+        if teacher == ref:
+            continue
+        cells = [
+            format_interval((row.get(s) or {}).get("final_test_vs_reference"), 3) for s in students
+        ]
         lines.append(f"| {teacher} | " + " | ".join(cells) + " |")
     return lines
