@@ -70,3 +70,15 @@ def test_paired_cells_against_the_reference_pair_by_seed_within_a_student():
     lines = per_student_lines(table)
     row = next(line for line in lines if line.startswith("| a | +"))
     assert row.startswith("| a | +0.150 [") and row.endswith("| — |")
+
+
+def test_length_differences_are_shown_only_where_lengths_differ():
+    runs = RUNS + [run("b", 1, 0, 4, 0.4, False)]
+    table = per_student(runs, ["a", "b"], reference="b")
+    length = table["teachers"]["a"]["0-s0"]["sequence_length_vs_reference"]
+    assert length["mean"] == pytest.approx(((2 - 3) + (4 - 4)) / 2)
+    text = "\n".join(per_student_lines(table))
+    assert "sequence length teacher − b" in text
+    same = [dict(r, sequence_length=4) for r in runs]
+    text = "\n".join(per_student_lines(per_student(same, ["a", "b"], reference="b")))
+    assert "final test score teacher − b" in text and "sequence length teacher − b" not in text

@@ -17,6 +17,12 @@ import numpy as np
 from utsd.report.aggregate import student_key
 from utsd.report.paired import format_interval, paired_difference
 
+#: the paired differences against the reference kept per cell (measure -> key)
+MEASURE_KEYS = {
+    "final_test_score": "final_test_vs_reference",
+    "sequence_length": "sequence_length_vs_reference",
+}
+
 
 def per_student(
     runs: list[dict[str, Any]], teachers: list[str], reference: str | None = None
@@ -24,9 +30,10 @@ def per_student(
     """``{"students": [...], "reference": ..., "teachers": {teacher: {student: cell}}}`` with
     each cell holding ``runs``, ``final_test_mean``, ``final_test_sd`` (0 for one run),
     ``sequence_length_mean``, ``competent_runs`` and, for a teacher other than ``reference``,
-    ``final_test_vs_reference``: its final test score minus the reference's on this student,
-    paired by seed, with a 95% Student-t interval over seeds (report/paired.py); students a
-    teacher never taught have no cell."""
+    ``final_test_vs_reference`` and ``sequence_length_vs_reference``: its final test score
+    (sequence length) minus the reference's on this student, paired by seed, with a 95%
+    Student-t interval over seeds (report/paired.py); students a teacher never taught have no
+    cell."""
     cells: dict[str, dict[str, list[dict[str, Any]]]] = defaultdict(lambda: defaultdict(list))
     for r in runs:
         cells[r["teacher"]][student_key(r)].append(r)
@@ -45,9 +52,8 @@ def per_student(
             }
             if reference is not None and teacher != reference:
                 mine = [r for r in runs if student_key(r) == student]
-                row[student]["final_test_vs_reference"] = paired_difference(
-                    mine, teacher, reference, "final_test_score"
-                )
+                for measure, key in MEASURE_KEYS.items():
+                    row[student][key] = paired_difference(mine, teacher, reference, measure)
         out[teacher] = row
     return {"students": students, "reference": reference, "teachers": out}
 
@@ -80,19 +86,28 @@ def per_student_lines(table: dict[str, Any] | None) -> list[str]:
     ref = table.get("reference")
     if ref is None:
         return lines
-    lines += [
-        "",
-        f"Per held-out student, final test score teacher − {ref} (paired by seed; 95% "
-        "Student-t interval over seeds):",
-        "",
-        f"| teacher − {ref} | " + " | ".join(students) + " |",
-        "| --- |" + " --- |" * len(students),
-    ]
-    for teacher, row in table["teachers"].items():
-        if teacher == ref:
-            continue
-        cells = [
-            format_interval((row.get(s) or {}).get("final_test_vs_reference"), 3) for s in students
+    for key, what, digits in (
+        ("final_test_vs_reference", "final test score", 3),
+        ("sequence_length_vs_reference", "sequence length", 2),
+    ):
+        diffs = [
+            (c or {}).get(key)
+            for t, row in table["teachers"].items()
+            if t != ref
+            for c in row.values()
         ]
-        lines.append(f"| {teacher} | " + " | ".join(cells) + " |")
+        if key.startswith("sequence") and all(d is None or d["mean"] == 0 for d in diffs):
+            continue  # every length the same (e.g. no run competent): nothing to pair
+        lines += [
+            "",
+            f"Per held-out student, {what} teacher − {ref} (paired by seed; 95% Student-t "
+            "interval over seeds):",
+            "",
+            f"| teacher − {ref} | " + " | ".join(students) + " |",
+            "| --- |" + " --- |" * len(students),
+        ]
+        for teacher, row in table["teachers"].items():
+            if teacher != ref:
+                cells = [format_interval((row.get(s) or {}).get(key), digits) for s in students]
+                lines.append(f"| {teacher} | " + " | ".join(cells) + " |")
     return lines
