@@ -1,0 +1,43 @@
+domain: minigrid
+domain_options: {}
+mdp:
+  budget: 4096
+  horizon: 50
+  epsilon: 0.1
+  eval_episodes: 1
+  eval_seed: 12345
+  track_test: true
+  step_cost: 0.2
+  stop_at_competence: true
+validation:
+- 0
+- 7
+- 10
+- 12
+- 32
+- 52
+- 54
+- 55
+- 67
+- 74
+- 78
+- 91
+- 114
+- 115
+- 121
+- 123
+- 139
+- 149
+- 157
+- 173
+population: null
+seed: 4
+teacher: meta
+teacher_options: {}
+episodes: 64
+workers: 1
+executor: process
+address: null
+checkpoint_every: 16
+student_backend: batched
+batch_students: 16
