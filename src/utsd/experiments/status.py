@@ -24,24 +24,20 @@ from utsd.errors import UTSDError
 from utsd.experiments.compare import plan_runs
 from utsd.experiments.compare_config import CompareConfig
 from utsd.experiments.jobs import SUMMARY_EXTRAS
-from utsd.experiments.train_config import TRAINER_STATE, TrainConfig
+from utsd.experiments.train_config import TrainConfig, training_progress
 from utsd.report.training import read_trainings
 from utsd.runtime.checkpoint import resolve_checkpoint
-from utsd.runtime.rundir import read_json
 from utsd.teachers import is_trainable
 
 
-def training_state(out: Path, total: int) -> dict[str, Any]:
-    """One training directory: episodes logged, the episode its newest checkpoint resumes
-    from (``resume_from``; 0 where none), and ``finished``."""
-    metrics = out / "metrics.jsonl"
-    logged = sum(1 for line in open(metrics) if line.strip()) if metrics.is_file() else 0
-    resume_from = 0
+def training_state(out: Path, total: int, logged: int) -> dict[str, Any]:
+    """One training directory with ``logged`` metric rows: the episode its newest checkpoint
+    resumes from (``resume_from``; 0 where none) and whether it reached ``total``."""
     try:
-        state = read_json(resolve_checkpoint(out) / TRAINER_STATE)
-        resume_from = int(state["episodes_done"])
-    except (UTSDError, KeyError, TypeError, ValueError, OSError):
-        pass
+        progress = training_progress(out, resolve_checkpoint(out))
+    except UTSDError:
+        progress = None
+    resume_from = progress[0] if progress else 0
     return {
         "episodes": total,
         "logged": logged,
@@ -63,11 +59,14 @@ def comparison_status(root: str) -> dict[str, Any]:
     for teacher in filter(is_trainable, config.teachers):
         if teacher in config.teacher_checkpoints:
             continue
+        logs = rows.get(teacher, {})
         seeds = {
-            f"seed{k}": training_state(Path(root, "train", teacher, f"seed{k}"), total)
+            f"seed{k}": training_state(
+                Path(root, "train", teacher, f"seed{k}"), total, len(logs.get(f"seed{k}", []))
+            )
             for k in config.seed_range
         }
-        logged = [r for name in seeds for r in rows.get(teacher, {}).get(name, [])]
+        logged = [r for name in seeds for r in logs.get(name, [])]
         per_episode = (
             float(np.mean([float(r.get("wall_seconds", 0.0)) for r in logged])) if logged else None
         )
@@ -97,26 +96,21 @@ def run_status(config: CompareConfig, root: str) -> dict[str, Any]:
     jobs = plan_runs(config, root, {}, [])
     per_student: dict[int, list[float]] = defaultdict(list)
     done_of: dict[str, list[bool]] = defaultdict(list)
+    missing = []
     for job in jobs:
         path = os.path.join(job["out"], "summary.json")
+        student = job[SUMMARY_EXTRAS]["student_index"]
         done = os.path.isfile(path)
         done_of[job["teacher"]].append(done)
-        if done:
-            with open(path) as fh:
-                summary = json.load(fh)
-            share = float(summary.get("wall_seconds", 0.0)) / int(
-                summary.get("lockstep_members", 1) or 1
-            )
-            per_student[job[SUMMARY_EXTRAS]["student_index"]].append(share)
-    seconds, unknown = 0.0, 0
-    for job in jobs:
-        if os.path.isfile(os.path.join(job["out"], "summary.json")):
+        if not done:
+            missing.append(student)
             continue
-        measured = per_student.get(job[SUMMARY_EXTRAS]["student_index"])
-        if measured:
-            seconds += float(np.mean(measured))
-        else:
-            unknown += 1
+        with open(path) as fh:
+            summary = json.load(fh)
+        members = int(summary.get("lockstep_members", 1) or 1)
+        per_student[student].append(float(summary.get("wall_seconds", 0.0)) / members)
+    priced = [float(np.mean(per_student[s])) for s in missing if per_student.get(s)]
+    seconds, unknown = sum(priced), len(missing) - len(priced)
     return {
         "teachers": {t: {"done": sum(d), "expected": len(d)} for t, d in done_of.items()},
         "seconds_left": seconds,
