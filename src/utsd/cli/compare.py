@@ -70,6 +70,13 @@ def _table(results: dict) -> None:
     "--teachers", help=f"Comma-separated teachers {config_default('all: ' + TEACHER_NAMES)}."
 )
 @click.option(
+    "--only",
+    metavar="TEACHERS",
+    help="Comma-separated teachers of the comparison to train and run this time; the others "
+    "keep their place in its config for a later --resume, and the report waits until every "
+    "teacher's runs exist [default: all its teachers].",
+)
+@click.option(
     "--students",
     help="Held-out students: a population split (heldout, stress, train) or specs separated by "
     "';' "
@@ -142,6 +149,7 @@ def compare(
     config_path,
     domain,
     teachers,
+    only,
     students,
     population,
     validation,
@@ -221,7 +229,14 @@ def compare(
         overwrite=overwrite,
         progress=progress,
         tensorboard=tensorboard,
+        only=[t.strip() for t in only.split(",") if t.strip()] if only else None,
     )
+    if results is None:
+        click.echo(
+            f"done for {only} in {out}; other teachers' runs are left: resume without --only "
+            "to finish them and build the report (utsd status shows what is left)"
+        )
+        return
     _table(results)
     click.echo(
         f"wrote {os.path.join(out, 'results.json')}, {os.path.join(out, 'report.md')} "

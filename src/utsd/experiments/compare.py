@@ -23,7 +23,7 @@ import dataclasses
 import functools
 import json
 import os
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from tqdm.auto import tqdm
@@ -60,14 +60,15 @@ def plan_runs(
     root: str,
     checkpoints: Mapping[tuple[str, int], str],
     validation_set: list[Any],
+    teachers: Sequence[str] | None = None,
 ) -> list[dict[str, Any]]:
-    """Every (teacher, seed, held-out student) job of the comparison
+    """Every (teacher, seed, held-out student) job of the comparison, or of its ``teachers``
     (:func:`~utsd.experiments.jobs.sequence_job` descriptions)."""
     family = config.make_family()
     specs = config.held_out_specs(family)
     backends = [config.run_backend(family, spec) for spec in specs]
     jobs = []
-    for teacher in config.teachers:
+    for teacher in config.teachers if teachers is None else teachers:
         mdp = dataclasses.asdict(config.mdp_config(family, config.mdp_for(teacher)))
         for k in config.seed_range:
             for i, spec in enumerate(specs):
@@ -271,13 +272,19 @@ def run_comparison(
     progress: bool = True,
     train_fn: TrainFn | None = None,
     tensorboard: bool = False,
-) -> dict[str, Any]:
+    only: Sequence[str] | None = None,
+) -> dict[str, Any] | None:
     """Train what needs training, run every job, and build the report. ``tensorboard``: the
-    trainings (``root/train/<teacher>/seed<k>/``) write TensorBoard logs."""
+    trainings (``root/train/<teacher>/seed<k>/``) write TensorBoard logs.
+
+    ``only``: this call trains and runs only these of the comparison's teachers; the stored
+    config keeps every teacher, so a later call continues with the others. The report is built
+    (and returned) once every teacher's runs exist, else None is returned."""
     from utsd.report.build import build_report
 
     config.validate()
     check_workers(workers)
+    chosen = check_only(only, config.teachers)
     now = json.loads(json.dumps(config.to_dict()))
     unchanged = False
     if resume and os.path.isfile(os.path.join(root, "config.yaml")):
@@ -305,6 +312,8 @@ def run_comparison(
     to_train = []
     for teacher in filter(is_trainable, config.teachers):
         for k in config.seed_range:
+            if teacher not in chosen and teacher not in config.teacher_checkpoints:
+                continue
             if teacher in config.teacher_checkpoints:
                 checkpoints[(teacher, k)] = checkpoint_for(config.teacher_checkpoints[teacher], k)
             else:
@@ -343,7 +352,7 @@ def run_comparison(
             checkpoints[(teacher, k)] = train_fn(
                 config, teacher, k, out, resume, validation_set, progress=progress, **extra
             )
-    jobs = plan_runs(config, root, checkpoints, validation_set)
+    jobs = plan_runs(config, root, checkpoints, validation_set, teachers=chosen)
     # a block with an unfinished run is redone whole (its finished runs are rewritten too)
     todo = [
         item
@@ -364,6 +373,27 @@ def run_comparison(
             bar.set_postfix(
                 last=f"len {res['sequence_length']} score {res['final_test_score']:.2f}"
             )
+    if len(chosen) < len(config.teachers) and runs_left(config, root, validation_set):
+        return None
     results = build_report(root)
     finish_run_dir(root, "compare")
     return results
+
+
+def check_only(only: Sequence[str] | None, teachers: Sequence[str]) -> list[str]:
+    """The teachers a call works on: ``only`` (each one of the comparison's), else all."""
+    if not only:
+        return list(teachers)
+    unknown = [t for t in only if t not in teachers]
+    if unknown:
+        raise UTSDError(
+            f"--only {','.join(unknown)}: not a teacher of this comparison "
+            f"(its teachers: {', '.join(teachers)})"
+        )
+    return [t for t in teachers if t in only]
+
+
+def runs_left(config: CompareConfig, root: str, validation_set: list[Any]) -> int:
+    """How many of the comparison's runs (every teacher's) have no summary yet in ``root``."""
+    jobs = plan_runs(config, root, {}, validation_set)
+    return sum(not os.path.isfile(os.path.join(j["out"], "summary.json")) for j in jobs)

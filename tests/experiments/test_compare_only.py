@@ -1,0 +1,67 @@
+"""``compare --only``: one call works on some of a comparison's teachers; its config keeps them
+all, and the report is built by the call that leaves no run missing."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from click.testing import CliRunner
+
+from utsd.cli import main
+from utsd.errors import UTSDError
+from utsd.experiments.compare import CompareConfig, check_only, run_comparison
+
+
+def _config() -> CompareConfig:
+    return CompareConfig(
+        teachers=["human", "dr"],
+        students=[{"algo": "ppo", "n_envs": 2, "n_steps": 32, "batch_size": 32, "n_epochs": 1}],
+        seeds=2,
+        mdp={"budget": 64, "horizon": 2, "eval_episodes": 4},
+        student_backend="batched",
+    )
+
+
+def _runs(root) -> list[str]:
+    """teacher/seed of every finished run."""
+    found = root.glob("runs/*/*/*/summary.json")
+    return sorted(str(p.relative_to(root / "runs").parent.parent) for p in found)
+
+
+def test_only_runs_its_teachers_and_the_last_call_builds_the_report(tmp_path):
+    root = tmp_path / "cmp"
+    assert run_comparison(_config(), str(root), only=["dr"], progress=False) is None
+    assert _runs(root) == ["dr/seed0", "dr/seed1"]
+    assert not (root / "results.json").exists()
+    first = {p: p.read_text() for p in root.glob("runs/dr/*/*/summary.json")}
+    stored = (root / "config.yaml").read_text()
+    assert "- human" in stored and "- dr" in stored
+    results = run_comparison(_config(), str(root), resume=True, only=["human"], progress=False)
+    assert results is not None and set(results["teachers"]) == {"human", "dr"}
+    assert len(_runs(root)) == 4 and (root / "results.json").exists()
+    # dr's runs were not redone
+    assert all(p.read_text() == s for p, s in first.items())
+
+
+def test_only_names_what_is_not_a_teacher_of_the_comparison():
+    assert check_only(None, ["human", "dr"]) == ["human", "dr"]
+    assert check_only(["dr", "human"], ["human", "dr"]) == ["human", "dr"]
+    with pytest.raises(UTSDError, match="--only meta: not a teacher of this comparison"):
+        check_only(["meta"], ["human", "dr"])
+
+
+def test_cli_only_says_what_is_left(tmp_path):
+    out = tmp_path / "cmp"
+    args = ["compare", "--teachers", "human,dr", "--students", "ppo:n_envs=2,n_steps=32"]
+    args += ["--seeds", "1", "--budget", "64", "--horizon", "2", "--eval-episodes", "4"]
+    args += ["--student-backend", "batched", "--workers", "1", "--no-progress", "--out", str(out)]
+    res = CliRunner().invoke(main, [*args, "--only", "human"])
+    assert res.exit_code == 0, res.output
+    assert "other teachers' runs are left" in res.output
+    assert [json.loads(p.read_text())["teacher"] for p in out.glob("runs/*/*/*/summary.json")] == [
+        "human"
+    ]
+    bad = CliRunner().invoke(main, [*args, "--resume", "--only", "paired"])
+    assert bad.exit_code != 0 and "--only paired: not a teacher" in bad.output
+    assert "Traceback" not in bad.output
