@@ -65,3 +65,14 @@ def test_cli_only_says_what_is_left(tmp_path):
     bad = CliRunner().invoke(main, [*args, "--resume", "--only", "paired"])
     assert bad.exit_code != 0 and "--only paired: not a teacher" in bad.output
     assert "Traceback" not in bad.output
+
+
+def test_a_teacher_left_out_needs_no_checkpoint_yet(tmp_path):
+    # e.g. the stress comparison's cheap runs, made before the headline's trainings finish
+    config = _config()
+    config.teachers = ["human", "meta"]
+    config.teacher_checkpoints = {"meta": str(tmp_path / "not-trained" / "seed{seed}")}
+    assert run_comparison(config, str(tmp_path / "cmp"), only=["human"], progress=False) is None
+    assert _runs(tmp_path / "cmp") == ["human/seed0", "human/seed1"]
+    with pytest.raises(UTSDError):
+        run_comparison(config, str(tmp_path / "cmp"), resume=True, progress=False)

@@ -282,9 +282,9 @@ def run_comparison(
     (and returned) once every teacher's runs exist, else None is returned."""
     from utsd.report.build import build_report
 
-    config.validate()
-    check_workers(workers)
     chosen = check_only(only, config.teachers)
+    config.validate(now=chosen)
+    check_workers(workers)
     now = json.loads(json.dumps(config.to_dict()))
     unchanged = False
     if resume and os.path.isfile(os.path.join(root, "config.yaml")):
@@ -312,7 +312,7 @@ def run_comparison(
     to_train = []
     for teacher in filter(is_trainable, config.teachers):
         for k in config.seed_range:
-            if teacher not in chosen and teacher not in config.teacher_checkpoints:
+            if teacher not in chosen:
                 continue
             if teacher in config.teacher_checkpoints:
                 checkpoints[(teacher, k)] = checkpoint_for(config.teacher_checkpoints[teacher], k)

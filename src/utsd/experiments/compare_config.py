@@ -5,7 +5,7 @@ execute; everything is checked by :meth:`CompareConfig.validate` before any run 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from utsd.errors import UTSDError
@@ -82,8 +82,9 @@ class CompareConfig(ExperimentProtocol):
         """The teacher-MDP settings of ``teacher``'s runs."""
         return {**self.mdp, **self.teacher_mdp.get(teacher, {})}
 
-    def validate(self) -> None:
-        """Check everything before any run starts."""
+    def validate(self, now: Sequence[str] | None = None) -> None:
+        """Check everything before any run starts; a ``teacher_checkpoints`` entry must name
+        a finished training only for the teachers run ``now`` (default: every teacher)."""
         if not isinstance(self.seeds, int) or isinstance(self.seeds, bool) or self.seeds < 1:
             raise UTSDError(f"seeds={self.seeds!r} must be a positive integer")
         check_executor(self.executor, self.address)
@@ -145,7 +146,7 @@ class CompareConfig(ExperimentProtocol):
         for name, path in self.teacher_checkpoints.items():
             if name not in self.teachers or not is_trainable(name):
                 raise UTSDError(f"teacher_checkpoints: {name!r} is not a compared learning teacher")
-            for k in self.seed_range:
+            for k in self.seed_range if now is None or name in now else ():
                 checkpoint_for(path, k)
 
     def held_out_specs(self, family) -> list[StudentSpec]:
