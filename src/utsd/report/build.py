@@ -16,6 +16,7 @@ from utsd.report.aggregate import aggregate, load_runs, rliable_intervals
 from utsd.report.paired import format_interval, paired_against, reference_teacher
 from utsd.report.past_competence import past_competence, past_competence_lines
 from utsd.report.per_student import per_student, per_student_lines
+from utsd.report.stops import validation_stops, validation_stops_lines
 from utsd.report.training import training_summary
 from utsd.runtime.config import load_yaml_mapping
 from utsd.runtime.rundir import write_json_atomic, write_text_atomic
@@ -102,6 +103,13 @@ def validation_thetas(config: dict[str, Any]) -> list[Any] | None:
     return None
 
 
+def mdp_epsilon(config: dict[str, Any]) -> float:
+    """The comparison's ε (competence: every validation score ≥ 1 − ε), else the default."""
+    from utsd.teacher_mdp import TeacherMDPConfig
+
+    return float((config.get("mdp") or {}).get("epsilon", TeacherMDPConfig.epsilon))
+
+
 def build_report(root: str, reps: int = 2000) -> dict[str, Any]:
     """Aggregate every run under ``root`` and write the report files; return results.json."""
     config: dict[str, Any] = {}
@@ -151,6 +159,7 @@ def build_report(root: str, reps: int = 2000) -> dict[str, Any]:
             stats, family, os.path.join(fig_dir, "sequences.png"), domain
         )
     reference = reference_teacher(list(stats))
+    stops = validation_stops(runs, list(stats), mdp_epsilon(config))
     results = {
         "domain": domain,
         "horizon": horizon,
@@ -164,6 +173,7 @@ def build_report(root: str, reps: int = 2000) -> dict[str, Any]:
         "paired": {"reference": reference, "against": paired_against(runs, list(stats), reference)},
         "per_student": per_student(runs, list(stats), reference),
         **({"past_competence": past} if past else {}),
+        **({"validation_stops": stops} if stops else {}),
     }
     write_json_atomic(os.path.join(root, "results.json"), results)
     write_text_atomic(os.path.join(root, "report.md"), render_markdown(results))
@@ -244,6 +254,9 @@ def render_markdown(results: dict[str, Any]) -> str:
     for name, s in results["teachers"].items():
         lines.append(f"- {name}: {s['typical_sequence']}")
     lines += past_competence_lines(results.get("past_competence"), horizon)
+    lines += validation_stops_lines(
+        results.get("validation_stops"), mdp_epsilon(results.get("config") or {})
+    )
     lines += ["", "## Figures", ""]
     titles = {
         "generalization": "Generalization after ≤ H environments (Figure 4)",
