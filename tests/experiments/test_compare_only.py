@@ -76,3 +76,19 @@ def test_a_teacher_left_out_needs_no_checkpoint_yet(tmp_path):
     assert _runs(tmp_path / "cmp") == ["human/seed0", "human/seed1"]
     with pytest.raises(UTSDError):
         run_comparison(config, str(tmp_path / "cmp"), resume=True, progress=False)
+
+
+def test_the_run_backend_may_change_only_until_a_run_exists(tmp_path):
+    # e.g. a comparison whose trainings are done and whose runs have not started
+    from utsd.runtime.rundir import write_yaml_atomic
+
+    root = tmp_path / "cmp"
+    root.mkdir()
+    earlier = _config()
+    earlier.student_backend = "sb3"
+    write_yaml_atomic(str(root / "config.yaml"), earlier.to_dict())
+    now = _config()  # batched
+    run_comparison(now, str(root), resume=True, only=["dr"], progress=False)
+    assert "student_backend: batched" in (root / "config.yaml").read_text()
+    with pytest.raises(UTSDError, match="changed: student_backend"):
+        run_comparison(earlier, str(root), resume=True, progress=False)

@@ -59,3 +59,11 @@ def test_train_settings_matter_only_where_the_comparison_trains_a_teacher():
         )
         == []
     )
+
+
+def test_run_settings_may_change_until_a_held_out_run_is_made():
+    earlier = stored(student_backend="sb3", lockstep_runs=0)
+    now = stored(student_backend="auto", lockstep_runs=5)
+    assert resume_conflicts(earlier, now) == ["lockstep_runs", "student_backend"]
+    assert resume_conflicts(earlier, now, runs_made=False) == []
+    assert resume_conflicts(earlier, stored(seed=3), runs_made=False) == ["seed"]

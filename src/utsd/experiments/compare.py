@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import glob
 import json
 import os
 from collections.abc import Callable, Mapping, Sequence
@@ -203,14 +204,18 @@ def trains_a_teacher(config: dict[str, Any]) -> bool:
     return any(is_trainable(t) and t not in given for t in config.get("teachers") or [])
 
 
-def resume_conflicts(earlier: dict[str, Any], now: dict[str, Any]) -> list[str]:
+def resume_conflicts(
+    earlier: dict[str, Any], now: dict[str, Any], runs_made: bool = True
+) -> list[str]:
     """The settings that keep a comparison from being resumed with ``now`` (none: it may be).
 
     A comparison may be resumed with the same settings, or with teachers added to it, with
     held-out students appended to its list (student i keeps its seed, so the runs already made
     stay valid), or with more seeds (seed k's runs do not depend on how many there are). Where
     jobs run (``executor``, ``address``) does not change their results, nor do the ``train``
-    settings of a comparison that trains no teacher (``--workers`` is stored there)."""
+    settings of a comparison that trains no teacher (``--workers`` is stored there). Before any
+    held-out run is made (``runs_made`` False) the settings of those runs alone
+    (``student_backend``, ``lockstep_runs``) may change too: no trained teacher depends on them."""
     added = (
         "teachers",
         "teacher_options",
@@ -223,6 +228,8 @@ def resume_conflicts(earlier: dict[str, Any], now: dict[str, Any]) -> list[str]:
     )
     if not trains_a_teacher(earlier) and not trains_a_teacher(now):
         added += ("train",)
+    if not runs_made:
+        added += ("student_backend", "lockstep_runs")
     # keys that a comparison written before they existed did not store hold their defaults
     earlier = {**json.loads(json.dumps(CompareConfig().to_dict())), **earlier}
     changed = [
@@ -289,7 +296,10 @@ def run_comparison(
     unchanged = False
     if resume and os.path.isfile(os.path.join(root, "config.yaml")):
         earlier = load_yaml_mapping(os.path.join(root, "config.yaml"), "comparison config")
-        conflicts = resume_conflicts(earlier, now)
+        made = any(
+            glob.iglob(os.path.join(glob.escape(root), "runs", "*", "*", "*", "summary.json"))
+        )
+        conflicts = resume_conflicts(earlier, now, runs_made=made)
         if conflicts:
             raise UTSDError(
                 f"{root} holds a comparison with a different config (changed: "
