@@ -18,7 +18,7 @@
 # action changes in 2 of 145 steps) and the students' posterior means do not separate
 # (`python benchmarks/meta_posterior.py results/compare-bitflip-full`). In training the KL term
 # (0.1 x 4 students x ~1 nat) outweighs the critic's loss (~0.12). Cost: five meta-teacher
-# trainings (about 20-60 min each on one core, depending on what runs beside) and 20 SB3 runs.
+# trainings (about 20-60 min each on one core, depending on what runs beside) and 20 held-out runs.
 domain: bitflip
 teachers: [meta]
 teacher_options:
@@ -32,6 +32,10 @@ mdp:
   eval_episodes: 100
   step_cost: 0.2
 validation: default
+# Held-out runs as in the headline (PPO and DQN batched, five seeds in lockstep, A2C on SB3), so
+# that they pair with its teachers' runs; set after the trainings and before any run was made.
+student_backend: auto
+lockstep_runs: 5
 train:
   episodes: 320
   checkpoint_every: 16

@@ -26,5 +26,5 @@ teacher_checkpoints: {}
 teacher_mdp: {}
 executor: process
 address: null
-student_backend: sb3
-lockstep_runs: 0
+student_backend: auto
+lockstep_runs: 5
