@@ -82,3 +82,10 @@ def test_length_differences_are_shown_only_where_lengths_differ():
     same = [dict(r, sequence_length=4) for r in runs]
     text = "\n".join(per_student_lines(per_student(same, ["a", "b"], reference="b")))
     assert "final test score teacher − b" in text and "sequence length teacher − b" not in text
+
+
+def test_the_reference_alone_has_no_difference_tables():
+    alone = [r for r in RUNS if r["teacher"] == "a"]
+    lines = per_student_lines(per_student(alone, ["a"], "a"))
+    assert any(line.startswith("| a |") for line in lines)
+    assert not any("teacher − a" in line for line in lines)

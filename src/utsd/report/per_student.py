@@ -84,8 +84,8 @@ def per_student_lines(table: dict[str, Any] | None) -> list[str]:
             )
         lines.append(f"| {teacher} | " + " | ".join(cells) + " |")
     ref = table.get("reference")
-    if ref is None:
-        return lines
+    if ref is None or set(table["teachers"]) <= {ref}:
+        return lines  # no reference, or no teacher besides it to pair with
     for key, what, digits in (
         ("final_test_vs_reference", "final test score", 3),
         ("sequence_length_vs_reference", "sequence length", 2),
