@@ -24,6 +24,7 @@ import time
 from typing import Any
 
 import numpy as np
+import yaml
 
 #: Named sequences of m (free bits). ``dr`` is drawn per seed: 12 tasks with m uniform in 1..12.
 SEQUENCES: dict[str, list[int] | None] = {
@@ -41,12 +42,8 @@ EVAL_SEED = 12345  # the same fixed test episodes for every seed and sequence
 
 
 def _parse_value(raw: str) -> Any:
-    for cast in (int, float):
-        try:
-            return cast(raw)
-        except ValueError:
-            pass
-    return raw
+    """A --family-opt value as YAML reads it: 12 → int, 0.5 → float, false → bool, else str."""
+    return yaml.safe_load(raw)
 
 
 def parse_seeds(text: str) -> list[int]:

@@ -3,7 +3,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from conftest import perfect_policy, random_policy
-from utsd.domains import BitFlipEnv, bitflip_score
+from utsd.domains import BitFlipEnv, BitFlipFamily, bitflip_score
 from utsd.errors import UTSDError
 
 
@@ -123,3 +123,15 @@ def test_bad_theta_is_rejected_with_a_clear_error(bitflip, bad):
 def test_bad_teacher_action_is_rejected(bitflip, bad):
     with pytest.raises(UTSDError, match="teacher action"):
         bitflip.decode(bad)
+
+
+@pytest.mark.parametrize("bad", ["False", "false", 0, None])
+def test_xor_features_must_be_a_bool(bad):
+    # bool("False") is True: a string from a command line must not switch the block on silently
+    with pytest.raises(UTSDError, match="xor_features"):
+        BitFlipFamily(xor_features=bad)
+
+
+def test_without_xor_features_the_observation_is_current_and_target():
+    family = BitFlipFamily(xor_features=False)
+    assert family.make_env((3,)).observation_space.shape == (24,)

@@ -79,6 +79,8 @@ class BitFlipFamily(EnvFamily):
         self.max_steps = int(max_steps or n_bits)
         if self.max_steps < 1:
             raise UTSDError(f"bitflip: max_steps={max_steps} must be ≥ 1")
+        if not isinstance(xor_features, (bool, np.bool_)):
+            raise UTSDError(f"bitflip: xor_features={xor_features!r} must be true or false")
         self.xor_features = bool(xor_features)
         self.rest_bits = _check_rest_bits(rest_bits)
         self._obs_space = spaces.Box(
