@@ -88,3 +88,24 @@ def test_a_directory_without_a_comparison_is_one_clear_error(tmp_path):
     assert res.exit_code == 2
     assert "holds no comparison (no config.yaml)" in res.output
     assert "Traceback" not in res.output
+
+
+def test_a_teacher_given_as_checkpoints_says_which_seeds_are_not_ready(tmp_path):
+    from utsd.experiments.compare_config import CompareConfig
+
+    out = tmp_path / "cmp"
+    out.mkdir()
+    trained = tmp_path / "elsewhere"
+    config = CompareConfig(
+        teachers=["human", "meta"],
+        seeds=2,
+        students=["ppo:n_envs=2"],
+        teacher_checkpoints={"meta": str(trained / "seed{seed}")},
+    )
+    (out / "config.yaml").write_text(yaml.safe_dump(config.to_dict()))
+    status = comparison_status(str(out))
+    assert status["trainings"] == {}
+    assert status["given"]["meta"]["waiting"] == ["seed0", "seed1"]
+    res = CliRunner().invoke(main, ["status", str(out)])
+    assert res.exit_code == 0, res.output
+    assert "given meta:" in res.output and "not ready yet: seed0, seed1" in res.output

@@ -10,8 +10,8 @@ random free bit of the start is flipped.
 Observation: current ‖ target ‖ (current ⊕ target), as float32 in {0, 1}. The ⊕ block is the
 calibration choice documented in docs/results.md ("Bit-Flipping calibration"): without it the
 default PPO student mastered no m beyond 1 along the human sequence (3 of 3 seeds; 0.00 on
-m = 12), with it 4 of 5 seeds master every m. ``rest_bits="zeros"`` is the calibrated default too: with random
-rest bits the default PPO student did not master m ≥ 5 along the human sequence 1..12, with
+m = 12), with it 4 of 5 seeds master every m. ``rest_bits="zeros"`` is the calibrated default
+too: with random rest bits the default PPO student did not master m ≥ 5 along the human sequence 1..12, with
 zero rest bits it does, while direct training on m = 12 still mostly fails (docs/results.md,
 "Bit-Flipping calibration").
 

@@ -22,7 +22,7 @@ import numpy as np
 
 from utsd.errors import UTSDError
 from utsd.experiments.compare import plan_runs
-from utsd.experiments.compare_config import CompareConfig
+from utsd.experiments.compare_config import CompareConfig, checkpoint_for
 from utsd.experiments.jobs import SUMMARY_EXTRAS
 from utsd.experiments.train_config import TrainConfig, training_progress
 from utsd.report.training import read_trainings
@@ -56,8 +56,10 @@ def comparison_status(root: str) -> dict[str, Any]:
     total = int(config.train.get("episodes", default_episodes))
     rows = read_trainings(root)
     trainings: dict[str, Any] = {}
+    given: dict[str, Any] = {}
     for teacher in filter(is_trainable, config.teachers):
         if teacher in config.teacher_checkpoints:
+            given[teacher] = given_status(config, teacher)
             continue
         logs = rows.get(teacher, {})
         seeds = {
@@ -84,10 +86,24 @@ def comparison_status(root: str) -> dict[str, Any]:
         "teachers": list(config.teachers),
         "seeds": config.seeds,
         "trainings": trainings,
+        "given": given,
         "runs": runs,
         "complete": all(t["episodes_left"] == 0 for t in trainings.values())
         and all(r["done"] == r["expected"] for r in runs["teachers"].values()),
     }
+
+
+def given_status(config: CompareConfig, teacher: str) -> dict[str, Any]:
+    """A teacher given as ``teacher_checkpoints``: its path and the seeds whose checkpoint is
+    not ready yet (e.g. another comparison still training it)."""
+    path = config.teacher_checkpoints[teacher]
+    waiting = []
+    for k in config.seed_range:
+        try:
+            checkpoint_for(path, k)
+        except UTSDError:
+            waiting.append(f"seed{k}")
+    return {"path": path, "waiting": waiting}
 
 
 def run_status(config: CompareConfig, root: str) -> dict[str, Any]:
@@ -148,6 +164,12 @@ def format_status(status: dict[str, Any], workers: int = 2) -> str:
                 unknown.append(teacher)
             else:
                 train_left += t["seconds_left"]
+    for teacher, g in status.get("given", {}).items():
+        waiting = g["waiting"]
+        lines.append(
+            f"  given {teacher}: {g['path']}; "
+            + (f"not ready yet: {', '.join(waiting)}" if waiting else "every seed ready")
+        )
     lines.append(
         "  runs: "
         + ", ".join(f"{t} {r['done']}/{r['expected']}" for t, r in runs["teachers"].items())
