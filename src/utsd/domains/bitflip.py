@@ -11,9 +11,9 @@ Observation: current ‖ target ‖ (current ⊕ target), as float32 in {0, 1}. 
 calibration choice documented in docs/results.md ("Bit-Flipping calibration"): without it the
 default PPO student mastered no m beyond 1 along the human sequence (3 of 3 seeds; 0.00 on
 m = 12), with it 4 of 5 seeds master every m. ``rest_bits="zeros"`` is the calibrated default
-too: with random rest bits the default PPO student did not master m ≥ 5 along the human sequence 1..12, with
-zero rest bits it does, while direct training on m = 12 still mostly fails (docs/results.md,
-"Bit-Flipping calibration").
+too: with random rest bits the default PPO student did not master m ≥ 5 along the human
+sequence 1..12, with zero rest bits it does, while direct training on m = 12 still mostly
+fails (docs/results.md, "Bit-Flipping calibration").
 
 Normalized score of one episode (``bitflip_score``): with d the initial Hamming distance, a
 success after k flips has return R = −(k − 1), the optimum is R* = −(d − 1) and a failure gives
