@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import glob
 import json
 import os
 from collections.abc import Callable, Mapping, Sequence
@@ -31,6 +30,11 @@ from tqdm.auto import tqdm
 
 from utsd.errors import UTSDError
 from utsd.experiments.compare_config import CompareConfig, checkpoint_for
+from utsd.experiments.compare_resume import (  # noqa: F401 (resume_conflicts: public here too)
+    any_run_made,
+    check_only,
+    resume_conflicts,
+)
 from utsd.experiments.jobs import SUMMARY_EXTRAS, lockstep_runs_job, sequence_job
 from utsd.runtime import derive_seed, prepare_run_dir, setup_process
 from utsd.runtime.config import load_yaml_mapping
@@ -197,78 +201,6 @@ def train_job(job: dict[str, Any]) -> str:
     )
 
 
-def trains_a_teacher(config: dict[str, Any]) -> bool:
-    """Whether a comparison (its stored form) trains a learning teacher itself: one compared
-    without a ``teacher_checkpoints`` entry. Only then do its ``train`` settings matter."""
-    given = config.get("teacher_checkpoints") or {}
-    return any(is_trainable(t) and t not in given for t in config.get("teachers") or [])
-
-
-def resume_conflicts(
-    earlier: dict[str, Any], now: dict[str, Any], runs_made: bool = True
-) -> list[str]:
-    """The settings that keep a comparison from being resumed with ``now`` (none: it may be).
-
-    A comparison may be resumed with the same settings, or with teachers added to it, with
-    held-out students appended to its list (student i keeps its seed, so the runs already made
-    stay valid), or with more seeds (seed k's runs do not depend on how many there are). Where
-    jobs run (``executor``, ``address``) does not change their results, nor do the ``train``
-    settings of a comparison that trains no teacher (``--workers`` is stored there). Before any
-    held-out run is made (``runs_made`` False) the settings of those runs alone
-    (``student_backend``, ``lockstep_runs``) may change too: no trained teacher depends on them."""
-    added = (
-        "teachers",
-        "teacher_options",
-        "teacher_checkpoints",
-        "teacher_mdp",
-        "students",
-        "seeds",
-        "executor",
-        "address",
-    )
-    if not trains_a_teacher(earlier) and not trains_a_teacher(now):
-        added += ("train",)
-    if not runs_made:
-        added += ("student_backend", "lockstep_runs")
-    # keys that a comparison written before they existed did not store hold their defaults
-    earlier = {**json.loads(json.dumps(CompareConfig().to_dict())), **earlier}
-    changed = [
-        _changed_key(k, earlier.get(k), now.get(k))
-        for k in sorted(set(earlier) | set(now))
-        if k not in added and earlier.get(k) != now.get(k)
-    ]
-    dropped = sorted(set(earlier.get("teachers", [])) - set(now.get("teachers", [])))
-    if dropped:
-        changed.append(f"teachers (dropped {', '.join(dropped)})")
-    if int(now.get("seeds", 0)) < int(earlier.get("seeds", 0)):
-        changed.append(f"seeds (fewer: {now.get('seeds')} < {earlier.get('seeds')})")
-    old_students, new_students = earlier.get("students"), now.get("students")
-    if isinstance(old_students, list) and isinstance(new_students, list):
-        if new_students[: len(old_students)] != old_students:
-            changed.append("students (the earlier ones must come first, unchanged)")
-    elif old_students != new_students:
-        changed.append("students")
-    for key in ("teacher_options", "teacher_checkpoints", "teacher_mdp"):
-        # a teacher already compared keeps its settings (none given stays none given)
-        old, new = earlier.get(key) or {}, now.get(key) or {}
-        moved = [t for t in earlier.get("teachers", []) if new.get(t) != old.get(t)]
-        changed += [f"{key}.{t}" for t in moved]
-    return changed
-
-
-def _changed_key(key: str, old: Any, new: Any) -> str:
-    """``key``, or ``key.sub, key.other`` where both are mappings (e.g. ``mdp.budget``)."""
-    if isinstance(old, dict) and isinstance(new, dict):
-        subs = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
-        return ", ".join(f"{key}.{k}" for k in subs)
-    return key
-
-
-def resumable(earlier: dict[str, Any], now: dict[str, Any]) -> bool:
-    """Whether :func:`resume_conflicts` finds nothing."""
-    return not resume_conflicts(earlier, now)
-
-
 def run_comparison(
     config: CompareConfig,
     root: str,
@@ -296,10 +228,7 @@ def run_comparison(
     unchanged = False
     if resume and os.path.isfile(os.path.join(root, "config.yaml")):
         earlier = load_yaml_mapping(os.path.join(root, "config.yaml"), "comparison config")
-        made = any(
-            glob.iglob(os.path.join(glob.escape(root), "runs", "*", "*", "*", "summary.json"))
-        )
-        conflicts = resume_conflicts(earlier, now, runs_made=made)
+        conflicts = resume_conflicts(earlier, now, runs_made=any_run_made(root))
         if conflicts:
             raise UTSDError(
                 f"{root} holds a comparison with a different config (changed: "
@@ -320,10 +249,8 @@ def run_comparison(
     ]
     checkpoints: dict[tuple[str, int], str] = {}
     to_train = []
-    for teacher in filter(is_trainable, config.teachers):
+    for teacher in filter(is_trainable, chosen):
         for k in config.seed_range:
-            if teacher not in chosen:
-                continue
             if teacher in config.teacher_checkpoints:
                 checkpoints[(teacher, k)] = checkpoint_for(config.teacher_checkpoints[teacher], k)
             else:
@@ -388,19 +315,6 @@ def run_comparison(
     results = build_report(root)
     finish_run_dir(root, "compare")
     return results
-
-
-def check_only(only: Sequence[str] | None, teachers: Sequence[str]) -> list[str]:
-    """The teachers a call works on: ``only`` (each one of the comparison's), else all."""
-    if not only:
-        return list(teachers)
-    unknown = [t for t in only if t not in teachers]
-    if unknown:
-        raise UTSDError(
-            f"--only {','.join(unknown)}: not a teacher of this comparison "
-            f"(its teachers: {', '.join(teachers)})"
-        )
-    return [t for t in teachers if t in only]
 
 
 def runs_left(config: CompareConfig, root: str, validation_set: list[Any]) -> int:
