@@ -13,6 +13,8 @@ included, must match). Each argument is DIR:TEACHER[=LABEL]; the first is the on
 Prints, per teacher: mean sequence length, competent runs, final test score; then, for the
 first against each other, the paired differences on length and final test score with 95%
 Student-t intervals over seeds ("no difference detected" where the interval spans zero).
+``--per-student`` adds the report's per-student tables (utsd.report.per_student) for these
+teachers, each other teacher paired with the first on every held-out student.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ import numpy as np
 from utsd.errors import UTSDError
 from utsd.report.aggregate import load_runs
 from utsd.report.paired import MEASURES, detected, paired_difference
+from utsd.report.per_student import per_student, per_student_lines
 
 
 def _runs(arg: str) -> tuple[str, list[dict]]:
@@ -53,6 +56,9 @@ def _check_same_students(groups: dict[str, list[dict]]) -> None:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("teachers", nargs="+", help="DIR:TEACHER[=LABEL]; the first is compared")
+    ap.add_argument(
+        "--per-student", action="store_true", help="also the per-held-out-student tables"
+    )
     args = ap.parse_args(argv)
     try:
         groups = dict(_runs(a) for a in args.teachers)
@@ -76,6 +82,9 @@ def main(argv: list[str] | None = None) -> int:
             text = f"{iv['mean']:+.3f} [{iv['low']:+.3f}, {iv['high']:+.3f}]"
             cells.append(text if detected(iv) else f"{text}: no difference detected")
         print(f"{first} − {other} (n = {iv['n']} seeds): length {cells[0]}; final test {cells[1]}")
+    if args.per_student:
+        table = per_student(every, list(groups), reference=first)
+        print("\n".join(per_student_lines(table)))
     return 0
 
 
