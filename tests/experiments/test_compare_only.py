@@ -4,6 +4,7 @@ all, and the report is built by the call that leaves no run missing."""
 from __future__ import annotations
 
 import json
+import os
 
 import pytest
 from click.testing import CliRunner
@@ -92,3 +93,33 @@ def test_the_run_backend_may_change_only_until_a_run_exists(tmp_path):
     assert "student_backend: batched" in (root / "config.yaml").read_text()
     with pytest.raises(UTSDError, match="changed: student_backend"):
         run_comparison(earlier, str(root), resume=True, progress=False)
+
+
+def test_a_training_compacted_while_the_comparison_goes_on_is_found_again(tmp_path):
+    # `utsd compact` of seed 0's finished training while seed 1 trains replaces the checkpoint
+    # that seed 0's training returned; the runs must use the compacted one
+    from utsd.experiments.compare import train_for_comparison
+    from utsd.experiments.train import compact_training
+
+    config = _config()
+    config.teachers = ["single-task"]
+    config.train = {
+        "episodes": 2,
+        "checkpoint_every": 2,
+        "student_backend": "batched",
+        "batch_students": 2,
+        "workers": 1,
+    }
+    root = tmp_path / "cmp"
+    returned = []
+
+    def train_then_compact(cfg, teacher, k, out, *args, **kwargs):
+        if k == 1:
+            assert compact_training(root / "train" / teacher / "seed0") is not None
+        returned.append(train_for_comparison(cfg, teacher, k, out, *args, **kwargs))
+        return returned[-1]
+
+    results = run_comparison(config, str(root), train_fn=train_then_compact, progress=False)
+    assert results is not None and _runs(root) == ["single-task/seed0", "single-task/seed1"]
+    summary = json.loads(next(root.glob("runs/single-task/seed0/*/summary.json")).read_text())
+    assert not os.path.exists(returned[0]) and summary["checkpoint"].endswith("-policy")

@@ -289,6 +289,11 @@ def run_comparison(
             checkpoints[(teacher, k)] = train_fn(
                 config, teacher, k, out, resume, validation_set, progress=progress, **extra
             )
+    for teacher, k, out in to_train:
+        if not os.path.exists(checkpoints[(teacher, k)]):
+            # compacted since it finished (e.g. `utsd compact` while other teachers trained):
+            # its training directory now holds the policy-only checkpoint
+            checkpoints[(teacher, k)] = checkpoint_for(out, k)
     jobs = plan_runs(config, root, checkpoints, validation_set, teachers=chosen)
     # a block with an unfinished run is redone whole (its finished runs are rewritten too)
     todo = [
