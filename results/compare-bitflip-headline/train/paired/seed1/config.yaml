@@ -8,6 +8,7 @@ mdp:
   eval_seed: 12345
   track_test: true
   step_cost: 0.2
+  stop_at_competence: true
 validation:
 - 1
 - 2
