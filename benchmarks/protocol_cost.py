@@ -6,6 +6,7 @@ seconds of the process that did the work, so on N cores the wall time of the who
 is about their sum / N when the cores stay busy.
 
     python benchmarks/protocol_cost.py results/compare-bitflip-full
+    python benchmarks/protocol_cost.py results/compare-bitflip-headline --teachers human,dr,meta
 """
 
 from __future__ import annotations
@@ -44,8 +45,15 @@ def run_seconds(root: str) -> dict[tuple[str, str], list[float]]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("root", help="a utsd compare directory")
+    ap.add_argument(
+        "--teachers", default="", help="comma-separated teachers to count (default: all)"
+    )
     args = ap.parse_args(argv)
     train, runs = training_seconds(args.root), run_seconds(args.root)
+    if args.teachers:
+        keep = set(args.teachers.split(","))
+        train = {t: v for t, v in train.items() if t in keep}
+        runs = {k: v for k, v in runs.items() if k[0] in keep}
     total = 0.0
     print(f"{'stage':46s} {'n':>4s} {'mean s':>8s} {'sum min':>8s}")
     for teacher, secs in sorted(train.items(), key=lambda kv: -sum(kv[1])):
