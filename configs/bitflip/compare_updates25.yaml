@@ -14,7 +14,7 @@
 # and --resume after an interruption. Why: a meta-teacher training round (16 teacher episodes)
 # spent about 93 s in its 1,600 PEARL updates beside about 116 s of student training
 # (docs/results.md, Performance), so 25 updates per episode would cut a training by about a
-# third; the single-task teacher's SAC updates cost about the same. The lever is kept only if the runs stay within the headline meta-teacher's
+# third; the single-task teacher takes as many SAC updates (without the encoder). The lever is kept only if the runs stay within the headline meta-teacher's
 # seed-to-seed spread (paired differences in length and final test score).
 domain: bitflip
 teachers: [meta, single-task]
