@@ -1,9 +1,9 @@
 # Protocol cost (the scale issue): the headline's meta-teacher and single-task ablation trained
 # with a quarter of their SAC gradient steps (updates_per_episode 25 instead of 100) on the
-# headline's protocol
-# (configs/bitflip/compare_headline.yaml: same held-out students, seeds, MDP, QD validation set,
-# teacher training and held-out backends), so that their runs pair with the headline's teachers
-# seed by seed (two processes, one per teacher, work on one comparison side by side with --only):
+# headline's protocol (configs/bitflip/compare_headline.yaml: same held-out students, seeds,
+# MDP, QD validation set, teacher training and held-out backends), so that their runs pair with
+# the headline's teachers seed by seed (one process per teacher, `--only meta` and `--only
+# single-task`, may work on the comparison side by side):
 #
 #   utsd compare --config configs/bitflip/compare_updates25.yaml --workers 1 --out results/compare-bitflip-updates25
 #   python benchmarks/paired_across.py results/compare-bitflip-updates25:meta=meta-updates25 \
@@ -11,11 +11,12 @@
 #   python benchmarks/paired_across.py results/compare-bitflip-updates25:single-task=single-task-updates25 \
 #       results/compare-bitflip-headline:single-task
 #
-# and --resume after an interruption. Why: a meta-teacher training round (16 teacher episodes)
-# spent about 93 s in its 1,600 PEARL updates beside about 116 s of student training
-# (docs/results.md, Performance), so 25 updates per episode would cut a training by about a
-# third; the single-task teacher takes as many SAC updates (without the encoder). The lever is kept only if the runs stay within the headline meta-teacher's
-# seed-to-seed spread (paired differences in length and final test score).
+# and --resume after an interruption. Why: one first training round of the meta-teacher (16
+# teacher episodes) took 84.3 s of CPU with 100 updates per episode and 58.3 s with 25
+# (`python benchmarks/round_cost.py`, results/protocol-cost-bitflip/); the single-task teacher
+# takes as many SAC updates (without the encoder). The lever is kept only if the runs stay
+# within the headline teachers' seed-to-seed spread (paired differences in length and final
+# test score).
 domain: bitflip
 teachers: [meta, single-task]
 teacher_options:
