@@ -123,3 +123,40 @@ def test_a_training_compacted_while_the_comparison_goes_on_is_found_again(tmp_pa
     assert results is not None and _runs(root) == ["single-task/seed0", "single-task/seed1"]
     summary = json.loads(next(root.glob("runs/single-task/seed0/*/summary.json")).read_text())
     assert not os.path.exists(returned[0]) and summary["checkpoint"].endswith("-policy")
+
+
+def test_a_training_compacted_while_the_runs_go_on_is_loaded_compacted(tmp_path, monkeypatch):
+    # `utsd compact` of a finished training after the comparison planned its runs (while they
+    # run) removes the full checkpoint the planned jobs name; they load the policy-only one
+    from utsd.experiments import compare
+    from utsd.experiments.jobs import job_checkpoint
+    from utsd.experiments.train import compact_training
+
+    config = _config()
+    config.teachers = ["single-task"]
+    config.train = {
+        "episodes": 2,
+        "checkpoint_every": 2,
+        "student_backend": "batched",
+        "batch_students": 2,
+        "workers": 1,
+    }
+    root = tmp_path / "cmp"
+    planned, run_job = [], compare.run_job
+
+    def compact_then_run(job):
+        if not planned:
+            for k in (0, 1):
+                assert compact_training(root / "train" / "single-task" / f"seed{k}") is not None
+        planned.append(job["checkpoint"])
+        return run_job(job)
+
+    monkeypatch.setattr(compare, "run_job", compact_then_run)
+    assert run_comparison(config, str(root), workers=1, progress=False) is not None
+    assert _runs(root) == ["single-task/seed0", "single-task/seed1"]
+    assert planned and not any(os.path.exists(p) for p in planned)
+    assert all(job_checkpoint(p).endswith("-policy") for p in planned)
+    # a checkpoint folder that is not a compacted one is left as named (and fails to load)
+    assert job_checkpoint(str(tmp_path / "nowhere" / "ep000002")) == str(
+        tmp_path / "nowhere" / "ep000002"
+    )

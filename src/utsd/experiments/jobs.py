@@ -22,11 +22,13 @@ from __future__ import annotations
 
 import json
 import os
+from pathlib import Path
 from typing import Any
 
 from utsd.domains import make_family
 from utsd.errors import UTSDError
 from utsd.runtime import derive_seed, setup_process, write_json_atomic
+from utsd.runtime.checkpoint import LATEST, resolve_checkpoint
 from utsd.students import make_student, parse_spec
 from utsd.teacher_mdp import TeacherMDPConfig
 from utsd.teachers import Teacher, make_teacher
@@ -35,11 +37,22 @@ from utsd.teachers import Teacher, make_teacher
 SUMMARY_EXTRAS = "summary_extras"
 
 
+def job_checkpoint(path: str) -> str:
+    """The checkpoint folder a job loads: ``path``, or, where ``utsd compact`` replaced it
+    since the job was planned (a finished training compacted while its comparison ran), the
+    policy-only checkpoint of the same episode that its training now points to."""
+    folder = Path(path)
+    if folder.exists() or not (folder.parent / LATEST).is_file():
+        return path
+    latest = resolve_checkpoint(folder.parent)
+    return str(latest) if latest.name == f"{folder.name}-policy" else path
+
+
 def job_teacher(job: dict[str, Any], family) -> Teacher:
     """The job's teacher: loaded from its checkpoint, an actor of a shipped policy, or new."""
     teacher = make_teacher(job["teacher"], family, **job.get("teacher_options", {}))
     if job.get("checkpoint"):
-        teacher.load(job["checkpoint"])
+        teacher.load(job_checkpoint(job["checkpoint"]))
     elif job.get("policy_state") is not None:
         teacher.load_policy_state(job["policy_state"], derive_seed(job["run_seed"], "actions"))
         teacher.training = True
