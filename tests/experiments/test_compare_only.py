@@ -24,6 +24,20 @@ def _config() -> CompareConfig:
     )
 
 
+def _single_task_config() -> CompareConfig:
+    """A comparison of the single-task teacher, trained for two episodes per seed."""
+    config = _config()
+    config.teachers = ["single-task"]
+    config.train = {
+        "episodes": 2,
+        "checkpoint_every": 2,
+        "student_backend": "batched",
+        "batch_students": 2,
+        "workers": 1,
+    }
+    return config
+
+
 def _runs(root) -> list[str]:
     """teacher/seed of every finished run."""
     found = root.glob("runs/*/*/*/summary.json")
@@ -101,15 +115,7 @@ def test_a_training_compacted_while_the_comparison_goes_on_is_found_again(tmp_pa
     from utsd.experiments.compare import train_for_comparison
     from utsd.experiments.train import compact_training
 
-    config = _config()
-    config.teachers = ["single-task"]
-    config.train = {
-        "episodes": 2,
-        "checkpoint_every": 2,
-        "student_backend": "batched",
-        "batch_students": 2,
-        "workers": 1,
-    }
+    config = _single_task_config()
     root = tmp_path / "cmp"
     returned = []
 
@@ -132,15 +138,7 @@ def test_a_training_compacted_while_the_runs_go_on_is_loaded_compacted(tmp_path,
     from utsd.experiments.jobs import job_checkpoint
     from utsd.experiments.train import compact_training
 
-    config = _config()
-    config.teachers = ["single-task"]
-    config.train = {
-        "episodes": 2,
-        "checkpoint_every": 2,
-        "student_backend": "batched",
-        "batch_students": 2,
-        "workers": 1,
-    }
+    config = _single_task_config()
     root = tmp_path / "cmp"
     planned, run_job = [], compare.run_job
 
