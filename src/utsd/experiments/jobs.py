@@ -28,7 +28,7 @@ from typing import Any
 from utsd.domains import make_family
 from utsd.errors import UTSDError
 from utsd.runtime import derive_seed, setup_process, write_json_atomic
-from utsd.runtime.checkpoint import LATEST, resolve_checkpoint
+from utsd.runtime.checkpoint import LATEST, policy_checkpoint_name, resolve_checkpoint
 from utsd.students import make_student, parse_spec
 from utsd.teacher_mdp import TeacherMDPConfig
 from utsd.teachers import Teacher, make_teacher
@@ -45,7 +45,7 @@ def job_checkpoint(path: str) -> str:
     if folder.exists() or not (folder.parent / LATEST).is_file():
         return path
     latest = resolve_checkpoint(folder.parent)
-    return str(latest) if latest.name == f"{folder.name}-policy" else path
+    return str(latest) if latest.name == policy_checkpoint_name(folder.name) else path
 
 
 def job_teacher(job: dict[str, Any], family) -> Teacher:

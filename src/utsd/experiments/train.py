@@ -53,7 +53,12 @@ from utsd.runtime import (
     write_text_atomic,
     write_yaml_atomic,
 )
-from utsd.runtime.checkpoint import CHECKPOINTS, LATEST, resolve_checkpoint
+from utsd.runtime.checkpoint import (
+    CHECKPOINTS,
+    LATEST,
+    policy_checkpoint_name,
+    resolve_checkpoint,
+)
 from utsd.runtime.executor import executor_workers, make_executor
 from utsd.runtime.rundir import finish_run_dir
 from utsd.runtime.tensorboard import TrainingLog, closing_log, resolve_tensorboard
@@ -369,7 +374,7 @@ def compact_training(out: str | os.PathLike) -> Path | None:
     if teacher.policy_only:
         return None
     folder = out / CHECKPOINTS
-    target = folder / f"{ckpt.name}-policy"
+    target = folder / policy_checkpoint_name(ckpt.name)
     teacher.save(str(target), policy_only=True)
     write_json_atomic(target / TRAINER_STATE, state)
     write_json_atomic(folder / LATEST, {"checkpoint": target.name})

@@ -111,6 +111,11 @@ CHECKPOINTS = "checkpoints"
 LATEST = "latest.json"
 
 
+def policy_checkpoint_name(name: str) -> str:
+    """The folder name ``utsd compact`` gives the policy-only copy of checkpoint ``name``."""
+    return f"{name}-policy"
+
+
 def resolve_checkpoint(path: str | os.PathLike) -> Path:
     """A checkpoint directory from itself, its ``checkpoints/`` folder, or the training
     directory that holds it (``utsd train-teacher --out DIR``): the newest one."""
