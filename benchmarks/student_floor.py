@@ -68,6 +68,19 @@ def member_costs(
     return {"build": build / size, "env": env / size, "eval": evaluate / size}
 
 
+def matmul_rate(members: int, rows: int, width: int, repeats: int = 500) -> float:
+    """GFLOP/s of one batched product (members, rows, width) x (members, width, width) plus a
+    bias, the shape of a hidden layer of a stacked student population."""
+    x, w = torch.randn(members, rows, width), torch.randn(members, width, width)
+    b = torch.randn(members, 1, width)
+    for _ in range(20):
+        torch.baddbmm(b, x, w)
+    start = time.process_time()  # CPU time: the rate of the core while this process has it
+    for _ in range(repeats):
+        torch.baddbmm(b, x, w)
+    return 2 * members * rows * width * width * repeats / (time.process_time() - start) / 1e9
+
+
 def trainings(root: str) -> dict[str, list[dict]]:
     """Per trained teacher, the ``metrics.jsonl`` rows of all its seeds' trainings."""
     out: dict[str, list[dict]] = defaultdict(list)
@@ -105,15 +118,16 @@ def check_round(root: str, teacher: str, costs: dict) -> None:
         train_teacher(config, os.path.join(tmp, "train"), progress=False, tensorboard=False)
         wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
         now = read_metrics(os.path.join(tmp, "train", "metrics.jsonl"))
-    same_seq = all(a["sequence"] == b["sequence"] for a, b in zip(now, record))
-    same_test = all(a["final_test_score"] == b["final_test_score"] for a, b in zip(now, record))
+    same_seq = sum(a["sequence"] == b["sequence"] for a, b in zip(now, record))
+    same_test = sum(a["final_test_score"] == b["final_test_score"] for a, b in zip(now, record))
     copies = 2 if teacher == "paired" else 1
     print(f"\nfirst round of {teacher} seed 0 ({now[0]['student']}, "
           f"{sum(r['sequence_length'] for r in now)} student-environments): "
           f"{wall:.1f} s wall, {cpu:.1f} s CPU here; "
           f"estimate {estimate(now, costs, copies):.1f} s; "
           f"the record's round {sum(float(r['wall_seconds']) for r in record):.1f} s")  # fmt: skip
-    print(f"same sequences as the record: {same_seq}; same final test scores: {same_test}")
+    print(f"episodes with the record's sequence: {same_seq} of {len(record)}; "
+          f"with its final test score: {same_test} of {len(record)}")  # fmt: skip
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -157,6 +171,9 @@ def main(argv: list[str] | None = None) -> int:
               f"{est / rec if rec else float('nan'):.2f}")  # fmt: skip
     print(f"{'total':12s} {'':>8s} {'':>7s} {total_est:>12.1f} {total_rec:>13.1f}  "
           f"{total_est / total_rec:.2f}")  # fmt: skip
+    print(f"one core's batched matmul: {matmul_rate(32, 32, 128):.1f} GFLOP/s for DQN 128x128's "
+          f"joint forward (32 stacks x 32 rows), {matmul_rate(1, 1024, 128):.1f} as one flat "
+          "product of the same size")  # fmt: skip
     for size in filter(None, args.sizes.split(",")):
         spec = population.members[0]
         c = member_costs(family, spec, int(mdp["budget"]), [], 1, int(size))
