@@ -8,7 +8,9 @@ Measured in one run, on one θ of the teacher range, with the family's calibrate
 - ``sb3``: one ``SB3Student`` (stable-baselines3 PPO) learning ``--steps`` steps;
 - ``batched``: ``--population`` students of the same spec in one
   ``utsd.students.batched.make_population`` learning ``--steps`` steps each (their summed
-  student steps per second of wall time).
+  student steps per second of wall time), and ``batched_vec_api`` the same with each member's
+  envs stepped through the SB3 ``VecEnv`` API (``step_async``/``step_wait``, an info dict per
+  env and step) instead of directly: the baseline of ``batched_direct_over_vec_api``.
 
 It prints each rate and the ratios batched / sb3 and sb3 / env (how much of a student step is
 the simulator), as JSON with ``--json``. Unlike Bit-Flipping, Lunar-Lander has no natively
@@ -68,8 +70,9 @@ def sb3_rate(family, spec, steps: int) -> float:
     return done / (time.perf_counter() - start)
 
 
-def batched_rate(family, spec, steps: int, size: int) -> float:
+def batched_rate(family, spec, steps: int, size: int, direct: bool = True) -> float:
     population = make_population(family, spec, list(range(size)))
+    population.envs.direct_step = direct
     start = time.perf_counter()
     done = population.learn([THETA] * size, steps)
     return float(np.sum(done)) / (time.perf_counter() - start)
@@ -92,6 +95,12 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     out.update(env_rates(family, max(steps, 4096)))
     out["sb3_student_steps_per_s"] = sb3_rate(family, spec, steps)
     out["batched_student_steps_per_s"] = batched_rate(family, spec, steps, args.population)
+    out["batched_vec_api_student_steps_per_s"] = batched_rate(
+        family, spec, steps, args.population, direct=False
+    )
+    out["batched_direct_over_vec_api"] = (
+        out["batched_student_steps_per_s"] / out["batched_vec_api_student_steps_per_s"]
+    )
     out["batched_over_sb3"] = out["batched_student_steps_per_s"] / out["sb3_student_steps_per_s"]
     out["sb3_over_env_vec8"] = out["sb3_student_steps_per_s"] / out["env_vec8"]
     out["batched_over_env_vec8"] = out["batched_student_steps_per_s"] / out["env_vec8"]

@@ -40,6 +40,10 @@ class PopulationVecEnv:
     """K members × E envs. Member i's envs start on ``groups[i][0]`` (one θ per env) with the
     random stream seeded by ``groups[i][1]``."""
 
+    #: Step a member's DummyVecEnv directly (its ``step_arrays``) rather than through the SB3
+    #: ``VecEnv`` API: the same trajectories, faster (benchmarks/bench_lunar.py times both).
+    direct_step: bool = True
+
     def __init__(self, family: EnvFamily, groups: Sequence[tuple[Sequence[Theta], int]]):
         self.family = family
         self.vecs = [family.make_vec(thetas, seed=seed) for thetas, seed in groups]
@@ -65,6 +69,10 @@ class PopulationVecEnv:
         finished: list[tuple[int, int, np.ndarray]] = []
         for j, i in enumerate(members):
             vec = self.vecs[i]
+            if self.direct_step and hasattr(vec, "step_arrays"):  # a DummyVecEnv of single envs
+                obs[j], rewards[j], dones[j], truncated[j], ended = vec.step_arrays(actions[j])
+                finished += [(j, env, last) for env, last in ended.items()]
+                continue
             vec.step_async(actions[j])
             o, r, done, infos = vec.step_wait()
             obs[j], rewards[j], dones[j] = o, r, done

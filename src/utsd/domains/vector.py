@@ -11,6 +11,7 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from gymnasium import spaces
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from utsd.errors import UTSDError
@@ -40,6 +41,32 @@ class ThetaDummyVecEnv(DummyVecEnv):
         self.envs = [self.family.make_env(t) for t in thetas]
         self.seed(int(self._rng.integers(2**31 - 1)))
         return self.reset()
+
+    def step_arrays(
+        self, actions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[int, np.ndarray]]:
+        """``step(actions)`` as arrays: observations (reset where an episode ended), rewards,
+        done flags, time-limit flags (truncated, not terminated) and each ended env's terminal
+        observation. The same sub-env calls in the same order as ``step`` (so the same
+        trajectories, tested), without the deep copy of every info dict that ``step_wait``
+        makes per call, about a sixth of a Box2D student's env time. Discrete actions go to
+        the env as Python ints, which gymnasium's action check takes faster than numpy ones;
+        an env compares them by value."""
+        n = self.num_envs
+        obs = np.empty((n, *self.observation_space.shape), dtype=self.observation_space.dtype)
+        rewards = np.empty(n, dtype=np.float32)
+        dones = np.zeros(n, dtype=bool)
+        truncated = np.zeros(n, dtype=bool)
+        ended: dict[int, np.ndarray] = {}
+        discrete = isinstance(self.action_space, spaces.Discrete)
+        for i, env in enumerate(self.envs):
+            o, rewards[i], term, trunc, _ = env.step(int(actions[i]) if discrete else actions[i])
+            if term or trunc:
+                dones[i], truncated[i] = True, trunc and not term
+                ended[i] = o
+                o, self.reset_infos[i] = env.reset()
+            obs[i] = o
+        return obs, rewards, dones, truncated, ended
 
 
 class CoreVecEnv(VecEnv):
