@@ -13,6 +13,7 @@ seed: 0
 teachers:
 - human
 - dr
+- direct
 teacher_options: {}
 students: heldout
 seeds: 5
