@@ -158,3 +158,29 @@ def test_a_training_compacted_while_the_runs_go_on_is_loaded_compacted(tmp_path,
     assert job_checkpoint(str(tmp_path / "nowhere" / "ep000002")) == str(
         tmp_path / "nowhere" / "ep000002"
     )
+
+
+def test_a_teacher_added_beside_a_running_call_keeps_the_report_waiting(tmp_path, monkeypatch):
+    """Two calls side by side: one runs dr of (human, dr) while another adds direct to the
+    stored comparison (`--teachers human,dr,direct --only direct`). The first to finish must
+    not build a report that counts direct's missing runs as none."""
+    import utsd.experiments.compare as compare
+
+    root = tmp_path / "cmp"
+    assert run_comparison(_config(), str(root), only=["human"], progress=False) is None
+    wider = _config()
+    wider.teachers = ["human", "dr", "direct"]
+    real_plan = compare.plan_runs
+
+    def plan_while_another_call_adds_direct(*args, **kwargs):
+        jobs = real_plan(*args, **kwargs)  # this call's runs are planned, then the other starts
+        compare.write_yaml_atomic(str(root / "config.yaml"), wider.to_dict())
+        return jobs
+
+    monkeypatch.setattr(compare, "plan_runs", plan_while_another_call_adds_direct)
+    assert run_comparison(_config(), str(root), resume=True, only=["dr"], progress=False) is None
+    assert len(_runs(root)) == 4
+    assert not (root / "results.json").exists() and not (root / "report.md").exists()
+    monkeypatch.setattr(compare, "plan_runs", real_plan)
+    results = run_comparison(wider, str(root), resume=True, only=["direct"], progress=False)
+    assert results is not None and set(results["teachers"]) == {"human", "dr", "direct"}

@@ -233,7 +233,8 @@ def compare(
     )
     if results is None:
         click.echo(
-            f"done for {only} in {out}; other teachers' runs are left: resume without --only "
+            f"done for {only or ','.join(config.teachers)} in {out}; other teachers' runs are "
+            "left: resume without --only "
             "to finish them and build the report (utsd status shows what is left)"
         )
         return

@@ -315,7 +315,9 @@ def run_comparison(
             bar.set_postfix(
                 last=f"len {res['sequence_length']} score {res['final_test_score']:.2f}"
             )
-    if len(chosen) < len(config.teachers) and runs_left(config, root, validation_set):
+    # The comparison as stored now: a call beside this one (``--only``) may have added teachers.
+    current = CompareConfig.from_yaml(os.path.join(root, "config.yaml"))
+    if runs_left(current, root, validation_set):
         return None
     results = build_report(root)
     finish_run_dir(root, "compare")
