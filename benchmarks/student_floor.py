@@ -35,14 +35,12 @@ from collections import defaultdict
 
 import numpy as np
 import torch
-import yaml
 
-from utsd.domains import make_family
+from utsd.experiments.compare import CompareConfig
 from utsd.experiments.train import train_teacher
 from utsd.experiments.train_config import load_train_config
 from utsd.students.backends import get_backend
 from utsd.students.population import load_population
-from utsd.validation.store import resolve_validation
 
 SIZE = 16
 
@@ -141,12 +139,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
-    with open(os.path.join(args.root, "config.yaml")) as fh:
-        config = yaml.safe_load(fh)
-    family = make_family(config["domain"], **(config.get("domain_options") or {}))
-    mdp = {**family.defaults().mdp, **(config.get("mdp") or {})}
-    validation = resolve_validation(family, config.get("validation", "default"))
-    population = load_population(family, "train", config.get("population"))
+    config = CompareConfig.from_yaml(os.path.join(args.root, "config.yaml"))
+    family = config.make_family()
+    mdp = {**family.defaults().mdp, **config.mdp}
+    validation = config.validation_set(family)
+    population = load_population(family, "train", config.population)
     print(f"per student, 16-member batched populations, {mdp['budget']} steps per environment, "
           f"{len(validation)} validation + {len(family.test_set())} test θ × "
           f"{mdp['eval_episodes']} episodes (CPU seconds):")  # fmt: skip

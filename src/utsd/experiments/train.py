@@ -53,12 +53,7 @@ from utsd.runtime import (
     write_text_atomic,
     write_yaml_atomic,
 )
-from utsd.runtime.checkpoint import (
-    CHECKPOINTS,
-    LATEST,
-    policy_checkpoint_name,
-    resolve_checkpoint,
-)
+from utsd.runtime.checkpoint import CHECKPOINTS, LATEST, policy_checkpoint_name, resolve_checkpoint
 from utsd.runtime.executor import executor_workers, make_executor
 from utsd.runtime.rundir import finish_run_dir
 from utsd.runtime.tensorboard import TrainingLog, closing_log, resolve_tensorboard
