@@ -14,6 +14,10 @@ teachers:
 - human
 - dr
 - direct
+- alp-gmm
+- plr
+- accel
+- meta
 teacher_options: {}
 students: heldout
 seeds: 5
