@@ -173,6 +173,30 @@ def test_aggregate_means_over_students_then_seeds():
     assert np.allclose(stats["score_matrix"], [[1.0, 0.5], [0.2, 0.4]])
 
 
+def test_a_lockstep_batch_s_time_is_counted_once_not_once_per_member():
+    def run(seed, idx, wall, members=None):
+        return {
+            "teacher": "a",
+            "teacher_seed": seed,
+            "student_index": idx,
+            "student": "s",
+            "sequence_length": 2,
+            "final_test_score": 0.5,
+            "terminated": True,
+            "initial_test_score": 0.0,
+            "test_scores": [0.5, 0.5],
+            "sequence": [1, 1],
+            "run_dir": f"a{seed}{idx}",
+            "wall_seconds": wall,
+            **({"lockstep_members": members} if members else {}),
+        }
+
+    # student 0: one batch of three seeds (each summary records the batch's 30 s); student 1:
+    # three runs made alone, 5 s each
+    runs = [run(k, 0, 30.0, members=3) for k in range(3)] + [run(k, 1, 5.0) for k in range(3)]
+    assert aggregate(runs, horizon=2)["a"]["wall_seconds"] == pytest.approx(30.0 + 15.0)
+
+
 def test_bootstrap_intervals_are_reproducible_and_independent_of_other_teachers():
     rng = np.random.default_rng(0)
     stats = {t: {"score_matrix": rng.uniform(size=(5, 4)).tolist()} for t in ("meta", "human")}

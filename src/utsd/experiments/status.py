@@ -25,6 +25,7 @@ from utsd.experiments.compare import plan_runs
 from utsd.experiments.compare_config import CompareConfig, checkpoint_for
 from utsd.experiments.jobs import SUMMARY_EXTRAS
 from utsd.experiments.train_config import TrainConfig, training_progress
+from utsd.report.aggregate import run_seconds
 from utsd.report.training import read_trainings
 from utsd.runtime.checkpoint import resolve_checkpoint
 from utsd.teachers import is_trainable
@@ -123,8 +124,7 @@ def run_status(config: CompareConfig, root: str) -> dict[str, Any]:
             continue
         with open(path) as fh:
             summary = json.load(fh)
-        members = int(summary.get("lockstep_members", 1) or 1)
-        per_student[student].append(float(summary.get("wall_seconds", 0.0)) / members)
+        per_student[student].append(run_seconds(summary))
     priced = [float(np.mean(per_student[s])) for s in missing if per_student.get(s)]
     seconds, unknown = sum(priced), len(missing) - len(priced)
     return {

@@ -124,12 +124,18 @@ def aggregate(runs: list[dict[str, Any]], horizon: int | None = None) -> dict[st
             else [0.0] * (horizon + 1),
             "students": students,
             "score_matrix": matrix.tolist(),
-            "wall_seconds": float(
-                sum(r.get("wall_seconds", 0.0) for v in seeds.values() for r in v)
-            ),
+            "wall_seconds": float(sum(run_seconds(r) for v in seeds.values() for r in v)),
             "typical_sequence": _typical_sequence([r for v in seeds.values() for r in v]),
         }
     return out
+
+
+def run_seconds(summary: dict[str, Any]) -> float:
+    """A run's own share of the process time it took: its ``wall_seconds``, divided among the
+    ``lockstep_members`` that ran with it in one batched population (each of their summaries
+    records the whole batch's time)."""
+    members = int(summary.get("lockstep_members", 1) or 1)
+    return float(summary.get("wall_seconds", 0.0)) / max(members, 1)
 
 
 def _mean_or_none(values: list[float]) -> float | None:

@@ -275,7 +275,7 @@ def render_markdown(results: dict[str, Any]) -> str:
         "## Configuration and machine",
         "",
         f"- machine: {m['platform']}, {m['cpus']} CPUs, Python {m['python']}, torch {m['torch']}",
-        f"- student wall time summed over runs: "
+        f"- student process time summed over runs (a lockstep batch's shared among its runs): "
         f"{sum(s['wall_seconds'] for s in results['teachers'].values()) / 60:.1f} min",
     ]
     for name, t in results.get("training", {}).items():
