@@ -18,6 +18,7 @@ teachers:
 - plr
 - accel
 - meta
+- single-task
 teacher_options: {}
 students: heldout
 seeds: 5
