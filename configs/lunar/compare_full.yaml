@@ -16,12 +16,12 @@
 # goes"): Box2D bounds every student here, so a step of 25,000 training steps plus the 6
 # validation θ is about 15 s of one core for PPO and 30-100 s for DQN (one gradient step per
 # env step); a held-out sequence of 12 is 3-20 minutes, and one teacher-training episode is
-# one such sequence. The held-out runs of the six teachers that need no training (120 runs) were
-# estimated at about 10 CPU-hours; measured (2026-12-22, lockstep blocks of five, the students'
-# envs stepped directly), the human sequence's 20 runs took 48 CPU-minutes, so those 120 runs
-# are rather 5 CPU-hours. One learning teacher's training of 48 episodes is about 3 CPU-hours
-# per seed (60 for the four learning teachers' 20 trainings): beyond the 8-hour target on two
-# cores by several times. See docs/results.md for what has been run.
+# one such sequence. Measured (2026-12-22/23, lockstep blocks of five, the students' envs stepped
+# directly): the six teachers that need no training took 48-85 process-minutes each for their
+# 20 runs, 6.6 process-hours in all. A learning teacher's training of 48 episodes is about 1-3
+# process-hours per seed (the meta-teacher's first round of 16 PPO episodes took 939 s of one
+# core; DQN rounds cost several times more), so the 20 trainings are 30-60 process-hours: beyond
+# the 8-hour target on two cores by several times. See docs/results.md, "Lunar-Lander protocol".
 domain: lunar
 teachers: [human, dr, direct, alp-gmm, plr, accel, minimax, paired, single-task, meta]
 students: heldout
