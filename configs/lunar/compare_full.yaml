@@ -18,10 +18,11 @@
 # env step); a held-out sequence of 12 is 3-20 minutes, and one teacher-training episode is
 # one such sequence. Measured (2026-12-22/23, lockstep blocks of five, the students' envs stepped
 # directly): the six teachers that need no training took 48-85 process-minutes each for their
-# 20 runs, 6.6 process-hours in all. A learning teacher's training of 48 episodes is about 1-3
-# process-hours per seed (the meta-teacher's first round of 16 PPO episodes took 939 s of one
-# core; DQN rounds cost several times more), so the 20 trainings are 30-60 process-hours: beyond
-# the 8-hour target on two cores by several times. See docs/results.md, "Lunar-Lander protocol".
+# 20 runs, 6.6 process-hours in all. A learning teacher's training of 48 episodes is 49
+# process-minutes where its three rounds draw PPO members (the meta-teacher's seed 0) and more
+# with each DQN round (several times a PPO round's cost), about 1.3-2 process-hours on average,
+# so the 20 trainings are about 25-40 process-hours: beyond the 8-hour target on two cores by
+# several times. See docs/results.md, "Lunar-Lander protocol".
 domain: lunar
 teachers: [human, dr, direct, alp-gmm, plr, accel, minimax, paired, single-task, meta]
 students: heldout
