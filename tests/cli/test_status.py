@@ -72,7 +72,7 @@ def test_status_of_a_finished_then_grown_comparison(tmp_path):
     assert status["runs"]["teachers"]["meta"] == {"done": 1, "expected": 2}
     meta_wall = json.loads(next((out / "runs" / "meta").glob("*/*/summary.json")).read_text())
     # the one measured run (meta's) prices each of the three missing runs of that student
-    assert status["runs"]["seconds_left"] == pytest.approx(3 * meta_wall["wall_seconds"])
+    assert status["runs"]["seconds_left"] == pytest.approx(3 * meta_wall["process_seconds"])
     assert wall > 0
     res = CliRunner().invoke(main, ["status", str(out), "--workers", "1"])
     assert res.exit_code == 0, res.output
@@ -109,3 +109,28 @@ def test_a_teacher_given_as_checkpoints_says_which_seeds_are_not_ready(tmp_path)
     res = CliRunner().invoke(main, ["status", str(out)])
     assert res.exit_code == 0, res.output
     assert "given meta:" in res.output and "not ready yet: seed0, seed1" in res.output
+
+
+def test_trainings_are_priced_by_process_time_where_their_rows_kept_it(tmp_path):
+    """A round run while the machine was busy takes longer on the clock, not in process time:
+    the estimate uses the rows' ``process_seconds``, and a row without one its wall time."""
+    from utsd.experiments.compare_config import CompareConfig
+
+    out = tmp_path / "cmp"
+    config = CompareConfig(
+        teachers=["human", "meta"], seeds=2, students=["ppo:n_envs=2"], train={"episodes": 4}
+    )
+    for k, rows in enumerate(
+        [
+            [{"episode": e, "wall_seconds": 100.0, "process_seconds": 10.0} for e in range(2)],
+            [{"episode": 0, "wall_seconds": 30.0}],  # logged before process time was kept
+        ]
+    ):
+        seed = out / "train" / "meta" / f"seed{k}"
+        seed.mkdir(parents=True)
+        (seed / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    (out / "config.yaml").write_text(yaml.safe_dump(config.to_dict()))
+    meta = comparison_status(str(out))["trainings"]["meta"]
+    assert meta["seconds_per_episode"] == pytest.approx((10.0 + 10.0 + 30.0) / 3)
+    assert meta["episodes_left"] == 8  # no checkpoint: both seeds start again
+    assert meta["seconds_left"] == pytest.approx(8 * 50.0 / 3)

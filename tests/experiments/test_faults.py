@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+#: Per-run timing keys: the only ones that differ between a killed-and-resumed run and a whole one.
+TIMES = ("wall_seconds", "process_seconds")
 TINY = ["--budget", "128", "--horizon", "2", "--eval-episodes", "5", "--no-progress"]
 TRAIN = [
     "train-teacher",
@@ -109,7 +111,7 @@ def _no_temporary_files(root: Path) -> None:
 
 def _metrics(out: Path) -> list[dict]:
     return [
-        {k: v for k, v in json.loads(line).items() if k != "wall_seconds"}
+        {k: v for k, v in json.loads(line).items() if k not in TIMES}
         for line in (out / "metrics.jsonl").read_text().splitlines()
     ]
 
@@ -152,7 +154,8 @@ def test_compare_killed_and_resumed_ends_like_an_uninterrupted_run(tmp_path):
                 mine = out / run.relative_to(whole)
                 a, b = json.loads(run.read_text()), json.loads(mine.read_text())
                 for s in (a, b):
-                    s.pop("wall_seconds")
+                    for key in TIMES:
+                        s.pop(key)
                 assert a == b, mine
 
 

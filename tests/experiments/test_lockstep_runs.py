@@ -34,7 +34,7 @@ def _summaries(root) -> dict:
     out = {}
     for path in sorted(root.glob("runs/*/seed*/*/summary.json")):
         data = json.loads(path.read_text())
-        for key in ("wall_seconds", "lockstep_members"):
+        for key in ("wall_seconds", "process_seconds", "lockstep_members"):
             data.pop(key, None)
         out[str(path.relative_to(root))] = data
     return out

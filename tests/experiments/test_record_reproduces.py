@@ -33,9 +33,9 @@ from utsd.teachers import is_trainable
 
 REPO = Path(__file__).resolve().parents[2]
 RECORD = REPO / "results" / "compare-bitflip-full"
-#: Summary keys that may differ between two runs of the same job: the time it took, and the
+#: Summary keys that may differ between two runs of the same job: the times it took, and the
 #: checkpoint path (the record's is relative to the repository root, a new run's is not).
-UNSTABLE = {"wall_seconds", "checkpoint"}
+UNSTABLE = {"wall_seconds", "process_seconds", "checkpoint"}
 
 
 @pytest.fixture

@@ -433,7 +433,7 @@ def test_resume_is_bit_identical_to_an_uninterrupted_training(
 
     def rows(out):
         return [
-            {k: v for k, v in json.loads(line).items() if k != "wall_seconds"}
+            {k: v for k, v in json.loads(line).items() if k not in ("wall_seconds", "process_seconds")}
             for line in (out / "metrics.jsonl").read_text().splitlines()
         ]
 

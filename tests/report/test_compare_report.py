@@ -195,6 +195,11 @@ def test_a_lockstep_batch_s_time_is_counted_once_not_once_per_member():
     # three runs made alone, 5 s each
     runs = [run(k, 0, 30.0, members=3) for k in range(3)] + [run(k, 1, 5.0) for k in range(3)]
     assert aggregate(runs, horizon=2)["a"]["wall_seconds"] == pytest.approx(30.0 + 15.0)
+    # where a summary kept its process time, that is what counts (a busy machine's wall time
+    # is longer than the run's cost)
+    for r in runs:
+        r["process_seconds"] = r["wall_seconds"] / 2
+    assert aggregate(runs, horizon=2)["a"]["wall_seconds"] == pytest.approx(15.0 + 7.5)
 
 
 def test_bootstrap_intervals_are_reproducible_and_independent_of_other_teachers():
@@ -253,6 +258,12 @@ def test_compare_trains_learning_teachers_and_uses_their_checkpoints(tmp_path):
     assert training["meta"]["seeds"] == ["seed0"] and training["meta"]["episodes"] == 2
     assert training["meta"]["wall_seconds"] == pytest.approx(sum(r["wall_seconds"] for r in rows))
     assert training["meta"]["wall_seconds"] > 0
+    # and the process time the rows kept beside it (what a busy machine does not inflate)
+    assert all(r["process_seconds"] > 0 for r in rows)
+    assert training["meta"]["process_seconds"] == pytest.approx(
+        sum(r["process_seconds"] for r in rows)
+    )
+    assert "process-min) summed over trainings" in (out / "report.md").read_text()
     end = training["meta"]["end"]  # the last episodes (both here) on the training students
     assert end["sequence_length"] == pytest.approx(np.mean([r["sequence_length"] for r in rows]))
     assert end["competent"] == pytest.approx(np.mean([r["terminated"] for r in rows]))

@@ -105,6 +105,7 @@ class SequenceRecord:
         self.initial_test = info.get("test_score")
         self.rows: list[dict[str, Any]] = []
         self.start = time.perf_counter()
+        self.start_cpu = time.process_time()
         # first competent state (step, test score there): reported for runs that go on past it
         self.competent: tuple[int, float | None] | None = (
             (0, self.initial_test) if is_competent(obs, mdp.config.epsilon) else None
@@ -166,6 +167,7 @@ class SequenceRecord:
             **self.teacher.extra_summary(),
             **self.past_competence(),
             "wall_seconds": time.perf_counter() - self.start,
+            "process_seconds": time.process_time() - self.start_cpu,
         }
 
     def past_competence(self) -> dict[str, Any]:

@@ -3,9 +3,10 @@ are finished, where each unfinished training would resume, and what is left, est
 the comparison's own timings. A long comparison is built over several sittings with
 ``--resume``; this says what the next one has to do before it starts, and reads files only.
 
-Estimates are process seconds as measured in this directory (a training's episodes'
-``wall_seconds``, a run's ``wall_seconds``, a lockstep block's shared by its members), so they
-hold for the machine and load they were measured under; a teacher or student with nothing
+Estimates are process seconds as measured in this directory (a training's episodes' and a
+run's ``process_seconds``, a lockstep block's shared by its members; ``wall_seconds`` in
+records written before process time was kept, which a busy machine inflates), so they hold
+for the machine they were measured on; a teacher or student with nothing
 measured yet is counted as unknown, never guessed.
 """
 
@@ -25,7 +26,7 @@ from utsd.experiments.compare import plan_runs
 from utsd.experiments.compare_config import CompareConfig, checkpoint_for
 from utsd.experiments.jobs import SUMMARY_EXTRAS
 from utsd.experiments.train_config import TrainConfig, training_progress
-from utsd.report.aggregate import run_seconds
+from utsd.report.aggregate import cost_seconds, run_seconds
 from utsd.report.training import read_trainings
 from utsd.runtime.checkpoint import resolve_checkpoint
 from utsd.teachers import is_trainable
@@ -71,7 +72,7 @@ def comparison_status(root: str) -> dict[str, Any]:
         }
         logged = [r for name in seeds for r in logs.get(name, [])]
         per_episode = (
-            float(np.mean([float(r.get("wall_seconds", 0.0)) for r in logged])) if logged else None
+            float(np.mean([cost_seconds(r) for r in logged])) if logged else None
         )
         left = sum(total - s["resume_from"] for s in seeds.values() if not s["finished"])
         trainings[teacher] = {

@@ -65,10 +65,20 @@ from utsd.teachers import TEACHERS, LearningTeacher, Teacher, is_trainable, make
 KEEP_CHECKPOINTS = 2
 
 
-def _one_episode(job: dict[str, Any]) -> list[dict[str, Any]]:
+def _one_episode(job: dict[str, Any]) -> tuple[list[dict[str, Any]], float]:
     """A worker's share of a round without lockstep: one episode (a list, like a lockstep
-    batch's)."""
-    return [sequence_job(job)]
+    batch's), and the process seconds it took."""
+    start = time.process_time()
+    summary = sequence_job(job)
+    return [summary], time.process_time() - start
+
+
+def _lockstep_batch(job: dict[str, Any]) -> tuple[list[dict[str, Any]], float]:
+    """A worker's share of a lockstep round: its batch's summaries, and the process seconds
+    they took together."""
+    start = time.process_time()
+    summaries = lockstep_job(job)
+    return summaries, time.process_time() - start
 
 
 def sequence_summary(
@@ -123,6 +133,9 @@ class TeacherTrainer:
             self.population = batchable(self.family, self.population)
         self.episodes_done = 0
         self.teacher_steps = 0
+        #: Process seconds of the current round's jobs that ran in other processes (a
+        #: round's own process time covers the jobs it runs itself).
+        self.worker_seconds = 0.0
 
     # ----------------------------------------------------------------- directory
     @property
@@ -244,13 +257,14 @@ class TeacherTrainer:
             else:
                 job.update(run_seed=self.episode_seed(episodes[0]))
             jobs.append(job)
-        fn = lockstep_job if self.backend == "batched" else _one_episode
+        fn = _lockstep_batch if self.backend == "batched" else _one_episode
         if len(jobs) == 1:
-            results = [fn(jobs[0])]
+            results = [fn(jobs[0])[0]]  # in this process: its time is the round's own
         else:
             results = [None] * len(jobs)
-            for i, res in executor.map(fn, jobs):
+            for i, (res, seconds) in executor.map(fn, jobs):
                 results[i] = res
+                self.worker_seconds += seconds
         flat = [(summary, m) for res, ms in zip(results, members) for summary, m in zip(res, ms)]
         metrics = self.teacher.learn_from([summary.pop("episode_record") for summary, _ in flat])
         episodes = [e for batch in batches for e in batch]
@@ -268,7 +282,9 @@ class TeacherTrainer:
         size = -(-len(episodes) // min(self.workers, len(episodes)))
         return [episodes[i : i + size] for i in range(0, len(episodes), size)]
 
-    def _log(self, episode: int, summary: dict[str, Any], wall: float) -> dict[str, Any]:
+    def _log(
+        self, episode: int, summary: dict[str, Any], wall: float, cpu: float
+    ) -> dict[str, Any]:
         self.teacher_steps += summary["sequence_length"]
         row = {
             "episode": episode,
@@ -282,6 +298,7 @@ class TeacherTrainer:
             "final_test_score": summary["final_test_score"],
             "teacher_steps": self.teacher_steps,
             "wall_seconds": wall,
+            "process_seconds": cpu,
             **{k: v for k, v in (summary.get("teacher_metrics") or {}).items()},
         }
         with open(self.metrics_path, "a") as fh:
@@ -309,15 +326,17 @@ class TeacherTrainer:
         )
         with bar, executor, closing_log(board):
             while self.episodes_done < total:
-                batch_start = time.perf_counter()
+                batch_start, cpu_start = time.perf_counter(), time.process_time()
+                self.worker_seconds = 0.0
                 # Exploration noise of in-process episodes and the updates' sampling noise,
                 # seeded per round from the counter: a training resumed from a checkpoint
                 # draws exactly what the uninterrupted one drew.
                 torch.manual_seed(derive_seed(self.config.seed, "torch", self.episodes_done))
                 eps, summaries = self.collect(executor)
                 wall = (time.perf_counter() - batch_start) / len(eps)
+                cpu = (time.process_time() - cpu_start + self.worker_seconds) / len(eps)
                 for ep, summary in zip(eps, summaries):
-                    row = self._log(ep, summary, wall)
+                    row = self._log(ep, summary, wall, cpu)
                     if board is not None:
                         board.episode(row, summary)
                 self.episodes_done += len(eps)

@@ -130,12 +130,20 @@ def aggregate(runs: list[dict[str, Any]], horizon: int | None = None) -> dict[st
     return out
 
 
+def cost_seconds(record: dict[str, Any]) -> float:
+    """The process time a run summary or training row records: its ``process_seconds`` (CPU
+    time of the process that ran it, which a busy machine does not inflate), or, in records
+    written before that was kept, its ``wall_seconds``."""
+    value = record.get("process_seconds")
+    return float(record.get("wall_seconds", 0.0) if value is None else value)
+
+
 def run_seconds(summary: dict[str, Any]) -> float:
-    """A run's own share of the process time it took: its ``wall_seconds``, divided among the
-    ``lockstep_members`` that ran with it in one batched population (each of their summaries
-    records the whole batch's time)."""
+    """A run's own share of the process time it took (:func:`cost_seconds`), divided among
+    the ``lockstep_members`` that ran with it in one batched population (each of their
+    summaries records the whole batch's time)."""
     members = int(summary.get("lockstep_members", 1) or 1)
-    return float(summary.get("wall_seconds", 0.0)) / max(members, 1)
+    return cost_seconds(summary) / max(members, 1)
 
 
 def _mean_or_none(values: list[float]) -> float | None:

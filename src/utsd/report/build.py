@@ -222,6 +222,15 @@ def _per_seed(training: dict[str, Any]) -> str:
     return str(counts[0]) if len(set(counts)) == 1 else ", ".join(map(str, counts))
 
 
+def _training_minutes(training: dict[str, Any]) -> str:
+    """A training's cost: wall minutes summed over its trainings, and the process minutes
+    beside them where its rows kept process time (wall time grows on a busy machine)."""
+    text = f"{training['wall_seconds'] / 60:.1f} min wall"
+    if training.get("process_seconds") is not None:
+        text += f" ({training['process_seconds'] / 60:.1f} process-min)"
+    return text + " summed over trainings"
+
+
 def render_markdown(results: dict[str, Any]) -> str:
     domain, horizon = results["domain"], results["horizon"]
     paper = paper_numbers(results.get("config") or {})
@@ -281,8 +290,7 @@ def render_markdown(results: dict[str, Any]) -> str:
     for name, t in results.get("training", {}).items():
         lines.append(
             f"- teacher training, {name}: {len(t['seeds'])} seed(s), {t['episodes']} "
-            f"episodes in all ({_per_seed(t)} per seed), {t['wall_seconds'] / 60:.1f} min "
-            "wall summed over trainings"
+            f"episodes in all ({_per_seed(t)} per seed), {_training_minutes(t)}"
             + (
                 f"; on its training students over each training's last "
                 f"{t['end']['window']} episodes: sequence length "

@@ -11,6 +11,8 @@ from typing import Any
 
 import numpy as np
 
+from utsd.report.aggregate import cost_seconds
+
 #: episodes at the end of each training that ``end`` averages over
 TRAINING_WINDOW = 32
 #: episodes per point of a training curve (a lockstep round of 16 students)
@@ -42,8 +44,8 @@ def read_trainings(root: str) -> dict[str, dict[str, list[dict[str, Any]]]]:
 
 def training_summary(root: str, window: int = TRAINING_WINDOW) -> dict[str, Any]:
     """Per teacher: the seeds, episodes in all (summed over seeds), episodes per seed, wall
-    time summed over its trainings (each episode row's ``wall_seconds`` is its share of its
-    lockstep batch's wall time), how the teacher did on its training students over the last
+    time and process time summed over its trainings (each episode row's ``wall_seconds`` and
+    ``process_seconds`` are its share of its round's; :func:`cost_seconds`), how the teacher did on its training students over the last
     ``window`` episodes of each training (mean sequence length, fraction of episodes that
     ended competent, mean final normalized test score, each averaged over seeds: ``end``), and
     its training curve (:func:`training_curve`)."""
@@ -55,6 +57,12 @@ def training_summary(root: str, window: int = TRAINING_WINDOW) -> dict[str, Any]
             "episodes": sum(len(r) for r in rows_of),
             "episodes_per_seed": [len(r) for r in rows_of],
             "wall_seconds": sum(float(x.get("wall_seconds", 0.0)) for r in rows_of for x in r),
+            # None for trainings logged before process time was kept
+            "process_seconds": (
+                sum(cost_seconds(x) for r in rows_of for x in r)
+                if all("process_seconds" in x for r in rows_of for x in r)
+                else None
+            ),
         }
         ends = [
             [float(np.mean([x.get(k, np.nan) for x in r[-window:]])) for k in CURVE_KEYS[1:]]

@@ -4,7 +4,7 @@ A training directory gets ``tensorboard/`` with two event streams:
 
 - ``tensorboard/`` — one point per teacher episode: ``episode/return``,
   ``episode/sequence_length``, ``episode/final_test_score``, ``episode/final_validation_score``,
-  ``episode/terminated``, ``episode/wall_seconds``, and under ``teacher/`` every metric the
+  ``episode/terminated``, ``episode/wall_seconds``, ``episode/process_seconds``, and under ``teacher/`` every metric the
   teacher's update returned (losses, KL, entropy, temperature, ...);
 - ``tensorboard/curves/`` — one point per teacher step, across episodes:
   ``curve/validation_score`` (the mean over the validation set) and ``curve/test_score``.
@@ -87,6 +87,7 @@ EPISODE_KEYS = (
     "final_test_score",
     "final_validation_score",
     "wall_seconds",
+    "process_seconds",
 )
 
 
