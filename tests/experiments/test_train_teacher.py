@@ -23,6 +23,8 @@ from utsd.teachers import make_teacher
 
 setup_process()
 
+#: Row keys that differ between a resumed training and a whole one: the times it took.
+TIMES = ("wall_seconds", "process_seconds")
 TINY = {"hidden": [32, 32], "encoder_hidden": [32], "updates_per_episode": 5}
 TINY_MDP = {"budget": 128, "horizon": 2, "eval_episodes": 5}
 POPULATION = """
@@ -433,7 +435,7 @@ def test_resume_is_bit_identical_to_an_uninterrupted_training(
 
     def rows(out):
         return [
-            {k: v for k, v in json.loads(line).items() if k not in ("wall_seconds", "process_seconds")}
+            {k: v for k, v in json.loads(line).items() if k not in TIMES}
             for line in (out / "metrics.jsonl").read_text().splitlines()
         ]
 

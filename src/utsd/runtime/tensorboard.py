@@ -4,8 +4,8 @@ A training directory gets ``tensorboard/`` with two event streams:
 
 - ``tensorboard/`` — one point per teacher episode: ``episode/return``,
   ``episode/sequence_length``, ``episode/final_test_score``, ``episode/final_validation_score``,
-  ``episode/terminated``, ``episode/wall_seconds``, ``episode/process_seconds``, and under ``teacher/`` every metric the
-  teacher's update returned (losses, KL, entropy, temperature, ...);
+  ``episode/terminated``, ``episode/wall_seconds``, ``episode/process_seconds``, and under
+  ``teacher/`` every metric the teacher's update returned (losses, KL, entropy, temperature, ...);
 - ``tensorboard/curves/`` — one point per teacher step, across episodes:
   ``curve/validation_score`` (the mean over the validation set) and ``curve/test_score``.
 
