@@ -71,9 +71,7 @@ def comparison_status(root: str) -> dict[str, Any]:
             for k in config.seed_range
         }
         logged = [r for name in seeds for r in logs.get(name, [])]
-        per_episode = (
-            float(np.mean([cost_seconds(r) for r in logged])) if logged else None
-        )
+        per_episode = float(np.mean([cost_seconds(r) for r in logged])) if logged else None
         left = sum(total - s["resume_from"] for s in seeds.values() if not s["finished"])
         trainings[teacher] = {
             "seeds": seeds,

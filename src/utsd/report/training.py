@@ -46,9 +46,10 @@ def training_summary(root: str, window: int = TRAINING_WINDOW) -> dict[str, Any]
     """Per teacher: the seeds, episodes in all (summed over seeds), episodes per seed, wall
     time and process time summed over its trainings (each episode row's ``wall_seconds`` and
     ``process_seconds`` are its share of its round's; :func:`cost_seconds`), how the teacher
-    did on its training students over the last ``window`` episodes of each training (mean sequence length, fraction of episodes that
-    ended competent, mean final normalized test score, each averaged over seeds: ``end``), and
-    its training curve (:func:`training_curve`)."""
+    did on its training students over the last ``window`` episodes of each training (mean
+    sequence length, fraction of episodes that ended competent, mean final normalized test
+    score, each averaged over seeds: ``end``), and its training curve
+    (:func:`training_curve`)."""
     out: dict[str, Any] = {}
     for teacher, seeds in read_trainings(root).items():
         rows_of = list(seeds.values())
