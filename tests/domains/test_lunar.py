@@ -278,3 +278,75 @@ def test_tiny_end_to_end_run(tmp_path, student, options):
     assert summary["sequence_length"] == 2
     assert summary["sequence"] == [[18.0, 3.5], [17.0, 3.5]]
     assert 0.0 <= summary["final_test_score"] <= 1.0
+
+
+#: Small settings of the learning teachers, so each trains a round in seconds.
+SMALL_TEACHER = {
+    "meta": {"hidden": [32, 32], "encoder_hidden": [32], "updates_per_episode": 5},
+    "single-task": {"hidden": [32, 32], "updates_per_episode": 5},
+    "minimax": {"eval_episodes": 2},
+    "paired": {"eval_episodes": 2},
+}
+
+
+def _teachers() -> list:
+    """Every registered teacher but fixed-best (Lunar has no frozen sequence, below); the
+    learning ones (a training round each, 30-50 s) in the slow suite."""
+    from utsd.teachers import TEACHERS, is_trainable
+
+    return [
+        pytest.param(name, marks=pytest.mark.slow) if is_trainable(name) else name
+        for name in TEACHERS.names()
+        if name != "fixed-best"
+    ]
+
+
+@pytest.mark.parametrize("teacher", _teachers())
+def test_every_teacher_runs_unchanged_on_lunar(tmp_path, teacher):
+    """Each teacher on the 2-D box space: a learning one first trains one lockstep round of
+    two batched students (PAIRED's antagonists among them) and its checkpoint then runs; every
+    θ it chooses lies in the teacher range."""
+    from utsd.experiments.run import RunConfig, execute_run
+    from utsd.experiments.train import TrainConfig, train_teacher
+    from utsd.teachers import is_trainable
+
+    mdp = {"budget": 512, "horizon": 2, "eval_episodes": 1}
+    options = SMALL_TEACHER.get(teacher, {})
+    extra = {}
+    if is_trainable(teacher):
+        config = TrainConfig(
+            domain=FAMILY,
+            teacher=teacher,
+            teacher_options=options,
+            episodes=2,
+            checkpoint_every=2,
+            student_backend="batched",
+            batch_students=2,
+            workers=1,
+            mdp=mdp,
+        )
+        result = train_teacher(config, tmp_path / "train", progress=False, tensorboard=False)
+        assert result["episodes_done"] == 2
+        rows = (tmp_path / "train" / "metrics.jsonl").read_text().splitlines()
+        assert len(rows) == 2
+        extra = {"teacher_checkpoint": str(tmp_path / "train")}
+    cfg = RunConfig(
+        domain=FAMILY,
+        teacher=teacher,
+        teacher_options=options,
+        student="ppo:n_envs=1,n_steps=256,batch_size=64",
+        mdp=mdp,
+        **extra,
+    )
+    summary = execute_run(cfg, str(tmp_path / "run"), progress=False)
+    assert 1 <= summary["sequence_length"] <= 2
+    thetas = np.asarray(summary["sequence"], dtype=float)
+    assert np.all(thetas >= TEACHER_LOW) and np.all(thetas <= TEACHER_HIGH)
+    assert 0.0 <= summary["final_test_score"] <= 1.0
+
+
+def test_fixed_best_without_a_frozen_sequence_says_how_to_find_one(family):
+    from utsd.teachers import make_teacher
+
+    with pytest.raises(UTSDError, match="no fixed_best sequence.*utsd fixed-search --domain"):
+        make_teacher("fixed-best", family)
