@@ -1,6 +1,7 @@
 """``utsd status``: what a comparison has finished and what is left, from its files alone."""
 
 import json
+import re
 
 import pytest
 import yaml
@@ -133,4 +134,49 @@ def test_trainings_are_priced_by_process_time_where_their_rows_kept_it(tmp_path)
     meta = comparison_status(str(out))["trainings"]["meta"]
     assert meta["seconds_per_episode"] == pytest.approx((10.0 + 10.0 + 30.0) / 3)
     assert meta["episodes_left"] == 8  # no checkpoint: both seeds start again
+    # no row names its student: every student left is priced at the teacher's mean
+    assert sum(s["episodes"] for s in meta["students_left"]) == 8
+    assert {s["measured"] for s in meta["students_left"]} == {None}
     assert meta["seconds_left"] == pytest.approx(8 * 50.0 / 3)
+
+
+def test_trainings_left_are_priced_per_student_they_will_draw(tmp_path):
+    """What each unfinished training will draw is fixed by its seed; a student measured in
+    this teacher's rows is priced at that, one measured only in another teacher's at that,
+    and one never measured at the teacher's mean (marked in the printout)."""
+    from utsd.experiments.compare import comparison_training
+    from utsd.experiments.compare_config import CompareConfig
+    from utsd.experiments.train_config import planned_students
+
+    out = tmp_path / "cmp"
+    config = CompareConfig(
+        teachers=["human", "single-task", "meta"],
+        seeds=1,
+        students=["ppo:n_envs=2"],
+        train={"episodes": 64, "batch_students": 16, "workers": 1},
+    )
+    plan = planned_students(comparison_training(config, "meta", 0, config.validation))
+    labels = list(dict.fromkeys(label for label, _ in plan))
+    assert len(plan) == 4 and all(n == 16 for _, n in plan) and len(labels) >= 2
+    own, other = labels[0], labels[1]
+    for teacher, label, seconds in (("meta", own, 10.0), ("single-task", other, 40.0)):
+        seed = out / "train" / teacher / "seed0"
+        seed.mkdir(parents=True)
+        row = {"episode": 0, "student": label, "wall_seconds": 99.0, "process_seconds": seconds}
+        (seed / "metrics.jsonl").write_text(json.dumps(row) + "\n")
+    (out / "config.yaml").write_text(yaml.safe_dump(config.to_dict()))
+    status = comparison_status(str(out))
+    priced = {s["student"]: s for s in status["trainings"]["meta"]["students_left"]}
+    assert priced[own]["measured"] == "meta" and priced[own]["seconds_per_episode"] == 10.0
+    assert priced[other]["measured"] == "any teacher"
+    assert priced[other]["seconds_per_episode"] == 40.0
+    counts = {label: 0 for label in labels}
+    for label, n in plan:
+        counts[label] += n
+    assert {k: v["episodes"] for k, v in priced.items()} == counts
+    expected = sum(n * {own: 10.0, other: 40.0}.get(label, 10.0) for label, n in counts.items())
+    assert status["trainings"]["meta"]["seconds_left"] == pytest.approx(expected)
+    res = CliRunner().invoke(main, ["status", str(out)])
+    assert res.exit_code == 0, res.output
+    assert re.search(rf"{re.escape(own)} {counts[own]} × 10 s(,|$)", res.output, re.M)
+    assert f"{other} {counts[other]} × 40 s†" in res.output

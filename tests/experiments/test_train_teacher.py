@@ -16,6 +16,7 @@ from utsd.cli import main
 from utsd.domains import make_family
 from utsd.errors import UTSDError
 from utsd.experiments.train import TrainConfig, compact_training, train_teacher
+from utsd.experiments.train_config import planned_students, round_jobs
 from utsd.runtime import read_json, setup_process
 from utsd.runtime.checkpoint import resolve_checkpoint
 from utsd.teacher_mdp import TeacherMDPConfig
@@ -377,6 +378,23 @@ def test_two_workers_collect_a_batch_and_the_teacher_learns_from_it(tmp_path, po
 
 
 @pytest.mark.slow
+def _expand(plan: list[tuple[str, int]]) -> list[str]:
+    return [label for label, n in plan for _ in range(n)]
+
+
+def test_round_jobs_split_a_lockstep_round_per_worker_and_stop_at_the_end():
+    assert round_jobs(0, 48, 16, 1, lockstep=True) == [list(range(16))]
+    assert round_jobs(32, 40, 16, 3, lockstep=True) == [[32, 33, 34], [35, 36, 37], [38, 39]]
+    assert round_jobs(5, 7, 16, 4, lockstep=False) == [[5], [6]]
+
+
+def test_a_lockstep_training_s_plan_is_what_it_drew(trained):
+    out, config, _ = trained
+    rows = _rows(out)
+    assert _expand(planned_students(config)) == [r["student"] for r in rows]
+    assert planned_students(config, 2) == []
+
+
 def test_two_workers_collect_one_lockstep_batch_each(tmp_path, population):
     # a round of four episodes split into two lockstep batches of two, one per worker
     config = TrainConfig(
@@ -394,6 +412,8 @@ def test_two_workers_collect_one_lockstep_batch_each(tmp_path, population):
     assert [r["episode"] for r in rows] == [0, 1, 2, 3] and result["episodes_done"] == 4
     # one spec per batch of two
     assert rows[0]["student"] == rows[1]["student"] and rows[2]["student"] == rows[3]["student"]
+    # the plan of a training (what utsd status prices) is what it drew, from any episode on
+    assert _expand(planned_students(config)) == [r["student"] for r in rows]
     teacher = make_teacher("meta", make_family("bitflip"))
     teacher.load(str(resolve_checkpoint(tmp_path / "lock2")))
     assert teacher.updates == 4 * TINY["updates_per_episode"]
@@ -440,6 +460,8 @@ def test_resume_is_bit_identical_to_an_uninterrupted_training(
         ]
 
     assert rows(part) == rows(whole) and len(rows(whole)) == 4
+    # what utsd status prices for the resumed half is what it then drew
+    assert _expand(planned_students(config(4), 2)) == [r["student"] for r in rows(part)[2:]]
     a, _ = load_checkpoint(resolve_checkpoint(whole))
     b, _ = load_checkpoint(resolve_checkpoint(part))
     assert sorted(a) == sorted(b)

@@ -36,6 +36,7 @@ from utsd.experiments.compare_resume import (  # noqa: F401 (resume_conflicts: p
     resume_conflicts,
 )
 from utsd.experiments.jobs import SUMMARY_EXTRAS, lockstep_runs_job, sequence_job
+from utsd.experiments.train_config import TrainConfig
 from utsd.runtime import derive_seed, prepare_run_dir, setup_process
 from utsd.runtime.config import load_yaml_mapping
 from utsd.runtime.executor import check_workers, executor_workers, make_executor
@@ -138,6 +139,30 @@ def run_item(item: dict[str, Any], run: Callable = run_job) -> list[dict[str, An
 TrainFn = Callable[..., str]
 
 
+def comparison_training(
+    config: CompareConfig, teacher: str, seed: int, validation: Any
+) -> TrainConfig:
+    """The training config of ``teacher``'s seed ``seed`` in a comparison: its protocol and
+    training population, the comparison's ``train:`` settings, and ``validation`` (θ, or the
+    comparison's own setting where only the plan matters)."""
+    train = dict(config.train)
+    # the training's own test tracking (the teacher never sees it; see TeacherMDPConfig)
+    track = {"track_test": train.pop("track_test")} if "track_test" in train else {}
+    return TrainConfig(
+        domain=config.domain,
+        domain_options=config.domain_options,
+        teacher=teacher,
+        teacher_options=config.teacher_options.get(teacher, {}),
+        population=config.population,
+        validation=validation,
+        mdp={**config.mdp_for(teacher), **track},
+        seed=seed,
+        executor=config.executor,
+        address=config.address,
+        **train,
+    )
+
+
 def train_for_comparison(
     config: CompareConfig,
     teacher: str,
@@ -153,25 +178,10 @@ def train_for_comparison(
     With ``resume`` a finished training is reused and an interrupted one continues;
     ``tensorboard`` writes the training's ``tensorboard/`` logs.
     """
-    from utsd.experiments.train import TrainConfig, train_teacher
+    from utsd.experiments.train import train_teacher
     from utsd.runtime.checkpoint import resolve_checkpoint
 
-    train = dict(config.train)
-    # the training's own test tracking (the teacher never sees it; see TeacherMDPConfig)
-    track = {"track_test": train.pop("track_test")} if "track_test" in train else {}
-    train_cfg = TrainConfig(
-        domain=config.domain,
-        domain_options=config.domain_options,
-        teacher=teacher,
-        teacher_options=config.teacher_options.get(teacher, {}),
-        population=config.population,
-        validation=validation_set,
-        mdp={**config.mdp_for(teacher), **track},
-        seed=seed,
-        executor=config.executor,
-        address=config.address,
-        **train,
-    )
+    train_cfg = comparison_training(config, teacher, seed, validation_set)
     started = os.path.isfile(os.path.join(out, "config.yaml"))
     if resume and started:
         metrics = os.path.join(out, "metrics.jsonl")

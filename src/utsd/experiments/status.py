@@ -22,10 +22,10 @@ from typing import Any
 import numpy as np
 
 from utsd.errors import UTSDError
-from utsd.experiments.compare import plan_runs
+from utsd.experiments.compare import comparison_training, plan_runs
 from utsd.experiments.compare_config import CompareConfig, checkpoint_for
 from utsd.experiments.jobs import SUMMARY_EXTRAS
-from utsd.experiments.train_config import TrainConfig, training_progress
+from utsd.experiments.train_config import TrainConfig, planned_students, training_progress
 from utsd.report.aggregate import cost_seconds, run_seconds
 from utsd.report.training import read_trainings
 from utsd.runtime.checkpoint import resolve_checkpoint
@@ -78,7 +78,16 @@ def comparison_status(root: str) -> dict[str, Any]:
             "seconds_per_episode": per_episode,
             "episodes_left": left,
             "seconds_left": None if per_episode is None else left * per_episode,
+            "students_left": None,
         }
+        students = students_left(config, teacher, seeds)
+        if students is not None:
+            priced = price_students(students, teacher, rows, per_episode)
+            trainings[teacher]["students_left"] = priced
+            if all(p["seconds_per_episode"] is not None for p in priced):
+                trainings[teacher]["seconds_left"] = sum(
+                    p["episodes"] * p["seconds_per_episode"] for p in priced
+                )
     runs = run_status(config, root)
     return {
         "root": root,
@@ -91,6 +100,61 @@ def comparison_status(root: str) -> dict[str, Any]:
         "complete": all(t["episodes_left"] == 0 for t in trainings.values())
         and all(r["done"] == r["expected"] for r in runs["teachers"].values()),
     }
+
+
+def students_left(
+    config: CompareConfig, teacher: str, seeds: dict[str, Any]
+) -> dict[str, int] | None:
+    """Episodes left per student label over ``teacher``'s unfinished trainings (what each
+    resumed training's population will draw: :func:`planned_students`); None where the plan
+    cannot be made here (e.g. a population file that is not on this machine)."""
+    out: dict[str, int] = {}
+    try:
+        for k in config.seed_range:
+            state = seeds[f"seed{k}"]
+            if state["finished"]:
+                continue
+            plan = comparison_training(config, teacher, k, config.validation)
+            for label, n in planned_students(plan, state["resume_from"]):
+                out[label] = out.get(label, 0) + n
+    except UTSDError:
+        return None
+    return out
+
+
+def price_students(
+    students: dict[str, int],
+    teacher: str,
+    rows: dict[str, dict[str, list[dict[str, Any]]]],
+    per_episode: float | None,
+) -> list[dict[str, Any]]:
+    """Each student label's episodes left and its price per episode: the mean process
+    seconds of ``teacher``'s rows of that student (``measured``: the teacher), else of any
+    teacher's (``measured``: "any teacher"), else the teacher's mean over all its rows
+    (``measured``: None), else None."""
+
+    def of(label: str, teachers: list[str]) -> list[float]:
+        return [
+            cost_seconds(r)
+            for t in teachers
+            for seed_rows in rows.get(t, {}).values()
+            for r in seed_rows
+            if r.get("student") == label
+        ]
+
+    out = []
+    for label, n in students.items():
+        own, any_teacher = of(label, [teacher]), of(label, list(rows))
+        if own:
+            price, measured = float(np.mean(own)), teacher
+        elif any_teacher:
+            price, measured = float(np.mean(any_teacher)), "any teacher"
+        else:
+            price, measured = per_episode, None
+        out.append(
+            {"student": label, "episodes": n, "seconds_per_episode": price, "measured": measured}
+        )
+    return out
 
 
 def given_status(config: CompareConfig, teacher: str) -> dict[str, Any]:
@@ -133,6 +197,16 @@ def run_status(config: CompareConfig, root: str) -> dict[str, Any]:
     }
 
 
+def _priced(item: dict[str, Any]) -> str:
+    """``LABEL N × S s`` (``*``: this student not measured yet, priced at the teacher's
+    mean; ``†``: measured in another teacher's training only)."""
+    price = item["seconds_per_episode"]
+    mark = {None: "*", "any teacher": "†"}.get(item["measured"], "")
+    return f"{item['student']} {item['episodes']} × " + (
+        "?" if price is None else f"{price:.0f} s{mark}"
+    )
+
+
 def format_status(status: dict[str, Any], workers: int = 2) -> str:
     """The status as the lines ``utsd status`` prints."""
     runs = status["runs"]
@@ -158,6 +232,8 @@ def format_status(status: dict[str, Any], workers: int = 2) -> str:
         if t["seconds_per_episode"] is not None:
             parts.append(f"{t['seconds_per_episode']:.0f} s/episode")
         lines.append(f"  train {teacher}: {'; '.join(parts)}")
+        if t.get("students_left"):
+            lines.append("    left: " + ", ".join(map(_priced, t["students_left"])))
         if t["episodes_left"]:
             if t["seconds_left"] is None:
                 unknown.append(teacher)
@@ -178,6 +254,13 @@ def format_status(status: dict[str, Any], workers: int = 2) -> str:
     note = []
     if unknown:
         note.append(f"trainings of {', '.join(unknown)} not estimated (nothing measured yet)")
+    marks = [
+        i["measured"] for t in status["trainings"].values() for i in t.get("students_left") or []
+    ]
+    if None in marks:
+        note.append("*: a student not measured yet, priced at its teacher's mean")
+    if "any teacher" in marks:
+        note.append("†: measured in another teacher's training")
     if runs["runs_not_estimated"]:
         note.append(f"{runs['runs_not_estimated']} runs not estimated")
     lines.append(

@@ -43,6 +43,7 @@ from utsd.experiments.train_config import (
     batchable,
     load_train_config,
     resolve_train_backend,
+    round_jobs,
 )
 from utsd.runtime import (
     derive_seed,
@@ -231,10 +232,13 @@ class TeacherTrainer:
             return [start], [{**summary, "member": member}]
         self.teacher.build(len(self.validation_set))
         state = self.teacher.policy_state()
-        if self.backend == "batched":
-            batches = self._lockstep_batches(start)
-        else:
-            batches = [[e] for e in range(start, min(self.config.episodes, start + self.workers))]
+        batches = round_jobs(
+            start,
+            self.config.episodes,
+            self.config.batch_students,
+            self.workers,
+            self.backend == "batched",
+        )
         jobs, members = [], []
         for episodes in batches:
             member, spec = self.population.sample(self.config.seed, episodes[0])
@@ -274,13 +278,6 @@ class TeacherTrainer:
 
     def episode_seed(self, episode: int) -> int:
         return derive_seed(self.config.seed, "episode", episode)
-
-    def _lockstep_batches(self, start: int) -> list[list[int]]:
-        """The next round of ``batch_students`` episodes, split into one lockstep batch per
-        worker (each of one sampled spec), so the teacher learns as often as with one worker."""
-        episodes = list(range(start, min(self.config.episodes, start + self.config.batch_students)))
-        size = -(-len(episodes) // min(self.workers, len(episodes)))
-        return [episodes[i : i + size] for i in range(0, len(episodes), size)]
 
     def _log(
         self, episode: int, summary: dict[str, Any], wall: float, cpu: float

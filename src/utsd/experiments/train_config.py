@@ -12,9 +12,9 @@ from utsd.domains.base import EnvFamily
 from utsd.errors import UTSDError
 from utsd.experiments.protocol import ExperimentProtocol
 from utsd.runtime import read_json
-from utsd.runtime.executor import check_executor
+from utsd.runtime.executor import check_executor, default_workers, executor_workers
 from utsd.students import check_student
-from utsd.students.population import Population
+from utsd.students.population import Population, load_population
 from utsd.teachers import LearningTeacher, Teacher
 
 #: The loop's counters saved beside every checkpoint.
@@ -98,6 +98,44 @@ def batchable(family, population: Population, backend: str = "batched") -> Popul
     return Population(
         population.name + "(batched)", tuple(s for s, _ in keep), tuple(w for _, w in keep)
     )
+
+
+def round_jobs(
+    start: int, total: int, batch_students: int, workers: int, lockstep: bool
+) -> list[list[int]]:
+    """The episodes of the training round that begins at ``start``, one list per job (a job's
+    students are of one sampled spec): a lockstep round's ``batch_students`` episodes split
+    into one batch per worker, so the teacher learns as often whatever the number of workers;
+    without lockstep, one episode per worker."""
+    if not lockstep:
+        return [[e] for e in range(start, min(total, start + workers))]
+    episodes = list(range(start, min(total, start + batch_students)))
+    size = -(-len(episodes) // min(workers, len(episodes)))
+    return [episodes[i : i + size] for i in range(0, len(episodes), size)]
+
+
+def planned_students(config: TrainConfig, start: int = 0) -> list[tuple[str, int]]:
+    """(student label, episodes) of every job a training with ``config`` runs from episode
+    ``start`` to its end, in order. What the training population draws is fixed by the seed
+    (:meth:`Population.sample` of each job's first episode), so an unfinished training can be
+    priced per student before it runs (``utsd status``)."""
+    family = config.make_family()
+    population = load_population(family, "train", config.population)
+    lockstep = resolve_train_backend(family, population, config.student_backend) == "batched"
+    if lockstep:
+        population = batchable(family, population)
+    if config.workers is None and config.executor == "ray" and config.address is not None:
+        workers = default_workers()  # the cluster's size is not asked for a plan
+    else:
+        workers = executor_workers(config.workers, config.executor, config.address)
+    out, episode = [], start
+    while episode < config.episodes:
+        for episodes in round_jobs(
+            episode, config.episodes, config.batch_students, workers, lockstep
+        ):
+            out.append((population.sample(config.seed, episodes[0])[1].label, len(episodes)))
+            episode = episodes[-1] + 1
+    return out
 
 
 def load_train_config(out: str | os.PathLike) -> TrainConfig:
