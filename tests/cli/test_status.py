@@ -114,30 +114,34 @@ def test_a_teacher_given_as_checkpoints_says_which_seeds_are_not_ready(tmp_path)
 
 def test_trainings_are_priced_by_process_time_where_their_rows_kept_it(tmp_path):
     """A round run while the machine was busy takes longer on the clock, not in process time:
-    the estimate uses the rows' ``process_seconds``, and a row without one its wall time."""
+    the estimate uses the rows that kept ``process_seconds`` wherever there are some, and the
+    rows' wall time where none did (records logged before process time was kept)."""
     from utsd.experiments.compare_config import CompareConfig
 
-    out = tmp_path / "cmp"
-    config = CompareConfig(
-        teachers=["human", "meta"], seeds=2, students=["ppo:n_envs=2"], train={"episodes": 4}
-    )
-    for k, rows in enumerate(
-        [
-            [{"episode": e, "wall_seconds": 100.0, "process_seconds": 10.0} for e in range(2)],
-            [{"episode": 0, "wall_seconds": 30.0}],  # logged before process time was kept
-        ]
-    ):
-        seed = out / "train" / "meta" / f"seed{k}"
-        seed.mkdir(parents=True)
-        (seed / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
-    (out / "config.yaml").write_text(yaml.safe_dump(config.to_dict()))
-    meta = comparison_status(str(out))["trainings"]["meta"]
-    assert meta["seconds_per_episode"] == pytest.approx((10.0 + 10.0 + 30.0) / 3)
+    def status(seed_rows: list[list[dict]]) -> dict:
+        out = tmp_path / f"cmp{len(list(tmp_path.iterdir()))}"
+        config = CompareConfig(
+            teachers=["human", "meta"], seeds=2, students=["ppo:n_envs=2"], train={"episodes": 4}
+        )
+        for k, rows in enumerate(seed_rows):
+            seed = out / "train" / "meta" / f"seed{k}"
+            seed.mkdir(parents=True)
+            (seed / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+        (out / "config.yaml").write_text(yaml.safe_dump(config.to_dict()))
+        return comparison_status(str(out))["trainings"]["meta"]
+
+    kept = [{"episode": e, "wall_seconds": 100.0, "process_seconds": 10.0} for e in range(2)]
+    old = [{"episode": 0, "wall_seconds": 30.0}, {"episode": 1, "wall_seconds": 50.0}]
+    meta = status([kept, old[:1]])
+    assert meta["seconds_per_episode"] == pytest.approx(10.0)
     assert meta["episodes_left"] == 8  # no checkpoint: both seeds start again
     # no row names its student: every student left is priced at the teacher's mean
     assert sum(s["episodes"] for s in meta["students_left"]) == 8
     assert {s["measured"] for s in meta["students_left"]} == {None}
-    assert meta["seconds_left"] == pytest.approx(8 * 50.0 / 3)
+    assert meta["seconds_left"] == pytest.approx(8 * 10.0)
+    meta = status([old])
+    assert meta["seconds_per_episode"] == pytest.approx(40.0)
+    assert meta["seconds_left"] == pytest.approx(8 * 40.0)
 
 
 def test_trainings_left_are_priced_per_student_they_will_draw(tmp_path):

@@ -4,9 +4,9 @@ the comparison's own timings. A long comparison is built over several sittings w
 ``--resume``; this says what the next one has to do before it starts, and reads files only.
 
 Estimates are process seconds as measured in this directory (a training's episodes' and a
-run's ``process_seconds``, a lockstep block's shared by its members; ``wall_seconds`` in
-records written before process time was kept, which a busy machine inflates), so they hold
-for the machine they were measured on; a teacher or student with nothing
+run's ``process_seconds``, a lockstep block's shared by its members; ``wall_seconds``, which a
+busy machine inflates, only where no record kept process time), so they hold for the machine
+they were measured on; an unfinished training is priced per student it will draw; a teacher or student with nothing
 measured yet is counted as unknown, never guessed.
 """
 
@@ -71,7 +71,7 @@ def comparison_status(root: str) -> dict[str, Any]:
             for k in config.seed_range
         }
         logged = [r for name in seeds for r in logs.get(name, [])]
-        per_episode = float(np.mean([cost_seconds(r) for r in logged])) if logged else None
+        per_episode = float(np.mean(best_costs(logged))) if logged else None
         left = sum(total - s["resume_from"] for s in seeds.values() if not s["finished"])
         trainings[teacher] = {
             "seeds": seeds,
@@ -100,6 +100,14 @@ def comparison_status(root: str) -> dict[str, Any]:
         "complete": all(t["episodes_left"] == 0 for t in trainings.values())
         and all(r["done"] == r["expected"] for r in runs["teachers"].values()),
     }
+
+
+def best_costs(rows: list[dict[str, Any]]) -> list[float]:
+    """The process seconds of the rows that kept them, or, where none did, every row's
+    :func:`cost_seconds` (wall time): a busy machine inflates wall time, so rows measured in
+    process time are preferred wherever there are some."""
+    kept = [float(r["process_seconds"]) for r in rows if r.get("process_seconds") is not None]
+    return kept or [cost_seconds(r) for r in rows]
 
 
 def students_left(
@@ -134,13 +142,15 @@ def price_students(
     (``measured``: None), else None."""
 
     def of(label: str, teachers: list[str]) -> list[float]:
-        return [
-            cost_seconds(r)
-            for t in teachers
-            for seed_rows in rows.get(t, {}).values()
-            for r in seed_rows
-            if r.get("student") == label
-        ]
+        return best_costs(
+            [
+                r
+                for t in teachers
+                for seed_rows in rows.get(t, {}).values()
+                for r in seed_rows
+                if r.get("student") == label
+            ]
+        )
 
     out = []
     for label, n in students.items():
