@@ -168,6 +168,10 @@ def test_trainings_left_are_priced_per_student_they_will_draw(tmp_path):
         seed.mkdir(parents=True)
         row = {"episode": 0, "student": label, "wall_seconds": 99.0, "process_seconds": seconds}
         (seed / "metrics.jsonl").write_text(json.dumps(row) + "\n")
+    # an older row of meta's with wall time only: another teacher's process time wins over it,
+    # and the teacher's own mean (for a student never measured) is of its process-time rows
+    with open(out / "train" / "meta" / "seed0" / "metrics.jsonl", "a") as fh:
+        fh.write(json.dumps({"episode": 1, "student": other, "wall_seconds": 300.0}) + "\n")
     (out / "config.yaml").write_text(yaml.safe_dump(config.to_dict()))
     status = comparison_status(str(out))
     priced = {s["student"]: s for s in status["trainings"]["meta"]["students_left"]}

@@ -6,8 +6,8 @@ the comparison's own timings. A long comparison is built over several sittings w
 Estimates are process seconds as measured in this directory (a training's episodes' and a
 run's ``process_seconds``, a lockstep block's shared by its members; ``wall_seconds``, which a
 busy machine inflates, only where no record kept process time), so they hold for the machine
-they were measured on; an unfinished training is priced per student it will draw; a teacher or student with nothing
-measured yet is counted as unknown, never guessed.
+they were measured on; an unfinished training is priced per student it will draw; a teacher
+or student with nothing measured yet is counted as unknown, never guessed.
 """
 
 from __future__ import annotations
@@ -136,31 +136,29 @@ def price_students(
     rows: dict[str, dict[str, list[dict[str, Any]]]],
     per_episode: float | None,
 ) -> list[dict[str, Any]]:
-    """Each student label's episodes left and its price per episode: the mean process
-    seconds of ``teacher``'s rows of that student (``measured``: the teacher), else of any
-    teacher's (``measured``: "any teacher"), else the teacher's mean over all its rows
-    (``measured``: None), else None."""
+    """Each student label's episodes left and its price per episode, from the first of: this
+    teacher's rows of that student that kept process time (``measured``: the teacher), any
+    teacher's such rows ("any teacher"), this teacher's wall-time rows of it, any teacher's;
+    else the teacher's mean over all its rows (``measured``: None), else None."""
 
-    def of(label: str, teachers: list[str]) -> list[float]:
-        return best_costs(
-            [
-                r
-                for t in teachers
-                for seed_rows in rows.get(t, {}).values()
-                for r in seed_rows
-                if r.get("student") == label
-            ]
-        )
+    def of(label: str, teachers: list[str], kept: bool) -> list[float]:
+        return [
+            cost_seconds(r)
+            for t in teachers
+            for seed_rows in rows.get(t, {}).values()
+            for r in seed_rows
+            if r.get("student") == label and (r.get("process_seconds") is not None) == kept
+        ]
 
     out = []
     for label, n in students.items():
-        own, any_teacher = of(label, [teacher]), of(label, list(rows))
-        if own:
-            price, measured = float(np.mean(own)), teacher
-        elif any_teacher:
-            price, measured = float(np.mean(any_teacher)), "any teacher"
-        else:
-            price, measured = per_episode, None
+        price, measured = per_episode, None
+        for kept in (True, False):
+            own, others = of(label, [teacher], kept), of(label, list(rows), kept)
+            if own or others:
+                price = float(np.mean(own or others))
+                measured = teacher if own else "any teacher"
+                break
         out.append(
             {"student": label, "episodes": n, "seconds_per_episode": price, "measured": measured}
         )
