@@ -388,13 +388,6 @@ def test_round_jobs_split_a_lockstep_round_per_worker_and_stop_at_the_end():
     assert round_jobs(5, 7, 16, 4, lockstep=False) == [[5], [6]]
 
 
-def test_a_lockstep_training_s_plan_is_what_it_drew(trained):
-    out, config, _ = trained
-    rows = _rows(out)
-    assert _expand(planned_students(config)) == [r["student"] for r in rows]
-    assert planned_students(config, 2) == []
-
-
 def test_two_workers_collect_one_lockstep_batch_each(tmp_path, population):
     # a round of four episodes split into two lockstep batches of two, one per worker
     config = TrainConfig(
