@@ -184,3 +184,35 @@ def test_a_teacher_added_beside_a_running_call_keeps_the_report_waiting(tmp_path
     monkeypatch.setattr(compare, "plan_runs", real_plan)
     results = run_comparison(wider, str(root), resume=True, only=["direct"], progress=False)
     assert results is not None and set(results["teachers"]) == {"human", "dr", "direct"}
+
+
+def test_only_one_seed_of_a_training_trains_it_and_leaves_the_runs(tmp_path):
+    """``single-task@1`` trains that seed only and makes none of its runs; a call without it
+    reuses that training as it is and trains the other seed, then runs both."""
+    root = tmp_path / "cmp"
+    config = _single_task_config()
+    assert run_comparison(config, str(root), only=["single-task@1"], progress=False) is None
+    train = root / "train" / "single-task"
+    assert (train / "seed1" / "checkpoints" / "latest.json").is_file()
+    assert not (train / "seed0").exists() and _runs(root) == []
+    rows = (train / "seed1" / "metrics.jsonl").read_text()
+    results = run_comparison(_single_task_config(), str(root), resume=True, progress=False)
+    assert results is not None and (train / "seed0" / "checkpoints" / "latest.json").is_file()
+    assert (train / "seed1" / "metrics.jsonl").read_text() == rows  # reused, not retrained
+    assert _runs(root) == ["single-task/seed0", "single-task/seed1"]
+
+
+@pytest.mark.parametrize(
+    "entry, message",
+    [
+        ("human@1", "human trains nothing"),
+        ("single-task@2", "seed 2 is outside this comparison's seeds (0..1)"),
+        ("single-task@x", "the seed after @ must be an integer"),
+        ("meta@0", "meta: not a teacher of this comparison"),
+    ],
+)
+def test_only_a_seed_names_a_training_of_the_comparison(tmp_path, entry, message):
+    config = _single_task_config()
+    config.teachers = ["human", "single-task"]
+    with pytest.raises(UTSDError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        run_comparison(config, str(tmp_path / "cmp"), only=[entry], progress=False)

@@ -74,7 +74,8 @@ def _table(results: dict) -> None:
     metavar="TEACHERS",
     help="Comma-separated teachers of the comparison to train and run this time; the others "
     "keep their place in its config for a later --resume, and the report waits until every "
-    "teacher's runs exist [default: all its teachers].",
+    "teacher's runs exist. TEACHER@K trains only seed K of a learning teacher (its runs wait "
+    "for a later call), e.g. meta@4 [default: all its teachers].",
 )
 @click.option(
     "--students",

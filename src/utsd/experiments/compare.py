@@ -33,6 +33,7 @@ from utsd.experiments.compare_config import CompareConfig, checkpoint_for
 from utsd.experiments.compare_resume import (  # noqa: F401 (resume_conflicts: public here too)
     any_run_made,
     check_only,
+    only_seeds,
     resume_conflicts,
 )
 from utsd.experiments.jobs import SUMMARY_EXTRAS, lockstep_runs_job, sequence_job
@@ -227,11 +228,14 @@ def run_comparison(
     trainings (``root/train/<teacher>/seed<k>/``) write TensorBoard logs.
 
     ``only``: this call trains and runs only these of the comparison's teachers; the stored
-    config keeps every teacher, so a later call continues with the others. The report is built
+    config keeps every teacher, so a later call continues with the others. An entry
+    ``TEACHER@K`` trains only that seed of the teacher, and its runs are left for later
+    (:func:`only_seeds`). The report is built
     (and returned) once every teacher's runs exist, else None is returned."""
     from utsd.report.build import build_report
 
     chosen = check_only(only, config.teachers)
+    restricted = only_seeds(only, config.seed_range)
     config.validate(now=chosen)
     check_workers(workers)
     now = json.loads(json.dumps(config.to_dict()))
@@ -261,6 +265,8 @@ def run_comparison(
     to_train = []
     for teacher in filter(is_trainable, chosen):
         for k in config.seed_range:
+            if teacher in restricted and k not in restricted[teacher]:
+                continue
             if teacher in config.teacher_checkpoints:
                 checkpoints[(teacher, k)] = checkpoint_for(config.teacher_checkpoints[teacher], k)
             else:
@@ -304,7 +310,14 @@ def run_comparison(
             # compacted since it finished (e.g. `utsd compact` while other teachers trained):
             # its training directory now holds the policy-only checkpoint
             checkpoints[(teacher, k)] = checkpoint_for(out, k)
-    jobs = plan_runs(config, root, checkpoints, validation_set, teachers=chosen)
+    # a teacher trained on some seeds only this time has its runs made by a later call
+    jobs = plan_runs(
+        config,
+        root,
+        checkpoints,
+        validation_set,
+        teachers=[t for t in chosen if t not in restricted],
+    )
     # a block with an unfinished run is redone whole (its finished runs are rewritten too)
     todo = [
         item

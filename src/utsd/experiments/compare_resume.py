@@ -82,16 +82,47 @@ def _changed_key(key: str, old: Any, new: Any) -> str:
 
 
 def check_only(only: Sequence[str] | None, teachers: Sequence[str]) -> list[str]:
-    """The teachers a call works on: ``only`` (each one of the comparison's), else all."""
+    """The teachers a call works on: ``only`` (each one of the comparison's; an entry may name
+    seeds, ``meta@4``: :func:`only_seeds`), else all."""
     if not only:
         return list(teachers)
-    unknown = [t for t in only if t not in teachers]
+    names = [entry.split("@", 1)[0] for entry in only]
+    unknown = [t for t in names if t not in teachers]
     if unknown:
         raise UTSDError(
             f"--only {','.join(unknown)}: not a teacher of this comparison "
             f"(its teachers: {', '.join(teachers)})"
         )
-    return [t for t in teachers if t in only]
+    return [t for t in teachers if t in names]
+
+
+def only_seeds(only: Sequence[str] | None, seeds: range) -> dict[str, set[int]]:
+    """The teachers whose trainings a call restricts to some seeds (``--only meta@4`` trains
+    the meta-teacher's seed 4 only; ``meta@3,meta@4`` two of them), so that a long training
+    can be split across processes or sittings; a teacher also named without seeds is not
+    restricted. Its held-out runs wait for a call that trains every seed."""
+    from utsd.teachers import is_trainable
+
+    restricted: dict[str, set[int]] = {}
+    bare = set()
+    for entry in only or []:
+        name, at, seed = entry.partition("@")
+        if not at:
+            bare.add(name)
+            continue
+        if not is_trainable(name):
+            raise UTSDError(f"--only {entry}: {name} trains nothing; a seed names a training")
+        try:
+            k = int(seed)
+        except ValueError:
+            raise UTSDError(f"--only {entry}: the seed after @ must be an integer") from None
+        if k not in seeds:
+            raise UTSDError(
+                f"--only {entry}: seed {k} is outside this comparison's seeds "
+                f"({seeds.start}..{seeds.stop - 1})"
+            )
+        restricted.setdefault(name, set()).add(k)
+    return {t: ks for t, ks in restricted.items() if t not in bare}
 
 
 def any_run_made(root: str) -> bool:
