@@ -18,11 +18,13 @@
 # env step); a held-out sequence of 12 is 3-20 minutes, and one teacher-training episode is
 # one such sequence. Measured (2026-12-22/23, lockstep blocks of five, the students' envs stepped
 # directly): the six teachers that need no training took 48-85 process-minutes each for their
-# 20 runs, 6.6 process-hours in all. A learning teacher's training of 48 episodes is 49
-# process-minutes where its three rounds draw PPO members (the meta-teacher's seed 0) and more
-# with each DQN round (several times a PPO round's cost), about 1.3-2 process-hours on average,
-# so the 20 trainings are about 25-40 process-hours: beyond the 8-hour target on two cores by
-# several times. See docs/results.md, "Lunar-Lander protocol".
+# 20 runs, 6.6 process-hours in all. A learning teacher's PPO round (16 episodes) takes 12.5-15
+# process-minutes; four of its 15 rounds draw DQN (seed 2's second: DQN 256x256, about two
+# process-hours; seed 3's three: DQN 128x128, about 45 minutes each; estimated from a
+# 5,000-step benchmark, DQN's training taking 13x and 4.3x PPO's), so a training of five seeds
+# is about 7 process-hours and PAIRED's about twice that: about 35 process-hours for the
+# learning teachers, far beyond the 8-hour target on two cores. `--only meta@4` trains one
+# seed. See docs/results.md, "Lunar-Lander protocol".
 domain: lunar
 teachers: [human, dr, direct, alp-gmm, plr, accel, minimax, paired, single-task, meta]
 students: heldout
