@@ -6,8 +6,9 @@ the comparison's own timings. A long comparison is built over several sittings w
 Estimates are process seconds as measured in this directory (a training's episodes' and a
 run's ``process_seconds``, a lockstep block's shared by its members; ``wall_seconds``, which a
 busy machine inflates, only where no record kept process time), so they hold for the machine
-they were measured on; an unfinished training is priced per student it will draw; a teacher
-or student with nothing measured yet is counted as unknown, never guessed.
+they were measured on. An unfinished training is priced per student it will draw, a student
+not measured yet at its teacher's mean (and marked so); a teacher with nothing measured yet is
+counted as unknown, never guessed.
 """
 
 from __future__ import annotations
