@@ -19,6 +19,8 @@ teachers:
 - accel
 - meta
 - single-task
+- minimax
+- paired
 teacher_options: {}
 students: heldout
 seeds: 5
