@@ -23,8 +23,8 @@
 # process-hours; seed 3's three: DQN 128x128, about 45 minutes each; estimated from a
 # 5,000-step benchmark, DQN's training taking 13x and 4.3x PPO's), so a training of five seeds
 # is about 7 process-hours, Minimax's about 1.2x and PAIRED's about 1.7x that (their first
-# rounds): about 34 process-hours for the learning teachers, far beyond the 8-hour target. `--only meta@4` trains one
-# seed. See docs/results.md, "Lunar-Lander protocol".
+# rounds): about 34 process-hours for the learning teachers, far beyond the 8-hour target.
+# `--only meta@4` trains one seed. See docs/results.md, "Lunar-Lander protocol".
 domain: lunar
 teachers: [human, dr, direct, alp-gmm, plr, accel, minimax, paired, single-task, meta]
 students: heldout
