@@ -16,7 +16,8 @@ from utsd.cli.common import (
 from utsd.cli.compare import apply_executor, executor_options
 from utsd.domains import DEFAULT_DOMAIN
 from utsd.errors import UTSDError
-from utsd.experiments.train import TrainConfig, load_train_config, train_teacher
+from utsd.experiments.train import TrainConfig, train_teacher
+from utsd.experiments.train_config import load_train_config
 
 #: --track-test's words for the values of ``TeacherMDPConfig.track_test``.
 TRACK_TEST_FLAG = {"every": True, "final": "final", "none": False}
@@ -178,7 +179,7 @@ def compact_cmd(dirs):
     """
     from pathlib import Path
 
-    from utsd.experiments.train import compact_training
+    from utsd.experiments.compact import compact_training
     from utsd.runtime.checkpoint import CHECKPOINTS, LATEST
 
     found = []

@@ -30,6 +30,7 @@ from utsd.experiments.train_config import TrainConfig, planned_students, trainin
 from utsd.report.aggregate import cost_seconds, run_seconds
 from utsd.report.training import read_trainings
 from utsd.runtime.checkpoint import resolve_checkpoint
+from utsd.students.population import load_population
 from utsd.teachers import is_trainable
 
 
@@ -118,13 +119,17 @@ def students_left(
     resumed training's population will draw: :func:`planned_students`); None where the plan
     cannot be made here (e.g. a population file that is not on this machine)."""
     out: dict[str, int] = {}
+    built = None
     try:
         for k in config.seed_range:
             state = seeds[f"seed{k}"]
             if state["finished"]:
                 continue
             plan = comparison_training(config, teacher, k, config.validation)
-            for label, n in planned_students(plan, state["resume_from"]):
+            if built is None:  # one family and population for all the seeds
+                family = plan.make_family()
+                built = family, load_population(family, "train", plan.population)
+            for label, n in planned_students(plan, state["resume_from"], built):
                 out[label] = out.get(label, 0) + n
     except UTSDError:
         return None

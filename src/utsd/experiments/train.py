@@ -35,13 +35,13 @@ from tqdm.auto import tqdm
 
 from utsd.domains.base import EnvFamily
 from utsd.errors import UTSDError
+from utsd.experiments.compact import compact_training
 from utsd.experiments.jobs import lockstep_job, sequence_job
 from utsd.experiments.run import run_sequence
 from utsd.experiments.train_config import (
     TRAINER_STATE,
     TrainConfig,
     batchable,
-    load_train_config,
     resolve_train_backend,
     round_jobs,
 )
@@ -54,7 +54,7 @@ from utsd.runtime import (
     write_text_atomic,
     write_yaml_atomic,
 )
-from utsd.runtime.checkpoint import CHECKPOINTS, LATEST, policy_checkpoint_name, resolve_checkpoint
+from utsd.runtime.checkpoint import CHECKPOINTS, LATEST, resolve_checkpoint
 from utsd.runtime.executor import executor_workers, make_executor
 from utsd.runtime.rundir import finish_run_dir
 from utsd.runtime.tensorboard import TrainingLog, closing_log, resolve_tensorboard
@@ -62,6 +62,8 @@ from utsd.students import make_student
 from utsd.students.population import load_population
 from utsd.teacher_mdp import TeacherMDPConfig
 from utsd.teachers import TEACHERS, LearningTeacher, Teacher, is_trainable, make_teacher
+
+__all__ = ["TeacherTrainer", "compact_training", "train_teacher", "trainable_teachers"]
 
 KEEP_CHECKPOINTS = 2
 
@@ -355,44 +357,6 @@ class TeacherTrainer:
 
 def trainable_teachers() -> list[str]:
     return [name for name in TEACHERS if is_trainable(name)]
-
-
-def compact_training(out: str | os.PathLike) -> Path | None:
-    """Shrink a finished training directory to one policy-only checkpoint (``utsd compact``).
-
-    The newest checkpoint is loaded and saved again with only what acting needs (see the
-    teacher's ``save(policy_only=True)``), ``checkpoints/latest.json`` is switched to it, and
-    only then are the full checkpoints removed, so an interruption leaves a usable directory.
-    Teachers without policy-only checkpoints (small already, e.g. PAIRED) and directories
-    compacted before are left alone (None). A training that has not finished raises: it still
-    needs its full checkpoint to resume.
-    """
-    out = Path(out)
-    config = load_train_config(out)
-    ckpt = resolve_checkpoint(out)
-    state = read_json(ckpt / TRAINER_STATE)
-    done = int(state.get("episodes_done", 0)) if isinstance(state, dict) else 0
-    if done < config.episodes:
-        raise UTSDError(
-            f"{out}: training stopped at episode {done} of {config.episodes}; "
-            "finish it (--resume) before compacting"
-        )
-    family = config.make_family()
-    teacher = make_teacher(config.teacher, family, **config.teacher_options)
-    if not teacher.policy_checkpoints:
-        return None
-    teacher.load(str(ckpt))
-    if teacher.policy_only:
-        return None
-    folder = out / CHECKPOINTS
-    target = folder / policy_checkpoint_name(ckpt.name)
-    teacher.save(str(target), policy_only=True)
-    write_json_atomic(target / TRAINER_STATE, state)
-    write_json_atomic(folder / LATEST, {"checkpoint": target.name})
-    for stale in folder.iterdir():
-        if stale.is_dir() and stale != target:
-            shutil.rmtree(stale, ignore_errors=True)
-    return target
 
 
 def train_teacher(

@@ -114,13 +114,18 @@ def round_jobs(
     return [episodes[i : i + size] for i in range(0, len(episodes), size)]
 
 
-def planned_students(config: TrainConfig, start: int = 0) -> list[tuple[str, int]]:
+def planned_students(
+    config: TrainConfig, start: int = 0, built: tuple[EnvFamily, Population] | None = None
+) -> list[tuple[str, int]]:
     """(student label, episodes) of every job a training with ``config`` runs from episode
     ``start`` to its end, in order. What the training population draws is fixed by the seed
     (:meth:`Population.sample` of each job's first episode), so an unfinished training can be
-    priced per student before it runs (``utsd status``)."""
-    family = config.make_family()
-    population = load_population(family, "train", config.population)
+    priced per student before it runs (``utsd status``). ``built``: the config's family and
+    training population, where the caller has them already (they are built otherwise)."""
+    if built is None:
+        family = config.make_family()
+        built = family, load_population(family, "train", config.population)
+    family, population = built
     lockstep = resolve_train_backend(family, population, config.student_backend) == "batched"
     if lockstep:
         population = batchable(family, population)
