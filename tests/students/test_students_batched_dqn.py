@@ -254,3 +254,61 @@ def test_hand_derived_gradients_equal_autograd_on_the_huber_loss():
     for j, (mine, leaf) in enumerate(zip(ours, leaves)):
         assert mine.shape == leaf.shape
         assert torch.allclose(mine, leaf.grad, atol=1e-6, rtol=1e-5), j
+
+
+def test_step_buffers_keep_the_numbers_and_are_made_once(family):
+    """A gradient step that writes into reused buffers (the default) trains the same students,
+    bit for bit, as one that allocates fresh tensors, and never replaces its buffers (that
+    churn fragmented glibc's heap without bound on Lunar-Lander's DQN 256x256)."""
+    spec = small_spec(family, SMALL + ",max_grad_norm=0.05")  # clipping on: its scratch is used
+    fresh = make_population(family, spec, [7, 8, 9])
+    fresh.reuse_buffers = False
+    reused = make_population(family, spec, [7, 8, 9])
+    for pop in (fresh, reused):
+        pop.learn([m(2), m(4), m(5)], 120)
+    buffers = reused._step_buffers()
+    pointers = [t.data_ptr() for t in (*buffers.acts, *buffers.grads, buffers.flat, buffers.clip)]
+    for pop in (fresh, reused):
+        pop.learn([m(3), None, m(1)], 60)  # a subset learns: the unbuffered path
+        pop.learn([m(5)] * 3, 150)
+    assert fresh._buffers is None and fresh._rows is None
+    for i in range(3):
+        for x, y in zip(member_state(fresh, i), member_state(reused, i)):
+            assert torch.equal(x, y)
+    again = reused._step_buffers()
+    assert again is buffers
+    assert pointers == [t.data_ptr() for t in (*again.acts, *again.grads, again.flat, again.clip)]
+
+
+def test_buffered_mlp_passes_equal_the_fresh_ones():
+    from utsd.students.batched_ops import (
+        StepBuffers,
+        clip_coefficients,
+        stacked_mlp_activations,
+        stacked_mlp_gradients,
+    )
+    from utsd.students.dqn_ops import relu_backward
+
+    gen = torch.Generator().manual_seed(3)
+    sizes, k, b = [5, 7, 6, 3], 4, 9
+    weights = []
+    for fan_in, fan_out in zip(sizes[:-1], sizes[1:]):
+        weights += [
+            torch.randn(k, fan_in, fan_out, generator=gen),
+            torch.randn(k, 1, fan_out, generator=gen),
+        ]
+    x = torch.randn(k, b, sizes[0], generator=gen)
+    grad_out = torch.randn(k, b, sizes[-1], generator=gen)
+    total = sum(w[0].numel() for w in weights)
+    buf = StepBuffers.for_mlp(sizes, k, b, (k, 1, total))
+    plain = stacked_mlp_gradients(
+        stacked_mlp_activations(x, weights, torch.relu_), weights, grad_out.clone(), relu_backward
+    )
+    acts = stacked_mlp_activations(x, weights, torch.relu_, buf.acts)
+    assert all(a.data_ptr() == o.data_ptr() for a, o in zip(acts[1:], buf.acts))
+    into = stacked_mlp_gradients(acts, weights, grad_out.clone(), relu_backward, buf)
+    for p, q, o in zip(plain, into, buf.grads):
+        assert torch.equal(p, q) and q.data_ptr() == o.data_ptr()
+    flat = torch.cat([g.reshape(k, 1, -1) for g in plain], dim=-1)
+    assert torch.equal(clip_coefficients([flat], 0.5), clip_coefficients([flat], 0.5, buf.clip))
+    assert not torch.equal(clip_coefficients([flat], 0.5), torch.ones(k))  # some are clipped

@@ -151,18 +151,29 @@ class BatchedPopulation(abc.ABC):
         return self.envs.step(active, actions)
 
     def apply_gradients(
-        self, idx: torch.Tensor, full: bool, max_grad_norm: float, grads: torch.Tensor
+        self,
+        idx: torch.Tensor,
+        full: bool,
+        max_grad_norm: float,
+        grads: torch.Tensor,
+        scratch: torch.Tensor | None = None,
     ) -> None:
         """Per-member gradient clipping and one Adam step on the members ``idx``.
 
         ``grads`` is (k, groups, P) in the layout of the weight buffer (:meth:`flat_gradients`),
         one row per member of ``idx``; clipping and Adam are then a few calls on whole buffers.
+        ``scratch``, a buffer shaped like ``grads``, takes the clipping's temporaries.
         """
         with torch.no_grad():
             g = grads.reshape(grads.shape[0], -1)
-            coef = clip_coefficients([g], max_grad_norm)
+            work = None if scratch is None else scratch.view_as(g)
+            coef = clip_coefficients([g], max_grad_norm, work)
             if bool((coef < 1.0).any()):  # g · 1 = g: skip the pass when no member is clipped
-                g = g * coef.unsqueeze(1)
+                g = (
+                    g * coef.unsqueeze(1)
+                    if work is None
+                    else torch.mul(g, coef.unsqueeze(1), out=work)
+                )
             flat = [x.view(self.size, -1) for x in (self._flat, self._flat_m, self._flat_v)]
             if full:
                 self.adam_steps += 1
@@ -198,10 +209,13 @@ class BatchedPopulation(abc.ABC):
             for dst, src in zip(flat, rows):
                 dst[idx] = src
 
-    def flat_gradients(self, grads: Sequence[torch.Tensor]) -> torch.Tensor:
+    def flat_gradients(
+        self, grads: Sequence[torch.Tensor], out: torch.Tensor | None = None
+    ) -> torch.Tensor:
         """Per-parameter gradients (each shaped like its parameter, k members) in the weight
-        buffer's (k, groups, P) layout."""
-        return torch.cat([g.reshape(g.shape[0], self.param_groups, -1) for g in grads], dim=-1)
+        buffer's (k, groups, P) layout; written into ``out`` where given."""
+        parts = [g.reshape(g.shape[0], self.param_groups, -1) for g in grads]
+        return torch.cat(parts, dim=-1) if out is None else torch.cat(parts, dim=-1, out=out)
 
     def _flatten_params(self) -> None:
         """Move every weight, and both Adam moments, into one buffer each,

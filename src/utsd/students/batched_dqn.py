@@ -39,6 +39,7 @@ from utsd.domains.base import EnvFamily, PolicyFn
 from utsd.errors import UTSDError
 from utsd.students.batched_core import BatchedPopulation
 from utsd.students.batched_ops import (
+    StepBuffers,
     buffer_views,
     hyper_from_spec,
     mlp_forward,
@@ -113,6 +114,8 @@ class DQNPopulation(BatchedPopulation):
         self.replay = PopulationReplay(self.size, self.obs_dim, capacity)
         self.env_calls = np.zeros(self.size, dtype=np.int64)  # SB3's _n_calls
         self.epsilon = np.full(self.size, self.hyper.exploration_initial_eps)
+        self._buffers: StepBuffers | None = None
+        self._rows: torch.Tensor | None = None
         self._pretrain()
 
     def _init_member(self, gen: torch.Generator) -> list[torch.Tensor]:
@@ -216,9 +219,10 @@ class DQNPopulation(BatchedPopulation):
         if learn.any():
             every = learn.all()
             learners = active if every else active[learn]
+            rows = self._sample_rows() if learners.size == self.size else None
             for g in range(h.gradient_steps):
-                batch = self.replay.sample(learners, sample_u[g] if every else sample_u[g][learn])
-                self._gradient_step(learners, batch)
+                u = sample_u[g] if every else sample_u[g][learn]
+                self._gradient_step(learners, self.replay.sample(learners, u, rows))
         return res.obs
 
     def _update_target(self, idx: torch.Tensor, full: bool) -> None:
@@ -239,23 +243,53 @@ class DQNPopulation(BatchedPopulation):
         """One DQN update of the ``learners`` on ``batch`` (obs, actions, rewards, next obs,
         dones; (k, B, ...) each), by default a fresh sample of their replay buffers."""
         h = self.hyper
+        full = learners.size == self.size
         if batch is None:
             u = np.stack([self._rngs[i].random(h.batch_size) for i in learners])
-            batch = self.replay.sample(learners, u)
+            batch = self.replay.sample(learners, u, self._sample_rows() if full else None)
         obs, actions, rewards, next_obs, dones = batch
-        full = learners.size == self.size
         idx = torch.as_tensor(learners)
         with torch.no_grad():
             if full:  # Q(s) and Q_target(s′) in one pass over the joint stack
-                k = self.size
-                acts = stacked_mlp_activations(torch.cat([obs, next_obs]), self._joint, torch.relu_)
+                k, buf = self.size, self._step_buffers()
+                if buf is None:
+                    acts = stacked_mlp_activations(
+                        torch.cat([obs, next_obs]), self._joint, torch.relu_
+                    )
+                else:
+                    x = torch.cat([obs, next_obs], out=buf.inputs)
+                    acts = stacked_mlp_activations(x, self._joint, torch.relu_, buf.acts)
                 y = dqn_targets(rewards, dones, acts[-1][k:], h.gamma)
-                grads = dqn_gradients(obs, actions, y, self.params, [a[:k] for a in acts])
-            else:
-                target_w = [t[idx] for t in self.target]
-                y = dqn_targets(rewards, dones, q_forward(next_obs, target_w), h.gamma)
-                grads = dqn_gradients(obs, actions, y, self._member_params(learners))
+                grads = dqn_gradients(obs, actions, y, self.params, [a[:k] for a in acts], buf)
+                flat = self.flat_gradients(grads, None if buf is None else buf.flat)
+                self.apply_gradients(
+                    idx, full, h.max_grad_norm, flat, None if buf is None else buf.clip
+                )
+                return
+            target_w = [t[idx] for t in self.target]
+            y = dqn_targets(rewards, dones, q_forward(next_obs, target_w), h.gamma)
+            grads = dqn_gradients(obs, actions, y, self._member_params(learners))
             self.apply_gradients(idx, full, h.max_grad_norm, self.flat_gradients(grads))
+
+    #: Whether a gradient step of the whole population writes into buffers made once
+    #: (:class:`~utsd.students.batched_ops.StepBuffers`) rather than fresh tensors: the same
+    #: numbers, but flat memory (``benchmarks/batched_dqn_memory.py`` measures both).
+    reuse_buffers = True
+
+    def _step_buffers(self) -> StepBuffers | None:
+        """The whole population's gradient-step buffers, made on first use."""
+        if self._buffers is None and self.reuse_buffers:
+            sizes = [self.obs_dim, *self.spec.net, self.n_actions]
+            self._buffers = StepBuffers.for_mlp(
+                sizes, self.size, self.hyper.batch_size, self._flat.shape, forward_stacks=2
+            )
+        return self._buffers
+
+    def _sample_rows(self) -> torch.Tensor | None:
+        """The buffer one replay sample of the whole population is gathered into."""
+        if self._rows is None and self.reuse_buffers:
+            self._rows = torch.empty(self.size * self.hyper.batch_size, self.replay.width)
+        return self._rows
 
     # ----------------------------------------------------------------- acting
     def _q(self, i: int):

@@ -16,10 +16,17 @@ from utsd.students.spec import StudentSpec
 
 
 # --------------------------------------------------------------------------- pure functions
-def clip_coefficients(grads: Sequence[torch.Tensor], max_norm: float) -> torch.Tensor:
+def clip_coefficients(
+    grads: Sequence[torch.Tensor], max_norm: float, scratch: torch.Tensor | None = None
+) -> torch.Tensor:
     """Per-member factor min(1, max_norm / (‖g‖₂ + 1e-6)) of ``clip_grad_norm_``, where ‖g‖ is
-    the norm of all of one member's gradients (leading axis = member)."""
-    sq = sum(g.reshape(g.shape[0], -1).pow(2).sum(dim=1) for g in grads)
+    the norm of all of one member's gradients (leading axis = member). ``scratch``, a buffer
+    shaped like the one gradient, holds g² instead of a fresh tensor (the same numbers)."""
+    if scratch is not None and len(grads) == 1:
+        g = grads[0].reshape(grads[0].shape[0], -1)
+        sq = torch.pow(g, 2, out=scratch.view_as(g)).sum(dim=1)
+    else:
+        sq = sum(g.reshape(g.shape[0], -1).pow(2).sum(dim=1) for g in grads)
     return torch.clamp(max_norm / (sq.sqrt() + 1e-6), max=1.0)
 
 
@@ -157,17 +164,26 @@ def mlp_forward(x: torch.Tensor, weights: Sequence[torch.Tensor], activation) ->
 
 
 def stacked_mlp_activations(
-    x: torch.Tensor, weights: Sequence[torch.Tensor], activation
+    x: torch.Tensor,
+    weights: Sequence[torch.Tensor],
+    activation,
+    out: Sequence[torch.Tensor] | None = None,
 ) -> list[torch.Tensor]:
     """Forward pass of a stack of MLPs (leading batch axis: one MLP each) on inputs ``x``
     (N, B, in), weights (N, in, out) and biases (N, 1, out) alternating; returns the input,
     every hidden layer's output and the last layer's (linear) output, for
     :func:`stacked_mlp_gradients`. ``activation`` may work in place (``torch.tanh_``): the
-    pre-activations are not kept."""
+    pre-activations are not kept. ``out``: contiguous buffers (N, B, width) of every layer's
+    output to write into (see :class:`StepBuffers`) instead of fresh tensors."""
     acts = [x]
     n = len(weights) // 2
     for j in range(n):
-        h = torch.baddbmm(weights[2 * j + 1], acts[-1], weights[2 * j])
+        b, w = weights[2 * j + 1], weights[2 * j]
+        h = (
+            torch.baddbmm(b, acts[-1], w)
+            if out is None
+            else torch.baddbmm(b, acts[-1], w, out=out[j])
+        )
         acts.append(activation(h) if j < n - 1 else h)
     return acts
 
@@ -177,21 +193,82 @@ def stacked_mlp_gradients(
     weights: Sequence[torch.Tensor],
     grad_out: torch.Tensor,
     activation_backward,
+    buffers: StepBuffers | None = None,
 ) -> list[torch.Tensor]:
     """Backward pass of :func:`stacked_mlp_activations`: the gradients of every weight and
     bias (shaped like ``weights``) given ∂L/∂output ``grad_out`` (N, B, out).
     ``activation_backward(grad, output)`` turns ∂L/∂h into ∂L/∂(pre-activation) from the
     activation's output h (tanh: grad · (1 − h²); ReLU: grad · 1[h > 0]); it may overwrite
-    ``grad``, which is a fresh product each time."""
+    ``grad``, which is a fresh product each time. ``buffers`` (:class:`StepBuffers`): write
+    the gradients and the back-propagated products into its buffers instead of fresh tensors
+    (the same numbers)."""
     n = len(weights) // 2
     grads: list[torch.Tensor] = [torch.empty(0)] * len(weights)
     dz = grad_out
     for j in reversed(range(n)):
-        grads[2 * j] = torch.bmm(acts[j].transpose(1, 2), dz)
-        grads[2 * j + 1] = dz.sum(1, keepdim=True)
+        if buffers is None:
+            grads[2 * j] = torch.bmm(acts[j].transpose(1, 2), dz)
+            grads[2 * j + 1] = dz.sum(1, keepdim=True)
+        else:
+            grads[2 * j] = torch.bmm(acts[j].transpose(1, 2), dz, out=buffers.grads[2 * j])
+            grads[2 * j + 1] = torch.sum(dz, 1, keepdim=True, out=buffers.grads[2 * j + 1])
         if j:
-            dz = activation_backward(torch.bmm(dz, weights[2 * j].transpose(1, 2)), acts[j])
+            w_t = weights[2 * j].transpose(1, 2)
+            back = (
+                torch.bmm(dz, w_t)
+                if buffers is None
+                else torch.bmm(dz, w_t, out=buffers.back[j - 1])
+            )
+            dz = activation_backward(back, acts[j])
     return grads
+
+
+@dataclasses.dataclass
+class StepBuffers:
+    """Buffers that one gradient step of a stack of N MLPs writes into, allocated once and
+    reused every step. A step that allocated its activations and gradients afresh asks the C
+    allocator for several megabyte-sized blocks per step, interleaved with the environments'
+    small allocations; glibc's heap then fragmented and grew without bound (a population of
+    16 DQN 256×256 students reached 18.7 GB resident in one training round). Reusing these
+    keeps the numbers (the same kernels, written into these tensors) and the memory flat.
+
+    ``acts``: each layer's output (N_forward, B, width); ``grads``: contiguous tensors shaped
+    like the weights (N, in, out) and biases (N, 1, out); ``back``: the back-propagated
+    products of the hidden layers (N, B, width); ``flat``: the gradients in the weight
+    buffer's layout; ``clip``: room for g² in gradient clipping; ``inputs``: the stacked
+    input batch."""
+
+    acts: list[torch.Tensor]
+    grads: list[torch.Tensor]
+    back: list[torch.Tensor]
+    flat: torch.Tensor
+    clip: torch.Tensor
+    inputs: torch.Tensor
+
+    @classmethod
+    def for_mlp(
+        cls,
+        sizes: Sequence[int],
+        members: int,
+        batch: int,
+        flat_shape: Sequence[int],
+        forward_stacks: int = 1,
+    ) -> StepBuffers:
+        """Buffers for ``members`` MLPs of layer widths ``sizes`` (input first) trained on
+        batches of ``batch``, whose forward pass runs ``forward_stacks`` stacks of them at once
+        (2 where a DQN step evaluates its Q-networks and their targets together)."""
+        n_fwd = forward_stacks * members
+        grads = []
+        for fan_in, fan_out in zip(sizes[:-1], sizes[1:]):
+            grads += [torch.empty(members, fan_in, fan_out), torch.empty(members, 1, fan_out)]
+        return cls(
+            acts=[torch.empty(n_fwd, batch, w) for w in sizes[1:]],
+            grads=grads,
+            back=[torch.empty(members, batch, w) for w in sizes[1:-1]],
+            flat=torch.empty(*flat_shape),
+            clip=torch.empty(*flat_shape),
+            inputs=torch.empty(n_fwd, batch, sizes[0]),
+        )
 
 
 def fan_in_uniform(fan_in: int, shape: tuple[int, ...], gen: torch.Generator) -> torch.Tensor:

@@ -11,6 +11,7 @@ import numpy as np
 import torch
 
 from utsd.students.batched_ops import (
+    StepBuffers,
     fan_in_uniform,
     stacked_mlp_activations,
     stacked_mlp_gradients,
@@ -71,6 +72,7 @@ def dqn_gradients(
     targets: torch.Tensor,
     weights: Sequence[torch.Tensor],
     acts: Sequence[torch.Tensor] | None = None,
+    buffers: StepBuffers | None = None,
 ) -> list[torch.Tensor]:
     """Each member's gradient of SB3's DQN loss on its minibatch, derived by hand.
 
@@ -81,7 +83,8 @@ def dqn_gradients(
     autograd on the loss (tested), without building a graph. Returns tensors shaped like
     ``weights``. ``acts``: the forward pass's activations
     (:func:`~utsd.students.batched_core.stacked_mlp_activations` of ``x``) where the caller
-    already has them.
+    already has them. ``buffers``: where to write the gradients
+    (:class:`~utsd.students.batched_ops.StepBuffers`).
     """
     if acts is None:
         acts = stacked_mlp_activations(x, weights, torch.relu_)
@@ -90,7 +93,7 @@ def dqn_gradients(
     dq = torch.zeros_like(q).scatter_(
         -1, actions.unsqueeze(-1), (q_taken - targets.unsqueeze(-1)).clamp(-1.0, 1.0) / x.shape[1]
     )
-    return stacked_mlp_gradients(acts, weights, dq, relu_backward)
+    return stacked_mlp_gradients(acts, weights, dq, relu_backward, buffers)
 
 
 def relu_backward(grad: torch.Tensor, out: torch.Tensor) -> torch.Tensor:
@@ -157,15 +160,22 @@ class PopulationReplay:
         else:
             self.pos[members] = (self.pos[members] + e) % rows
 
-    def sample(self, members: np.ndarray, uniforms):
+    def sample(self, members: np.ndarray, uniforms, out: torch.Tensor | None = None):
         """(s, a, r, s′, done) of each member, uniformly from its own buffer: index
         ⌊u · count⌋ for the member's uniforms ``u`` ∈ [0, 1) (rows of ``uniforms``, (k, B),
-        an array or a tensor)."""
+        an array or a tensor). ``out``: a (k · B, width) buffer to gather the rows into; the
+        returned tensors are then views of it, valid until the next sample into it."""
         u = np.asarray(uniforms, dtype=np.float64)
         idx = (u * self.count[members][:, None]).astype(np.int64)
         # rows of the flattened (member · slot) buffer: one contiguous copy per transition
         flat = torch.as_tensor((idx + (members * self.rows)[:, None]).reshape(-1))
-        batch = self.data.view(-1, self.width).index_select(0, flat).view(*idx.shape, self.width)
+        rows = self.data.view(-1, self.width)
+        gathered = (
+            rows.index_select(0, flat)
+            if out is None
+            else torch.index_select(rows, 0, flat, out=out)
+        )
+        batch = gathered.view(*idx.shape, self.width)
         d = self.obs_dim
         return (
             batch[..., :d],
