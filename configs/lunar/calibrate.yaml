@@ -12,6 +12,11 @@
 # Second part, added to the same record with --resume (a comparison may add teachers and append
 # students): DR over the teacher range, the DQN members of the training population, and PPO at
 # lr 2e-4 as a candidate to replace lr 1e-4, which learnt nothing in 300k steps.
+#
+# Fourth part, the same way: the two DQN members with SB3's default of one gradient step per 4
+# env steps (gradient_steps 1, train_freq 4) instead of the rl-zoo's one per env step, which
+# makes a training round of 16 DQN 256x256 students longer than a session (docs/results.md,
+# "Lunar-Lander protocol").
 domain: lunar
 teachers: [human, direct, dr]
 students:
@@ -22,6 +27,8 @@ students:
   - {algo: ppo, lr: 2.0e-4}
   - {algo: dqn}
   - {algo: dqn, net: [128, 128], lr: 1.0e-3}
+  - {algo: dqn, gradient_steps: 1}
+  - {algo: dqn, net: [128, 128], lr: 1.0e-3, gradient_steps: 1}
 seeds: 1
 student_backend: batched
 mdp:

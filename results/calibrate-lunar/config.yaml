@@ -28,6 +28,14 @@ students:
   - 128
   - 128
   lr: 0.001
+- algo: dqn
+  gradient_steps: 1
+- algo: dqn
+  net:
+  - 128
+  - 128
+  lr: 0.001
+  gradient_steps: 1
 seeds: 1
 train:
   workers: 1

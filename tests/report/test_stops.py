@@ -42,3 +42,13 @@ def test_false_stops_are_counted_with_the_theta_they_missed():
     assert "| qd | 3 | 1 | 2 | 0.910 | 11 (1), 12 (2) |" in lines
     assert validation_stops(runs[3:4], ["qd"], 0.05) is None
     assert validation_stops_lines(None, 0.05) == []
+
+
+def test_the_reports_epsilon_is_the_comparisons_then_the_familys():
+    from utsd.report.build import mdp_epsilon
+    from utsd.teacher_mdp import TeacherMDPConfig
+
+    assert mdp_epsilon({"mdp": {"epsilon": 0.2}}, "lunar") == 0.2
+    assert mdp_epsilon({"mdp": {"track_test": "final"}}, "lunar") == 0.1  # the family's default
+    assert mdp_epsilon({}, "no_such_domain") == TeacherMDPConfig.epsilon
+    assert mdp_epsilon({}) == TeacherMDPConfig.epsilon

@@ -103,11 +103,23 @@ def validation_thetas(config: dict[str, Any]) -> list[Any] | None:
     return None
 
 
-def mdp_epsilon(config: dict[str, Any]) -> float:
-    """The comparison's ε (competence: every validation score ≥ 1 − ε), else the default."""
+def mdp_epsilon(config: dict[str, Any], domain: str | None = None) -> float:
+    """The comparison's ε (competence: every validation score ≥ 1 − ε): its config's, else
+    its family's default (Lunar-Lander's is 0.1), else the teacher MDP's."""
     from utsd.teacher_mdp import TeacherMDPConfig
 
-    return float((config.get("mdp") or {}).get("epsilon", TeacherMDPConfig.epsilon))
+    given = (config.get("mdp") or {}).get("epsilon")
+    if given is not None:
+        return float(given)
+    if domain is not None:
+        try:
+            family = make_family(domain, **(config.get("domain_options") or {}))
+            default = family.defaults().mdp.get("epsilon")
+        except (UTSDError, ImportError):  # a family that cannot be built here
+            default = None
+        if default is not None:
+            return float(default)
+    return float(TeacherMDPConfig.epsilon)
 
 
 def build_report(root: str, reps: int = 2000) -> dict[str, Any]:
@@ -159,7 +171,7 @@ def build_report(root: str, reps: int = 2000) -> dict[str, Any]:
             stats, family, os.path.join(fig_dir, "sequences.png"), domain
         )
     reference = reference_teacher(list(stats))
-    stops = validation_stops(runs, list(stats), mdp_epsilon(config))
+    stops = validation_stops(runs, list(stats), mdp_epsilon(config, domain))
     results = {
         "domain": domain,
         "horizon": horizon,
@@ -264,7 +276,8 @@ def render_markdown(results: dict[str, Any]) -> str:
         lines.append(f"- {name}: {s['typical_sequence']}")
     lines += past_competence_lines(results.get("past_competence"), horizon)
     lines += validation_stops_lines(
-        results.get("validation_stops"), mdp_epsilon(results.get("config") or {})
+        results.get("validation_stops"),
+        mdp_epsilon(results.get("config") or {}, results.get("domain")),
     )
     lines += ["", "## Figures", ""]
     titles = {
