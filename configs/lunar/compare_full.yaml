@@ -19,12 +19,13 @@
 # one such sequence. Measured (2026-12-22/23, lockstep blocks of five, the students' envs stepped
 # directly): the six teachers that need no training took 48-85 process-minutes each for their
 # 20 runs, 6.6 process-hours in all. A learning teacher's PPO round (16 episodes) takes 12.5-15
-# process-minutes; four of its 15 rounds draw DQN (seed 2's second: DQN 256x256, over 2.6
-# process-hours, up to 18.7 GB resident: run it alone; seed 3's three: DQN 128x128, about 45
-# minutes each; estimated from a 5,000-step benchmark, DQN's training taking 13x and 4.3x
-# PPO's), so a training of five seeds is about 7 process-hours, Minimax's about 1.2x and
-# PAIRED's about 1.7x that (their first rounds): about 34 process-hours for the learning
-# teachers, far beyond the 8-hour target.
+# process-minutes; four of its 15 rounds draw DQN, whose training members take one gradient
+# step per 4 env steps (configs/lunar/populations/default.yaml; with the zoo's one per env step
+# a DQN 256x256 round ran past 2.6 process-hours): seed 2's second, DQN 256x256, took 66 and 73
+# process-minutes (meta, single-task; under 2 GB resident), seed 3's three, DQN 128x128, are
+# not measured yet. So a training of five seeds is about 5 process-hours (an estimate),
+# Minimax's about 1.2x and PAIRED's about 1.7x that (their first rounds): about 24
+# process-hours for the learning teachers, far beyond the 8-hour target.
 # `--only meta@4` trains one seed. See docs/results.md, "Lunar-Lander protocol".
 domain: lunar
 teachers: [human, dr, direct, alp-gmm, plr, accel, minimax, paired, single-task, meta]
