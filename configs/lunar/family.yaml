@@ -26,7 +26,8 @@ mdp:
 # steps = 2,048 steps per update, ~12 updates per environment, gamma 0.999. The same PPO serves
 # both action modes; DQN and A2C are discrete only, SAC and TD3 continuous only. DQN's
 # gradient_steps is the zoo's -1 (one gradient step per env step collected) written out for its
-# one env and train_freq 4, which the batched backend needs.
+# one env and train_freq 4, which the batched backend needs; the training population's DQN
+# members set gradient_steps 1 instead (populations/default.yaml says why).
 students:
   ppo: {net: [64, 64], lr: 3.0e-4, n_envs: 8, n_steps: 256, batch_size: 64, n_epochs: 4,
         gamma: 0.999, gae_lambda: 0.98, ent_coef: 0.01}
