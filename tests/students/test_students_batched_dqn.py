@@ -267,17 +267,19 @@ def test_step_buffers_keep_the_numbers_and_are_made_once(family):
     for pop in (fresh, reused):
         pop.learn([m(2), m(4), m(5)], 120)
     buffers = reused._step_buffers()
-    pointers = [t.data_ptr() for t in (*buffers.acts, *buffers.grads, buffers.flat, buffers.clip)]
+    made = (*buffers.acts, *buffers.grads, buffers.flat, buffers.clip, buffers.rows)
+    pointers = [t.data_ptr() for t in made]
     for pop in (fresh, reused):
         pop.learn([m(3), None, m(1)], 60)  # a subset learns: the unbuffered path
         pop.learn([m(5)] * 3, 150)
-    assert fresh._buffers is None and fresh._rows is None
+    assert fresh._buffers is None and fresh._sample_rows() is None
     for i in range(3):
         for x, y in zip(member_state(fresh, i), member_state(reused, i)):
             assert torch.equal(x, y)
     again = reused._step_buffers()
     assert again is buffers
-    assert pointers == [t.data_ptr() for t in (*again.acts, *again.grads, again.flat, again.clip)]
+    again_made = (*again.acts, *again.grads, again.flat, again.clip, again.rows)
+    assert pointers == [t.data_ptr() for t in again_made]
 
 
 def test_buffered_mlp_passes_equal_the_fresh_ones():

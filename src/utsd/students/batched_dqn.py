@@ -115,7 +115,6 @@ class DQNPopulation(BatchedPopulation):
         self.env_calls = np.zeros(self.size, dtype=np.int64)  # SB3's _n_calls
         self.epsilon = np.full(self.size, self.hyper.exploration_initial_eps)
         self._buffers: StepBuffers | None = None
-        self._rows: torch.Tensor | None = None
         self._pretrain()
 
     def _init_member(self, gen: torch.Generator) -> list[torch.Tensor]:
@@ -252,13 +251,10 @@ class DQNPopulation(BatchedPopulation):
         with torch.no_grad():
             if full:  # Q(s) and Q_target(s′) in one pass over the joint stack
                 k, buf = self.size, self._step_buffers()
-                if buf is None:
-                    acts = stacked_mlp_activations(
-                        torch.cat([obs, next_obs]), self._joint, torch.relu_
-                    )
-                else:
-                    x = torch.cat([obs, next_obs], out=buf.inputs)
-                    acts = stacked_mlp_activations(x, self._joint, torch.relu_, buf.acts)
+                x = torch.cat([obs, next_obs], out=None if buf is None else buf.inputs)
+                acts = stacked_mlp_activations(
+                    x, self._joint, torch.relu_, None if buf is None else buf.acts
+                )
                 y = dqn_targets(rewards, dones, acts[-1][k:], h.gamma)
                 grads = dqn_gradients(obs, actions, y, self.params, [a[:k] for a in acts], buf)
                 flat = self.flat_gradients(grads, None if buf is None else buf.flat)
@@ -281,15 +277,19 @@ class DQNPopulation(BatchedPopulation):
         if self._buffers is None and self.reuse_buffers:
             sizes = [self.obs_dim, *self.spec.net, self.n_actions]
             self._buffers = StepBuffers.for_mlp(
-                sizes, self.size, self.hyper.batch_size, self._flat.shape, forward_stacks=2
+                sizes,
+                self.size,
+                self.hyper.batch_size,
+                self._flat.shape,
+                forward_stacks=2,
+                row_width=self.replay.width,
             )
         return self._buffers
 
     def _sample_rows(self) -> torch.Tensor | None:
         """The buffer one replay sample of the whole population is gathered into."""
-        if self._rows is None and self.reuse_buffers:
-            self._rows = torch.empty(self.size * self.hyper.batch_size, self.replay.width)
-        return self._rows
+        buf = self._step_buffers()
+        return None if buf is None else buf.rows
 
     # ----------------------------------------------------------------- acting
     def _q(self, i: int):

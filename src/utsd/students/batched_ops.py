@@ -179,11 +179,7 @@ def stacked_mlp_activations(
     n = len(weights) // 2
     for j in range(n):
         b, w = weights[2 * j + 1], weights[2 * j]
-        h = (
-            torch.baddbmm(b, acts[-1], w)
-            if out is None
-            else torch.baddbmm(b, acts[-1], w, out=out[j])
-        )
+        h = torch.baddbmm(b, acts[-1], w, out=None if out is None else out[j])
         acts.append(activation(h) if j < n - 1 else h)
     return acts
 
@@ -205,20 +201,13 @@ def stacked_mlp_gradients(
     n = len(weights) // 2
     grads: list[torch.Tensor] = [torch.empty(0)] * len(weights)
     dz = grad_out
+    g_out = [None] * len(weights) if buffers is None else buffers.grads
+    b_out = [None] * n if buffers is None else buffers.back
     for j in reversed(range(n)):
-        if buffers is None:
-            grads[2 * j] = torch.bmm(acts[j].transpose(1, 2), dz)
-            grads[2 * j + 1] = dz.sum(1, keepdim=True)
-        else:
-            grads[2 * j] = torch.bmm(acts[j].transpose(1, 2), dz, out=buffers.grads[2 * j])
-            grads[2 * j + 1] = torch.sum(dz, 1, keepdim=True, out=buffers.grads[2 * j + 1])
+        grads[2 * j] = torch.bmm(acts[j].transpose(1, 2), dz, out=g_out[2 * j])
+        grads[2 * j + 1] = torch.sum(dz, 1, keepdim=True, out=g_out[2 * j + 1])
         if j:
-            w_t = weights[2 * j].transpose(1, 2)
-            back = (
-                torch.bmm(dz, w_t)
-                if buffers is None
-                else torch.bmm(dz, w_t, out=buffers.back[j - 1])
-            )
+            back = torch.bmm(dz, weights[2 * j].transpose(1, 2), out=b_out[j - 1])
             dz = activation_backward(back, acts[j])
     return grads
 
@@ -236,7 +225,8 @@ class StepBuffers:
     like the weights (N, in, out) and biases (N, 1, out); ``back``: the back-propagated
     products of the hidden layers (N, B, width); ``flat``: the gradients in the weight
     buffer's layout; ``clip``: room for g² in gradient clipping; ``inputs``: the stacked
-    input batch."""
+    input batch; ``rows``: the replay rows one sample of the whole population is gathered
+    into (where the caller names their width)."""
 
     acts: list[torch.Tensor]
     grads: list[torch.Tensor]
@@ -244,6 +234,7 @@ class StepBuffers:
     flat: torch.Tensor
     clip: torch.Tensor
     inputs: torch.Tensor
+    rows: torch.Tensor | None = None
 
     @classmethod
     def for_mlp(
@@ -253,10 +244,12 @@ class StepBuffers:
         batch: int,
         flat_shape: Sequence[int],
         forward_stacks: int = 1,
+        row_width: int | None = None,
     ) -> StepBuffers:
         """Buffers for ``members`` MLPs of layer widths ``sizes`` (input first) trained on
         batches of ``batch``, whose forward pass runs ``forward_stacks`` stacks of them at once
-        (2 where a DQN step evaluates its Q-networks and their targets together)."""
+        (2 where a DQN step evaluates its Q-networks and their targets together);
+        ``row_width``: the width of a replay row, for ``rows``."""
         n_fwd = forward_stacks * members
         grads = []
         for fan_in, fan_out in zip(sizes[:-1], sizes[1:]):
@@ -268,6 +261,7 @@ class StepBuffers:
             flat=torch.empty(*flat_shape),
             clip=torch.empty(*flat_shape),
             inputs=torch.empty(n_fwd, batch, sizes[0]),
+            rows=None if row_width is None else torch.empty(members * batch, row_width),
         )
 
 
