@@ -3,9 +3,12 @@ the teacher's box head, and tiny end-to-end runs in both action modes."""
 
 from __future__ import annotations
 
+import ctypes
+import gc
 import json
 from types import SimpleNamespace
 
+import Box2D
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -23,7 +26,7 @@ from utsd.domains.lunar import (
     make_test_set,
     write_test_set,
 )
-from utsd.domains.lunar_env import ThetaLunarLander, make_lunar_env
+from utsd.domains.lunar_env import ThetaLunarLander, make_lunar_env, owned_fixture_shapes
 from utsd.errors import UTSDError
 
 FAMILY = "utsd.domains.lunar:LunarFamily"
@@ -116,6 +119,69 @@ def test_module_globals_are_restored_even_when_a_step_fails():
     with pytest.raises(AssertionError):
         env.step(9)  # not one of the four discrete actions: the stock step asserts
     assert _globals() == (13.0, 0.6)
+    assert Box2D.b2FixtureDef.__dict__["shape"] is STOCK_SHAPE_PROPERTY
+
+
+# ----------------------------------------------------------------- pybox2d's shape leak
+STOCK_SHAPE_PROPERTY = Box2D.b2FixtureDef.__dict__["shape"]
+
+
+def test_owned_fixture_shapes_keeps_the_shape_owned_by_its_definition():
+    box = Box2D.b2PolygonShape(box=(1.0, 2.0))
+    stock_def = Box2D.b2FixtureDef(shape=box)
+    assert not box.thisown  # pybox2d as shipped: disowned, and nothing frees it
+    with owned_fixture_shapes():
+        shape = Box2D.b2PolygonShape(box=(1.0, 2.0))
+        fixture_def = Box2D.b2FixtureDef(shape=shape, density=2.0)
+        assert shape.thisown and fixture_def.shape.this == shape.this
+        del shape
+        gc.collect()
+        # the definition keeps its shape alive: Box2D copies it into the fixture
+        world = Box2D.b2World()
+        body = world.CreateDynamicBody(fixtures=fixture_def)
+        assert len(body.fixtures[0].shape.vertices) == 4
+        assert body.fixtures[0].density == 2.0
+    assert Box2D.b2FixtureDef.__dict__["shape"] is STOCK_SHAPE_PROPERTY
+    del stock_def
+
+
+def _heap_in_use() -> int:
+    class MallInfo2(ctypes.Structure):
+        _fields_ = [
+            (name, ctypes.c_size_t)
+            for name in (
+                "arena",
+                "ordblks",
+                "smblks",
+                "hblks",
+                "hblkhd",
+                "usmblks",
+                "fsmblks",
+                "uordblks",
+                "fordblks",
+                "keepcost",
+            )
+        ]
+
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        libc.mallinfo2.restype = MallInfo2
+    except (OSError, AttributeError):
+        pytest.skip("needs glibc's mallinfo2")
+    return libc.mallinfo2().uordblks
+
+
+@pytest.mark.parametrize("continuous", [False, True])
+def test_resets_do_not_leak_fixture_shapes(continuous):
+    env = make_lunar_env(13.0, 0.6, continuous)
+    env.reset(seed=0)
+    for _ in range(200):
+        env.reset()
+    before = _heap_in_use()
+    for _ in range(3000):
+        env.reset()
+    per_reset = (_heap_in_use() - before) / 3000
+    assert per_reset < 100, f"{per_reset:.0f} bytes per reset (pybox2d leaks about 1,600)"
 
 
 # ----------------------------------------------------------------- θ

@@ -9,6 +9,17 @@ the globals for the duration of each ``step``/``reset`` and restores the previou
 alone, and at θ = (13, 0.6) an env is step for step the stock one (tests/domains/test_lunar.py).
 The swap is per call, not per thread: do not step these envs from several threads at once.
 
+**A leak in pybox2d, closed here.** Assigning a shape to a ``b2FixtureDef`` (pybox2d 2.3.10)
+hands the shape's C++ object to the definition and disowns the Python wrapper, and nothing frees
+it afterwards. Every fixture the stock ``reset`` makes (the lander, two legs, the moon's 11 edges)
+leaks its shape, 1.6 KB per reset (``benchmarks/lunar_reset_memory.py``), so a process that runs
+hundreds of thousands of evaluation episodes grows by hundreds of MB. During our ``reset`` (and
+our ``step`` when it renders: the flame particles are fixtures too), :func:`owned_fixture_shapes`
+makes the assignment keep the shape owned, referenced by its definition: the shape lives as long
+as the definition and is freed with it (Box2D copies a definition's shape into each fixture it
+makes). The physics is unchanged (the stock-trajectory test), and outside our calls pybox2d
+behaves as shipped.
+
 Success is read from the physics, never from ``terminated`` (a crash terminates too). On the
 step that ends an episode the env records, and ``info`` carries on every step:
 
@@ -29,9 +40,12 @@ descriptors of the QD validation set (:meth:`utsd.domains.lunar.LunarFamily.beha
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
+from Box2D import b2FixtureDef
 from gymnasium.envs.box2d import lunar_lander as _stock
 from gymnasium.utils import EzPickle
 
@@ -41,6 +55,42 @@ STOCK_POWERS = (13.0, 0.6)
 PAD_HALF_WIDTH = 0.2
 #: gymnasium registers LunarLander-v3 with this time limit; :func:`make_lunar_env` keeps it.
 MAX_EPISODE_STEPS = 1000
+
+
+_STOCK_SHAPE = b2FixtureDef.shape
+
+
+def _set_owned_shape(fixture_def: b2FixtureDef, shape: Any) -> None:
+    """pybox2d's setter, then the shape owned again and kept alive by the definition."""
+    _STOCK_SHAPE.fset(fixture_def, shape)
+    if shape is not None:
+        shape.thisown = True
+    fixture_def.__dict__["_utsd_shape"] = shape
+
+
+_OWNED_SHAPE = property(_STOCK_SHAPE.fget, _set_owned_shape, doc=_STOCK_SHAPE.__doc__)
+
+
+@contextmanager
+def owned_fixture_shapes() -> Iterator[None]:
+    """Within the block, shapes given to fixture definitions are freed with the definition."""
+    previous = b2FixtureDef.__dict__["shape"]
+    b2FixtureDef.shape = _OWNED_SHAPE
+    try:
+        yield
+    finally:
+        b2FixtureDef.shape = previous
+
+
+@contextmanager
+def _engine_powers(main: float, side: float) -> Iterator[None]:
+    """gymnasium's module-level engine powers set to ours for the block, then restored."""
+    old = (_stock.MAIN_ENGINE_POWER, _stock.SIDE_ENGINE_POWER)
+    _stock.MAIN_ENGINE_POWER, _stock.SIDE_ENGINE_POWER = main, side
+    try:
+        yield
+    finally:
+        _stock.MAIN_ENGINE_POWER, _stock.SIDE_ENGINE_POWER = old
 
 
 class ThetaLunarLander(_stock.LunarLander):
@@ -78,27 +128,28 @@ class ThetaLunarLander(_stock.LunarLander):
             "is_success": False,
         }
 
+    @contextmanager
+    def _own_physics(self, makes_fixtures: bool = True) -> Iterator[None]:
+        """Our engine powers, and fixture shapes that are freed (module docstring)."""
+        with _engine_powers(self.main_engine_power, self.side_engine_power):
+            if not makes_fixtures:
+                yield
+                return
+            with owned_fixture_shapes():
+                yield
+
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        old = (_stock.MAIN_ENGINE_POWER, _stock.SIDE_ENGINE_POWER)
-        _stock.MAIN_ENGINE_POWER = self.main_engine_power
-        _stock.SIDE_ENGINE_POWER = self.side_engine_power
-        try:
+        with self._own_physics():
             obs, info = super().reset(seed=seed, options=options)
-        finally:
-            _stock.MAIN_ENGINE_POWER, _stock.SIDE_ENGINE_POWER = old
         # The stock reset ends with one no-op step (through our step); it is not the student's.
         self.stats = self._fresh_stats()
         self.stats["last_x"] = float(obs[0])
         return obs, info
 
     def step(self, action):
-        old = (_stock.MAIN_ENGINE_POWER, _stock.SIDE_ENGINE_POWER)
-        _stock.MAIN_ENGINE_POWER = self.main_engine_power
-        _stock.SIDE_ENGINE_POWER = self.side_engine_power
-        try:
+        # the stock step makes fixtures (flame particles) only when it renders
+        with self._own_physics(makes_fixtures=self.render_mode is not None):
             obs, reward, terminated, truncated, info = super().step(action)
-        finally:
-            _stock.MAIN_ENGINE_POWER, _stock.SIDE_ENGINE_POWER = old
         stats = self.stats
         stats["steps"] += 1
         if self.continuous:
