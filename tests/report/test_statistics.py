@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 
 from utsd.report.aggregate import rliable_intervals
-from utsd.report.paired import detected, mean_interval, paired_difference, reference_teacher
+from utsd.report.paired import (
+    detected,
+    mean_interval,
+    paired_difference,
+    paired_tables,
+    reference_teacher,
+)
 
 
 def test_mean_interval_is_the_student_t_interval():
@@ -38,6 +44,23 @@ def test_paired_difference_pairs_by_seed_and_student():
     assert paired_difference(runs, "a", "b", "final_test_score")["mean"] == 0.0
     assert reference_teacher(["dr", "human", "meta"]) == "meta"
     assert reference_teacher(["dr", "human"]) == "human"
+
+
+def test_paired_tables_add_the_human_sequence_as_a_second_reference_beside_meta():
+    runs = [
+        _run(t, k, i, length + k, 0.5)
+        for t, length in (("meta", 6), ("human", 8), ("dr", 9))
+        for k in range(3)
+        for i in range(2)
+    ]
+    tables = paired_tables(runs, ["human", "dr", "meta"])
+    assert [t["reference"] for t in tables] == ["meta", "human"]
+    assert list(tables[0]["against"]) == ["human", "dr"]
+    assert list(tables[1]["against"]) == ["dr", "meta"]
+    assert tables[1]["against"]["meta"]["sequence_length"]["mean"] == pytest.approx(-2.0)
+    # without the meta-teacher the human sequence is the one reference
+    assert [t["reference"] for t in paired_tables(runs, ["human", "dr"])] == ["human"]
+    assert [t["reference"] for t in paired_tables(runs, ["dr", "meta"])] == ["meta"]
 
 
 def test_iqm_and_optimality_gap_match_an_independent_computation():

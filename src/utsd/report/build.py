@@ -13,7 +13,7 @@ from utsd.domains import make_family
 from utsd.errors import UTSDError
 from utsd.report import figures
 from utsd.report.aggregate import aggregate, load_runs, rliable_intervals
-from utsd.report.paired import format_interval, paired_against, reference_teacher
+from utsd.report.paired import format_interval, paired_tables
 from utsd.report.past_competence import past_competence, past_competence_lines
 from utsd.report.per_student import per_student, per_student_lines
 from utsd.report.stops import validation_stops, validation_stops_lines
@@ -170,7 +170,8 @@ def build_report(root: str, reps: int = 2000) -> dict[str, Any]:
         paths["sequences"] = figures.sequence_pictures(
             stats, family, os.path.join(fig_dir, "sequences.png"), domain
         )
-    reference = reference_teacher(list(stats))
+    paired = paired_tables(runs, list(stats))
+    reference = paired[0]["reference"]
     stops = validation_stops(runs, list(stats), mdp_epsilon(config, domain))
     results = {
         "domain": domain,
@@ -182,7 +183,8 @@ def build_report(root: str, reps: int = 2000) -> dict[str, Any]:
         "figures": {k: os.path.relpath(v, root) for k, v in paths.items()},
         "runs": len(runs),
         "training": training,
-        "paired": {"reference": reference, "against": paired_against(runs, list(stats), reference)},
+        "paired": paired[0],
+        **({"paired_human": paired[1]} if len(paired) > 1 else {}),
         "per_student": per_student(runs, list(stats), reference),
         **({"past_competence": past} if past else {}),
         **({"validation_stops": stops} if stops else {}),
@@ -270,6 +272,7 @@ def render_markdown(results: dict[str, Any]) -> str:
             f"{paper.get(name, '—')} |"
         )
     lines += paired_lines(results.get("paired"))
+    lines += paired_lines(results.get("paired_human"))
     lines += per_student_lines(results.get("per_student"))
     lines += ["", "Typical sequences (the run with the median length):", ""]
     for name, s in results["teachers"].items():

@@ -81,6 +81,16 @@ def paired_against(runs: list[dict[str, Any]], teachers: list[str], reference: s
     }
 
 
+def paired_tables(runs: list[dict[str, Any]], teachers: list[str]) -> list[dict]:
+    """The report's paired comparisons: every teacher against the reference teacher, and, where
+    that is not the human sequence, against the human sequence too (the fixed curriculum a user
+    would otherwise follow)."""
+    references = [reference_teacher(teachers)]
+    if references[0] != "human" and "human" in teachers:
+        references.append("human")
+    return [{"reference": r, "against": paired_against(runs, teachers, r)} for r in references]
+
+
 def reference_teacher(teachers: list[str]) -> str:
     """The teacher the others are compared with: the meta-teacher where it is in the report,
     else the human sequence, else the first."""
