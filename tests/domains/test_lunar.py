@@ -184,6 +184,32 @@ def test_resets_do_not_leak_fixture_shapes(continuous):
     assert per_reset < 100, f"{per_reset:.0f} bytes per reset (pybox2d leaks about 1,600)"
 
 
+def test_closing_frees_the_box2d_world_without_waiting_for_the_cyclic_collector(family):
+    env = make_lunar_env(15.0, 3.0)
+    env.reset(seed=0)
+    env.close()
+    assert env.unwrapped.world is None
+    env.close()  # twice is fine
+    rng = np.random.default_rng(0)
+    thetas = family.default_validation_set()
+
+    def rollout(seed: int) -> None:
+        family.rollout(lambda obs: rng.integers(0, 4, size=len(obs)), thetas, 10, seed=seed)
+
+    gc.collect()
+    gc.disable()  # the env <-> contact-listener cycles would otherwise be collected at random
+    try:
+        rollout(0)
+        before = _heap_in_use()
+        for seed in range(1, 4):
+            rollout(seed)
+        grown = _heap_in_use() - before
+    finally:
+        gc.enable()
+    # 180 envs left to the cyclic collector hold about 200 KB each, 36 MB in all
+    assert grown < 2 * 2**20, f"{grown / 2**20:.1f} MiB kept by three rollouts of 60 envs"
+
+
 # ----------------------------------------------------------------- θ
 def test_theta_is_validated_with_clear_errors(family):
     for bad, needle in (

@@ -146,6 +146,23 @@ class ThetaLunarLander(_stock.LunarLander):
         self.stats["last_x"] = float(obs[0])
         return obs, info
 
+    def close(self) -> None:
+        """The stock close, then the Box2D world freed now.
+
+        The stock env and its contact listener reference each other, so an env dropped after
+        use is freed only by Python's cyclic collector, which runs its full collections rarely;
+        until then each env's ``b2World`` (about 200 KB with its allocator's blocks) stays
+        allocated, and an evaluation that makes a few thousand envs per teacher step holds
+        hundreds of MB of them. Closing destroys the bodies, unhooks the listener and drops the
+        world, so the memory is back at once. A closed env is not stepped again.
+        """
+        super().close()
+        if getattr(self, "world", None) is not None:
+            self._destroy()
+            self.world.contactListener = None
+            self.world.contactListener_keepref = None
+            self.world = None
+
     def step(self, action):
         # the stock step makes fixtures (flame particles) only when it renders
         with self._own_physics(makes_fixtures=self.render_mode is not None):
