@@ -12,7 +12,7 @@ The swap is per call, not per thread: do not step these envs from several thread
 **A leak in pybox2d, closed here.** Assigning a shape to a ``b2FixtureDef`` (pybox2d 2.3.10)
 hands the shape's C++ object to the definition and disowns the Python wrapper, and nothing frees
 it afterwards. Every fixture the stock ``reset`` makes (the lander, two legs, the moon's 11 edges)
-leaks its shape, 1.6 KB per reset (``benchmarks/lunar_reset_memory.py``), so a process that runs
+leaks its shape, 1.6 KB per reset (``benchmarks/lunar_env_memory.py``), so a process that runs
 hundreds of thousands of evaluation episodes grows by hundreds of MB. During our ``reset`` (and
 our ``step`` when it renders: the flame particles are fixtures too), :func:`owned_fixture_shapes`
 makes the assignment keep the shape owned, referenced by its definition: the shape lives as long
