@@ -15,41 +15,19 @@ mode to the fresh one, measured in the same run.
 from __future__ import annotations
 
 import argparse
-import ctypes
 import json
 import multiprocessing as mp
 import time
 
+from utsd.runtime.memory import heap_info
+
 FAMILY = "utsd.domains.lunar:LunarFamily"
-
-
-class _MallInfo2(ctypes.Structure):
-    _fields_ = [
-        (name, ctypes.c_size_t)
-        for name in (
-            "arena",
-            "ordblks",
-            "smblks",
-            "hblks",
-            "hblkhd",
-            "usmblks",
-            "fsmblks",
-            "uordblks",
-            "fordblks",
-            "keepcost",
-        )
-    ]
 
 
 def heap_mib() -> tuple[float, float] | None:
     """(heap size, free bytes in it) in MiB from glibc's ``mallinfo2``; None off glibc."""
-    try:
-        libc = ctypes.CDLL("libc.so.6")
-        libc.mallinfo2.restype = _MallInfo2
-    except (OSError, AttributeError):
-        return None
-    info = libc.mallinfo2()
-    return info.arena / 2**20, info.fordblks / 2**20
+    info = heap_info()
+    return None if info is None else (info["arena"] / 2**20, info["free"] / 2**20)
 
 
 def rss_mib() -> float:

@@ -23,7 +23,6 @@ identical.
 from __future__ import annotations
 
 import argparse
-import ctypes
 import gc
 import json
 import time
@@ -34,18 +33,14 @@ import numpy as np
 
 from utsd.domains import make_family
 from utsd.domains.lunar_env import ThetaLunarLander, make_lunar_env
-
-_FIELDS = ("arena", "ordblks", "smblks", "hblks", "hblkhd", "usmblks", "fsmblks", "uordblks")
-
-
-class _MallInfo2(ctypes.Structure):
-    _fields_ = [(name, ctypes.c_size_t) for name in (*_FIELDS, "fordblks", "keepcost")]
+from utsd.runtime.memory import heap_info
 
 
 def _heap_in_use() -> int:
-    libc = ctypes.CDLL("libc.so.6")
-    libc.mallinfo2.restype = _MallInfo2
-    return int(libc.mallinfo2().uordblks)
+    info = heap_info()
+    if info is None:
+        raise SystemExit("this benchmark reads glibc's mallinfo2; it is not available here")
+    return info["in_use"]
 
 
 def measure(env: gym.Env, resets: int, warmup: int) -> dict:

@@ -3,7 +3,6 @@ the teacher's box head, and tiny end-to-end runs in both action modes."""
 
 from __future__ import annotations
 
-import ctypes
 import gc
 import json
 from types import SimpleNamespace
@@ -28,6 +27,7 @@ from utsd.domains.lunar import (
 )
 from utsd.domains.lunar_env import ThetaLunarLander, make_lunar_env, owned_fixture_shapes
 from utsd.errors import UTSDError
+from utsd.runtime.memory import heap_info
 
 FAMILY = "utsd.domains.lunar:LunarFamily"
 
@@ -146,29 +146,10 @@ def test_owned_fixture_shapes_keeps_the_shape_owned_by_its_definition():
 
 
 def _heap_in_use() -> int:
-    class MallInfo2(ctypes.Structure):
-        _fields_ = [
-            (name, ctypes.c_size_t)
-            for name in (
-                "arena",
-                "ordblks",
-                "smblks",
-                "hblks",
-                "hblkhd",
-                "usmblks",
-                "fsmblks",
-                "uordblks",
-                "fordblks",
-                "keepcost",
-            )
-        ]
-
-    try:
-        libc = ctypes.CDLL("libc.so.6")
-        libc.mallinfo2.restype = MallInfo2
-    except (OSError, AttributeError):
+    info = heap_info()
+    if info is None:
         pytest.skip("needs glibc's mallinfo2")
-    return libc.mallinfo2().uordblks
+    return info["in_use"]
 
 
 @pytest.mark.parametrize("continuous", [False, True])

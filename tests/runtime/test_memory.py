@@ -53,3 +53,17 @@ def test_threshold_override(monkeypatch):
         configure_heap()
     monkeypatch.delenv("UTSD_MALLOC_MMAP_THRESHOLD")
     assert configure_heap() is True
+
+
+def test_heap_info_reads_glibc_s_heap_or_says_it_cannot():
+    from utsd.runtime.memory import heap_info
+
+    info = heap_info()
+    if info is None:
+        pytest.skip("not glibc 2.33+")
+    assert set(info) == {"arena", "in_use", "free", "mmapped"}
+    assert all(isinstance(v, int) and v >= 0 for v in info.values())
+    assert info["in_use"] > 0
+    keep = [bytes(4000) for _ in range(2000)]  # 8 MB in blocks below any mmap threshold
+    assert heap_info()["in_use"] > info["in_use"] + 7_000_000
+    del keep

@@ -53,3 +53,32 @@ def configure_heap() -> bool:
     if lib is None or threshold <= 0:
         return False
     return bool(lib.mallopt(M_MMAP_THRESHOLD, threshold))
+
+
+class _MallInfo2(ctypes.Structure):
+    """glibc's ``struct mallinfo2`` (glibc 2.33 and later)."""
+
+    _fields_ = [
+        (name, ctypes.c_size_t)
+        for name in (
+            *("arena", "ordblks", "smblks", "hblks", "hblkhd"),
+            *("usmblks", "fsmblks", "uordblks", "fordblks", "keepcost"),
+        )
+    ]
+
+
+def heap_info() -> dict[str, int] | None:
+    """glibc's heap now, in bytes: ``arena`` (the heap's size), ``in_use`` (allocated from it),
+    ``free`` (free in it) and ``mmapped`` (blocks served by mmap); None off glibc or before
+    2.33 (no ``mallinfo2``). For benchmarks and tests of what a process keeps."""
+    lib = _glibc()
+    if lib is None or not hasattr(lib, "mallinfo2"):
+        return None
+    lib.mallinfo2.restype = _MallInfo2
+    info = lib.mallinfo2()
+    return {
+        "arena": int(info.arena),
+        "in_use": int(info.uordblks),
+        "free": int(info.fordblks),
+        "mmapped": int(info.hblkhd),
+    }
