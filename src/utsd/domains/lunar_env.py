@@ -82,17 +82,6 @@ def owned_fixture_shapes() -> Iterator[None]:
         b2FixtureDef.shape = previous
 
 
-@contextmanager
-def _engine_powers(main: float, side: float) -> Iterator[None]:
-    """gymnasium's module-level engine powers set to ours for the block, then restored."""
-    old = (_stock.MAIN_ENGINE_POWER, _stock.SIDE_ENGINE_POWER)
-    _stock.MAIN_ENGINE_POWER, _stock.SIDE_ENGINE_POWER = main, side
-    try:
-        yield
-    finally:
-        _stock.MAIN_ENGINE_POWER, _stock.SIDE_ENGINE_POWER = old
-
-
 class ThetaLunarLander(_stock.LunarLander):
     """gymnasium's ``LunarLander`` with its own main and side engine powers.
 
@@ -128,19 +117,20 @@ class ThetaLunarLander(_stock.LunarLander):
             "is_success": False,
         }
 
-    @contextmanager
-    def _own_physics(self, makes_fixtures: bool = True) -> Iterator[None]:
-        """Our engine powers, and fixture shapes that are freed (module docstring)."""
-        with _engine_powers(self.main_engine_power, self.side_engine_power):
-            if not makes_fixtures:
-                yield
-                return
-            with owned_fixture_shapes():
-                yield
+    def _swap_in_powers(self) -> tuple[float, float]:
+        """Set gymnasium's module-level powers to ours; the previous values, to restore."""
+        old = (_stock.MAIN_ENGINE_POWER, _stock.SIDE_ENGINE_POWER)
+        _stock.MAIN_ENGINE_POWER = self.main_engine_power
+        _stock.SIDE_ENGINE_POWER = self.side_engine_power
+        return old
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        with self._own_physics():
-            obs, info = super().reset(seed=seed, options=options)
+        old = self._swap_in_powers()
+        try:
+            with owned_fixture_shapes():
+                obs, info = super().reset(seed=seed, options=options)
+        finally:
+            _stock.MAIN_ENGINE_POWER, _stock.SIDE_ENGINE_POWER = old
         # The stock reset ends with one no-op step (through our step); it is not the student's.
         self.stats = self._fresh_stats()
         self.stats["last_x"] = float(obs[0])
@@ -164,9 +154,15 @@ class ThetaLunarLander(_stock.LunarLander):
             self.world = None
 
     def step(self, action):
-        # the stock step makes fixtures (flame particles) only when it renders
-        with self._own_physics(makes_fixtures=self.render_mode is not None):
-            obs, reward, terminated, truncated, info = super().step(action)
+        old = self._swap_in_powers()
+        try:
+            if self.render_mode is None:
+                obs, reward, terminated, truncated, info = super().step(action)
+            else:  # the stock step makes fixtures (flame particles) only when it renders
+                with owned_fixture_shapes():
+                    obs, reward, terminated, truncated, info = super().step(action)
+        finally:
+            _stock.MAIN_ENGINE_POWER, _stock.SIDE_ENGINE_POWER = old
         stats = self.stats
         stats["steps"] += 1
         if self.continuous:
