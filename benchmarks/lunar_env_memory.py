@@ -149,7 +149,7 @@ def main(argv: list[str] | None = None) -> dict:
             f"{name}: {row['mib_per_rollout']} MiB kept per rollout of "
             f"{row['envs_per_rollout']} envs ({row['kib_per_env']} KiB per env), collector off"
         )
-    print(f"same trajectories: {result['same_trajectories']} ({args.resets} resets each)")
+    print(f"same trajectories: {result['same_trajectories']} (3,000 random-action steps)")
     return result
 
 
