@@ -7,6 +7,10 @@ is about their sum / N when the cores stay busy.
 
     python benchmarks/protocol_cost.py results/compare-bitflip-full
     python benchmarks/protocol_cost.py results/compare-bitflip-headline --teachers human,dr,meta
+    python benchmarks/protocol_cost.py results/compare-lunar-full --clock process --runs-by teacher
+
+``--clock process`` counts each row's ``process_seconds`` instead (the process's own CPU time,
+unaffected by other jobs on the machine), falling back to its wall seconds where a row kept none.
 """
 
 from __future__ import annotations
@@ -18,26 +22,33 @@ import os
 from collections import defaultdict
 
 
-def training_seconds(root: str) -> dict[str, list[float]]:
-    """Per trained teacher, the wall seconds of each seed's training."""
+def seconds(row: dict, clock: str = "wall") -> float:
+    """A row's time on ``clock``: wall seconds, or process seconds where the row kept them."""
+    if clock == "process" and "process_seconds" in row:
+        return float(row["process_seconds"])
+    return float(row.get("wall_seconds", 0.0))
+
+
+def training_seconds(root: str, clock: str = "wall") -> dict[str, list[float]]:
+    """Per trained teacher, the seconds of each seed's training on ``clock``."""
     out: dict[str, list[float]] = defaultdict(list)
     for path in sorted(glob.glob(os.path.join(root, "train", "*", "seed*", "metrics.jsonl"))):
         teacher = path.split(os.sep)[-3]
         with open(path) as fh:
             rows = [json.loads(line) for line in fh if line.strip()]
-        out[teacher].append(sum(float(r.get("wall_seconds", 0.0)) for r in rows))
+        out[teacher].append(sum(seconds(r, clock) for r in rows))
     return out
 
 
-def run_seconds(root: str) -> dict[tuple[str, str], list[float]]:
-    """Per (teacher, held-out student), the wall seconds of each run."""
+def run_seconds(root: str, clock: str = "wall") -> dict[tuple[str, str], list[float]]:
+    """Per (teacher, held-out student), the seconds of each run on ``clock``."""
     out: dict[tuple[str, str], list[float]] = defaultdict(list)
     for path in sorted(glob.glob(os.path.join(root, "runs", "*", "seed*", "*", "summary.json"))):
         parts = path.split(os.sep)
         with open(path) as fh:
             summary = json.load(fh)
         # a lockstep block's runs each record the block's time: count a share of it per run
-        share = float(summary["wall_seconds"]) / int(summary.get("lockstep_members", 1))
+        share = seconds(summary, clock) / int(summary.get("lockstep_members", 1))
         out[(parts[-4], parts[-2].split("-", 1)[1])].append(share)
     return out
 
@@ -48,8 +59,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--teachers", default="", help="comma-separated teachers to count (default: all)"
     )
+    ap.add_argument(
+        "--clock", choices=("wall", "process"), default="wall", help="time counted (default: wall)"
+    )
+    ap.add_argument(
+        "--runs-by",
+        choices=("student", "teacher"),
+        default="student",
+        help="group the held-out runs by student or by teacher (default: student)",
+    )
     args = ap.parse_args(argv)
-    train, runs = training_seconds(args.root), run_seconds(args.root)
+    train = training_seconds(args.root, args.clock)
+    runs = run_seconds(args.root, args.clock)
     if args.teachers:
         keep = set(args.teachers.split(","))
         train = {t: v for t, v in train.items() if t in keep}
@@ -60,14 +81,14 @@ def main(argv: list[str] | None = None) -> int:
         total += sum(secs)
         print(f"{'train ' + teacher:46s} {len(secs):>4d} {sum(secs) / len(secs):>8.0f} "
               f"{sum(secs) / 60:>8.1f}")  # fmt: skip
-    per_student: dict[str, list[float]] = defaultdict(list)
-    for (_, student), secs in runs.items():
-        per_student[student] += secs
-    for student, secs in sorted(per_student.items(), key=lambda kv: -sum(kv[1])):
+    groups: dict[str, list[float]] = defaultdict(list)
+    for (teacher, student), secs in runs.items():
+        groups[teacher if args.runs_by == "teacher" else student] += secs
+    for name, secs in sorted(groups.items(), key=lambda kv: -sum(kv[1])):
         total += sum(secs)
-        print(f"{'runs of ' + student:46s} {len(secs):>4d} {sum(secs) / len(secs):>8.1f} "
+        print(f"{'runs of ' + name:46s} {len(secs):>4d} {sum(secs) / len(secs):>8.1f} "
               f"{sum(secs) / 60:>8.1f}")  # fmt: skip
-    print(f"{'total (CPU-process minutes)':46s} {'':>4s} {'':>8s} {total / 60:>8.1f}")
+    print(f"{'total (' + args.clock + ' minutes)':46s} {'':>4s} {'':>8s} {total / 60:>8.1f}")
     return 0
 
 
