@@ -1,9 +1,8 @@
 """Where a comparison's time goes, per stage, from its directory alone: the teacher trainings
-(sum of ``metrics.jsonl``'s per-episode wall seconds) per teacher, and the held-out runs
-(``summary.json``'s wall seconds; a lockstep block's time shared among its runs) per teacher
-and per held-out student. Times are CPU-process
-seconds of the process that did the work, so on N cores the wall time of the whole comparison
-is about their sum / N when the cores stay busy.
+(sum of ``metrics.jsonl``'s per-episode seconds) per teacher, and the held-out runs
+(``summary.json``'s seconds; a lockstep block's time shared among its runs) per held-out student
+or per teacher. Each time is that of the one process that did the work, so on N cores the wall
+time of the whole comparison is about their sum / N when the cores stay busy.
 
     python benchmarks/protocol_cost.py results/compare-bitflip-full
     python benchmarks/protocol_cost.py results/compare-bitflip-headline --teachers human,dr,meta
@@ -21,12 +20,13 @@ import json
 import os
 from collections import defaultdict
 
+from utsd.report.aggregate import cost_seconds
+
 
 def seconds(row: dict, clock: str = "wall") -> float:
-    """A row's time on ``clock``: wall seconds, or process seconds where the row kept them."""
-    if clock == "process" and "process_seconds" in row:
-        return float(row["process_seconds"])
-    return float(row.get("wall_seconds", 0.0))
+    """A row's time on ``clock``: its wall seconds, or the report's process time
+    (:func:`utsd.report.aggregate.cost_seconds`, wall seconds where the row kept none)."""
+    return cost_seconds(row) if clock == "process" else float(row.get("wall_seconds", 0.0))
 
 
 def training_seconds(root: str, clock: str = "wall") -> dict[str, list[float]]:
