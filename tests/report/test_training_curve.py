@@ -1,6 +1,7 @@
 """A comparison's teacher trainings in the report: summary, curve and figure."""
 
 import json
+import warnings
 
 import pytest
 
@@ -52,6 +53,22 @@ def test_summary_counts_episodes_in_all_and_per_seed_and_draws_the_curve(tmp_pat
     assert meta["curve"]["episodes"] == [16, 32] and meta["curve"]["seeds"] == [2, 1]
     path = figures.training_curves(summary, str(tmp_path / "fig" / "training.png"), "bitflip")
     assert (tmp_path / "fig" / "training.png").stat().st_size > 1000 and path.endswith(".png")
+
+
+def test_only_trainings_with_a_curve_are_drawn_and_none_means_no_figure(tmp_path):
+    """A training shorter than one window has no curve point: it is left out of the figure
+    (no empty legend), and with only such trainings there is no figure to draw."""
+    short = {"episodes": [], "seeds": []}
+    full = training_curve([rows(32, 0.0, 0.01)], window=16)
+    assert figures.drawable_trainings({"meta": {"curve": short}, "plr": {}}) == []
+    with pytest.raises(ValueError, match="no training"):
+        figures.training_curves({"meta": {"curve": short}}, str(tmp_path / "a.png"), "bitflip")
+    both = {"meta": {"curve": full}, "single-task": {"curve": short}}
+    assert figures.drawable_trainings(both) == ["meta"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # matplotlib warns on a legend with no labelled artist
+        figures.training_curves(both, str(tmp_path / "b.png"), "bitflip")
+    assert (tmp_path / "b.png").stat().st_size > 1000
 
 
 def test_no_train_folder_means_no_trainings(tmp_path):

@@ -166,6 +166,34 @@ def test_replay_grows_then_wraps():
     assert rewards.shape == dones.shape == (2, 7)
 
 
+def test_replay_samples_only_written_rows():
+    """Rows are not zeroed when allocated (torch.empty): a sample must read only the rows a
+    member has written, also after the buffer grew and with members of unequal counts."""
+    rep = PopulationReplay(3, 2, capacity=4096)
+    written = {0: 0, 1: 0, 2: 0}
+    rng = np.random.default_rng(0)
+    for t in range(12):
+        members = np.array([m for m in range(3) if rng.random() < 0.4 + 0.3 * m])
+        if not len(members):
+            continue
+        e = 150
+        marker = torch.full((len(members), e, 2), float(t + 1))
+        rep.add(
+            members, marker, marker, torch.zeros(len(members), e), marker[..., 0], marker[..., 0]
+        )
+        for m in members:
+            written[int(m)] += e
+    assert rep.rows > 1024  # it grew
+    assert rep.count.tolist() == [written[m] for m in range(3)]
+    for m in range(3):  # poison every row a member has not written
+        rep.data[m, written[m] :] = float("nan")
+    members = np.array([m for m in range(3) if written[m]])
+    u = np.concatenate([rng.random((len(members), 5000)), np.full((len(members), 1), 1 - 1e-12)], 1)
+    obs, _, rewards, _, _ = rep.sample(members, u)
+    assert not torch.isnan(obs).any() and not torch.isnan(rewards).any()
+    assert (rewards >= 1).all()
+
+
 def test_one_dqn_update_matches_sb3_exactly(family):
     """SB3's DQN.train and ours, from the same weights on the same replay batch, end at the
     same weights: the TD target, Huber loss, gradient clipping and Adam agree."""

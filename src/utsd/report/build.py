@@ -153,7 +153,7 @@ def build_report(root: str, reps: int = 2000) -> dict[str, Any]:
         intervals, os.path.join(fig_dir, "aggregate.png"), domain
     )
     training = training_summary(root)
-    if any("curve" in t for t in training.values()):
+    if figures.drawable_trainings(training):  # a figure with no curve would be empty
         paths["training"] = figures.training_curves(
             training, os.path.join(fig_dir, "training.png"), domain
         )

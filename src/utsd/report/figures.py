@@ -172,12 +172,21 @@ def adaptation_figure(stats: dict[str, Any], domain: str):
     return fig
 
 
+def drawable_trainings(training: dict[str, Any]) -> list[str]:
+    """The teachers of a training summary with at least one point of training curve (a
+    training shorter than one window has none)."""
+    return [n for n, t in training.items() if (t.get("curve") or {}).get("episodes")]
+
+
 def training_curves(training: dict[str, Any], path: str, domain: str) -> str:
     """Each learning teacher's training curve on its training students (mean ± s.e. over
     seeds per window of episodes, report/training.py): final normalized test score and the
     teacher's return. A curve that ends no higher than it starts is a teacher that learnt
-    nothing in its training budget."""
-    names = [n for n, t in training.items() if (t.get("curve") or {}).get("episodes")]
+    nothing in its training budget. Only :func:`drawable_trainings` are drawn; with none, it
+    is an error to call it."""
+    names = drawable_trainings(training)
+    if not names:
+        raise ValueError("no training has a curve to draw (each is shorter than one window)")
     col = _colors(names)
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
     for ax, key, label in (

@@ -109,7 +109,15 @@ class PopulationReplay:
 
     A transition is one row [s, s′, a, r, done] (actions as exact small floats), so adding and
     sampling are one indexing operation each for the whole population.
+
+    Rows are allocated with ``torch.empty``, never zeroed: a sample only reads a member's first
+    ``count`` rows, which have all been written, and an unwritten row's pages are not committed
+    until it is written. Zeroing a grown buffer wrote every page of it while the old one was
+    still held, so a population's peak was old + new in full (``benchmarks/replay_memory.py``).
     """
+
+    #: How row storage is allocated (``benchmarks/replay_memory.py`` swaps in ``torch.zeros``).
+    allocate = staticmethod(torch.empty)
 
     def __init__(self, size: int, obs_dim: int, capacity: int):
         self.capacity = int(capacity)
@@ -117,7 +125,7 @@ class PopulationReplay:
         self.width = 2 * obs_dim + 3
         self.pos = np.zeros(size, dtype=np.int64)
         self.count = np.zeros(size, dtype=np.int64)
-        self.data = torch.zeros(size, min(self.capacity, 1024), self.width)
+        self.data = self.allocate(size, min(self.capacity, 1024), self.width)
 
     @property
     def rows(self) -> int:
@@ -127,7 +135,7 @@ class PopulationReplay:
         rows = self.rows
         if needed <= rows or rows >= self.capacity:
             return
-        grown = torch.zeros(
+        grown = self.allocate(
             self.data.shape[0], min(self.capacity, max(needed, 2 * rows)), self.width
         )
         grown[:, :rows] = self.data
