@@ -19,7 +19,7 @@ import json
 import multiprocessing as mp
 import time
 
-from utsd.runtime.memory import heap_info
+from utsd.runtime.memory import heap_info, proc_status_mib
 
 FAMILY = "utsd.domains.lunar:LunarFamily"
 
@@ -31,11 +31,8 @@ def heap_mib() -> tuple[float, float] | None:
 
 
 def rss_mib() -> float:
-    with open("/proc/self/status") as f:
-        for line in f:
-            if line.startswith("VmRSS"):
-                return int(line.split()[1]) / 1024
-    return float("nan")
+    status = proc_status_mib("VmRSS")
+    return status["VmRSS"] if status else float("nan")
 
 
 def measure(reuse: bool, student: str, population: int, steps: int, every: int) -> dict:

@@ -48,6 +48,7 @@ from utsd.domains import make_family
 from utsd.experiments.run import run_sequence
 from utsd.runtime import derive_seed, setup_process
 from utsd.runtime.executor import ProcessExecutor
+from utsd.runtime.memory import proc_status_mib
 from utsd.students import SB3Student, parse_spec, resolve_algorithm
 from utsd.students.batched import (
     PPOPopulation,
@@ -72,13 +73,9 @@ def peak_rss_mib() -> float:
     Linux's VmHWM where there is one: ``getrusage``'s ru_maxrss survives fork + exec, so a
     spawned worker would report its parent's peak if that was larger.
     """
-    try:
-        with open("/proc/self/status") as fh:
-            for line in fh:
-                if line.startswith("VmHWM:"):
-                    return int(line.split()[1]) / 1024.0
-    except OSError:
-        pass
+    status = proc_status_mib("VmHWM")
+    if status:
+        return status["VmHWM"]
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB on Linux
 
 

@@ -55,3 +55,12 @@ paper:
   paired: "12 (never shorter)"
   plr: "12 (never shorter)"
   accel: "12 (never shorter)"
+
+# The C heap of a training process (src/utsd/runtime/memory.py): glibc mmaps every block of 64 KiB
+# and more instead of keeping it in its heap between the Box2D environments' small blocks.
+# `python benchmarks/training_memory.py --repeats 2` (2026-12-25): 0.93x the process time and
+# 0.95x the peak of glibc's own threshold, the same training. A domain without this key keeps
+# glibc's own threshold: on Bit-Flipping the same setting cost a PAIRED round 1.56x the process
+# time (docs/results.md, "Performance"); Minigrid's is not measured.
+heap:
+  mmap_threshold: 65536

@@ -29,6 +29,7 @@ from gymnasium import spaces
 from utsd.domains.base import EnvFamily, Theta
 from utsd.errors import UTSDError
 from utsd.runtime.config import dataclass_from_mapping
+from utsd.runtime.memory import trim_heap
 from utsd.students.base import Student
 from utsd.validation.encoding import encode, is_competent, teacher_reward
 
@@ -234,4 +235,5 @@ class TeacherMDP(gym.Env):
             self.student, self._t, self._competent
         )
         self._competent = self._competent or is_competent(enc, self.config.epsilon)
+        trim_heap()  # a step's freed arrays go back to the system (runtime/memory.py)
         return enc, reward, terminated, truncated, self._info(enc, test)

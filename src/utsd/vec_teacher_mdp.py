@@ -19,6 +19,7 @@ import numpy as np
 
 from utsd.domains.base import EnvFamily, Theta
 from utsd.errors import UTSDError
+from utsd.runtime.memory import trim_heap
 from utsd.students.batched_core import BatchedPopulation
 from utsd.teacher_mdp import TeacherMDP, TeacherMDPConfig, step_info
 from utsd.validation.encoding import is_competent
@@ -94,4 +95,5 @@ class VecTeacherMDP:
             self.t[i] += 1
             self._obs[i], infos[i], (rewards[i], terminated[i], truncated[i]) = self._measure(i)
             self.done[i] = terminated[i] or truncated[i]
+        trim_heap()  # a step's freed arrays go back to the system (runtime/memory.py)
         return self._obs.copy(), rewards, terminated, truncated, infos

@@ -12,6 +12,7 @@ from utsd.domains.defaults import FamilyDefaults
 from utsd.domains.lunar import LunarFamily
 from utsd.domains.maze import MazeFamily
 from utsd.errors import UTSDError
+from utsd.runtime.memory import configure_heap
 from utsd.runtime.registry import Registry
 
 #: Families by name; ``package.module:Class`` also works wherever a domain is named.
@@ -30,10 +31,13 @@ def register_family(name: str, factory: Callable[..., EnvFamily]) -> None:
 
 
 def make_family(name: str, **kwargs: Any) -> EnvFamily:
-    """Build a family by registry name or by ``package.module:ClassName``."""
+    """Build a family by registry name or by ``package.module:ClassName``, and set this
+    process's C heap as the domain's settings say (``heap`` in its ``family.yaml``;
+    :func:`~utsd.runtime.memory.configure_heap`)."""
     family = FAMILIES.make(name, **kwargs)
     if not isinstance(family, EnvFamily):
         raise UTSDError(f"domain {name!r} did not build an EnvFamily")
+    configure_heap(family.defaults().heap.get("mmap_threshold"))
     return family
 
 

@@ -22,7 +22,10 @@ from utsd.errors import UTSDError
 #: ``configs`` first, then the source tree's.
 CONFIG_ROOTS = (Path("configs"), Path(__file__).resolve().parents[3] / "configs")
 FAMILY_FILE = "family.yaml"
-KEYS = ("mdp", "students", "references", "paper", "populations", "fixed_best", "validation", "qd")
+KEYS = (
+    *("mdp", "students", "references", "paper", "populations", "fixed_best", "validation"),
+    *("qd", "heap"),
+)
 #: Keys of ``qd`` in ``family.yaml``: settings of the QD validation-set builder.
 QD_KEYS = ("difficulty",)
 
@@ -50,7 +53,10 @@ class FamilyDefaults:
     - ``validation``: the domain's default validation set, a ``validation_set.json`` built by
       ``utsd validation-set`` (a path relative to ``config_dir``; none: the family's own rule);
     - ``qd``: the QD builder's settings for this domain (``difficulty``: add the best
-      reference score as a behaviour measure).
+      reference score as a behaviour measure);
+    - ``heap``: the C heap of a process that trains this domain's students (``mmap_threshold``:
+      bytes from which glibc mmaps a block, fixed; none: glibc's own dynamic threshold;
+      :func:`~utsd.runtime.memory.configure_heap`, applied by ``make_family``).
     """
 
     mdp: Mapping[str, Any] = dataclasses.field(default_factory=dict)
@@ -64,6 +70,7 @@ class FamilyDefaults:
     fixed_best: tuple[Any, ...] = ()
     validation: str | None = None
     qd: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    heap: Mapping[str, Any] = dataclasses.field(default_factory=dict)
 
     @property
     def validation_path(self) -> Path | None:
@@ -84,7 +91,7 @@ class FamilyDefaults:
             raise UTSDError(
                 f"{source}: unknown key(s) {', '.join(unknown)}; valid keys: {', '.join(KEYS)}"
             )
-        for key in ("mdp", "students", "paper", "populations", "qd"):
+        for key in ("mdp", "students", "paper", "populations", "qd", "heap"):
             if not isinstance(data.get(key) or {}, Mapping):
                 raise UTSDError(f"{source}: {key} must be a mapping")
         students = data.get("students") or {}
@@ -104,11 +111,21 @@ class FamilyDefaults:
                 f"{source}: qd takes {', '.join(QD_KEYS)} (true or false), got "
                 f"{', '.join(f'{k}={v!r}' for k, v in qd.items())}"
             )
+        heap = dict(data.get("heap") or {})
+        threshold = heap.get("mmap_threshold", 0)
+        if set(heap) - {"mmap_threshold"} or not (
+            isinstance(threshold, int) and not isinstance(threshold, bool) and threshold >= 0
+        ):
+            raise UTSDError(
+                f"{source}: heap takes mmap_threshold (a whole number of bytes, 0 or more), "
+                f"got {', '.join(f'{k}={v!r}' for k, v in heap.items())}"
+            )
         validation = data.get("validation")
         if validation is not None and not isinstance(validation, str):
             raise UTSDError(f"{source}: validation must be the path of a validation_set.json")
         return cls(
             qd=qd,
+            heap=heap,
             validation=validation,
             fixed_best=tuple(fixed_best),
             mdp=dict(data.get("mdp") or {}),

@@ -1,15 +1,27 @@
-"""The C heap of a long training process: keep glibc from holding memory it has freed.
+"""The C heap of a long training process: return what glibc has freed, at the right cost.
 
-A teacher's training round on Lunar-Lander allocates and frees many mid-sized blocks
-(observation batches, rollouts, evaluation arrays) between the Box2D environments' small,
-long-lived ones. glibc serves blocks below its mmap threshold from its heap, and raises that
-threshold as mmapped blocks are freed (up to 32 MB), so that mid-sized blocks soon all come from
-the heap; the space they free between live small blocks can then neither be returned nor always
-reused, and the heap grows: in a small meta training of 16 DQN 128x128 students more than half
-of it was free (``malloc_stats``). A fixed threshold of 64 KiB serves those blocks
-by mmap, returned to the system when freed: it changes no number and, measured in one run with
-glibc's default (``python benchmarks/training_memory.py``; docs/results.md, "Performance"),
-lowers the peak at the same process time. Off glibc (macOS, musl) it is a no-op.
+A teacher's training round allocates and frees many mid-sized blocks (observation batches,
+rollouts, evaluation arrays). glibc serves blocks below its mmap threshold from its heap, and
+raises that threshold as mmapped blocks are freed (up to 32 MB), so that mid-sized blocks soon
+all come from the heap; on Lunar-Lander the space they free between the Box2D environments'
+small, long-lived blocks is free but still resident.
+
+Two settings, measured per domain in one run (``python benchmarks/training_memory.py``;
+docs/results.md, "Performance"):
+
+- :func:`trim_heap` after every teacher step hands the heap's free pages back to the system
+  (``malloc_trim(0)``): milliseconds a step, no measured cost; ``UTSD_MALLOC_TRIM=0`` turns it
+  off.
+- A fixed mmap threshold (:func:`configure_heap`; a domain's ``heap: {mmap_threshold: N}`` in
+  its ``family.yaml``, or ``UTSD_MALLOC_MMAP_THRESHOLD``) serves every block of N bytes and
+  more by mmap, so it never stays in the heap, but pays fresh, zeroed pages for it at every
+  allocation. Lunar-Lander keeps 64 KiB: 0.93x the process time and 0.95x the peak of glibc's
+  own threshold. On Bit-Flipping, whose students' arrays are nearly all such blocks, the same
+  setting (utsd's default for every domain until 2026-12-25) made a PAIRED round take 1.56x
+  the process time of glibc's own, a quarter to a third of it in the kernel, for the same
+  training; that domain leaves glibc's threshold alone.
+
+Off glibc (macOS, musl) both are no-ops.
 """
 
 from __future__ import annotations
@@ -23,9 +35,10 @@ from utsd.errors import UTSDError
 
 #: glibc's ``M_MMAP_THRESHOLD`` parameter of ``mallopt``.
 M_MMAP_THRESHOLD = -3
-#: Blocks of this many bytes and more are mmapped (``UTSD_MALLOC_MMAP_THRESHOLD`` overrides
-#: it; 0 keeps glibc's own dynamic threshold).
-DEFAULT_MMAP_THRESHOLD = 64 * 1024
+#: Where neither ``UTSD_MALLOC_MMAP_THRESHOLD`` nor the domain sets one: 0, glibc's own dynamic
+#: threshold. A number of bytes fixes the threshold there (blocks of that size and more are
+#: mmapped).
+DEFAULT_MMAP_THRESHOLD = 0
 
 
 @functools.cache
@@ -38,21 +51,35 @@ def _glibc():
     return lib if hasattr(lib, "mallopt") else None
 
 
-def configure_heap() -> bool:
-    """Set glibc's mmap threshold (:data:`DEFAULT_MMAP_THRESHOLD` unless
-    ``UTSD_MALLOC_MMAP_THRESHOLD`` says otherwise); whether it was set."""
-    text = os.environ.get("UTSD_MALLOC_MMAP_THRESHOLD", str(DEFAULT_MMAP_THRESHOLD))
+def _trim_enabled() -> bool:
+    """``UTSD_MALLOC_TRIM``: 1 (the default) or 0, else one clear error."""
+    text = os.environ.get("UTSD_MALLOC_TRIM", "1")
+    if text not in ("0", "1"):
+        raise UTSDError(f"UTSD_MALLOC_TRIM must be 1 (trim, the default) or 0, not {text!r}")
+    return text == "1"
+
+
+def configure_heap(threshold: int | None = None) -> bool:
+    """Fix glibc's mmap threshold at ``threshold`` bytes (a domain's ``heap.mmap_threshold``;
+    None or 0: leave glibc's own dynamic one); ``UTSD_MALLOC_MMAP_THRESHOLD`` overrides it
+    (0: glibc's own). Whether a threshold was set: once set, glibc's dynamic threshold is off
+    for the rest of the process. Also checks ``UTSD_MALLOC_TRIM`` once, so that a bad value
+    stops a command at its start."""
+    _trim_enabled()
+    text = os.environ.get("UTSD_MALLOC_MMAP_THRESHOLD")
+    if text is None:
+        text = str(threshold or DEFAULT_MMAP_THRESHOLD)
     try:
-        threshold = int(text)
+        value = int(text)
     except ValueError:
         raise UTSDError(
             f"UTSD_MALLOC_MMAP_THRESHOLD must be a whole number of bytes (0: glibc's own), "
             f"not {text!r}"
         ) from None
     lib = _glibc()
-    if lib is None or threshold <= 0:
+    if lib is None or value <= 0:
         return False
-    return bool(lib.mallopt(M_MMAP_THRESHOLD, threshold))
+    return bool(lib.mallopt(M_MMAP_THRESHOLD, value))
 
 
 class _MallInfo2(ctypes.Structure):
@@ -82,3 +109,33 @@ def heap_info() -> dict[str, int] | None:
         "free": int(info.fordblks),
         "mmapped": int(info.hblkhd),
     }
+
+
+def proc_status_mib(*keys: str, pid: int | str = "self") -> dict[str, float] | None:
+    """Memory lines of ``/proc/<pid>/status`` in MiB, e.g. ``proc_status_mib("VmRSS",
+    "VmHWM")`` -> ``{"VmRSS": 412.3, "VmHWM": 530.1}`` (the kernel reports KiB); None where
+    there is no such file (off Linux, or the process has ended). VmHWM is the peak resident
+    set of that process alone: ``getrusage``'s ru_maxrss survives fork + exec, so a spawned
+    worker would report its parent's peak if that was larger. For benchmarks and tests."""
+    wanted = set(keys)
+    found: dict[str, float] = {}
+    try:
+        with open(f"/proc/{pid}/status") as fh:
+            for line in fh:
+                name, _, rest = line.partition(":")
+                if name in wanted:
+                    found[name] = int(rest.split()[0]) / 1024
+    except (OSError, ValueError, IndexError):
+        return None
+    return found
+
+
+def trim_heap() -> bool:
+    """Hand the free pages of glibc's heap back to the system (``malloc_trim(0)``: the free
+    top of the heap, and every whole free page inside it); whether any memory was released.
+    Teacher MDPs call it after every step: it takes milliseconds, and a step trains students
+    for seconds to minutes. ``UTSD_MALLOC_TRIM=0`` turns it off; off glibc it is a no-op."""
+    lib = _glibc()
+    if not _trim_enabled() or lib is None or not hasattr(lib, "malloc_trim"):
+        return False
+    return bool(lib.malloc_trim(0))

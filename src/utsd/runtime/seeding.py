@@ -16,7 +16,8 @@ def setup_process(threads: int | None = None) -> None:
     Q-value of an action not taken) decays by β₁ = 0.9 a step into the denormal range, where
     every arithmetic operation on it is many times slower on x86 CPUs; flushing them to zero
     (values below 1.2e-38) changes no result that matters and made DQN students 1.25× faster.
-    glibc's heap is set to mmap mid-sized blocks (:func:`~utsd.runtime.memory.configure_heap`).
+    glibc's mmap threshold is left as glibc sets it unless ``UTSD_MALLOC_MMAP_THRESHOLD`` fixes
+    it (:func:`~utsd.runtime.memory.configure_heap`).
     """
     import torch
 
