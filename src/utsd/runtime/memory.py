@@ -13,13 +13,13 @@ docs/results.md, "Performance"):
   (``malloc_trim(0)``): milliseconds a step, no measured cost; ``UTSD_MALLOC_TRIM=0`` turns it
   off.
 - A fixed mmap threshold (:func:`configure_heap`; a domain's ``heap: {mmap_threshold: N}`` in
-  its ``family.yaml``, or ``UTSD_MALLOC_MMAP_THRESHOLD``) serves every block of N bytes and
-  more by mmap, so it never stays in the heap, but pays fresh, zeroed pages for it at every
-  allocation. Lunar-Lander keeps 64 KiB: 0.93x the process time and 0.95x the peak of glibc's
-  own threshold. On Bit-Flipping, whose students' arrays are nearly all such blocks, the same
-  setting (utsd's default for every domain until 2026-12-25) made a PAIRED round take 1.56x
-  the process time of glibc's own, a quarter to a third of it in the kernel, for the same
-  training; that domain leaves glibc's threshold alone.
+  its ``family.yaml``, or ``UTSD_MALLOC_MMAP_THRESHOLD``) serves blocks of N bytes and more by
+  mmap once the heap's free top is used up, so they do not stay in the heap, but pays fresh,
+  zeroed pages for them at every allocation. Lunar-Lander keeps 64 KiB: 0.93x the process time
+  and 0.95x the peak of glibc's own threshold. On Bit-Flipping, whose students' arrays are
+  nearly all such blocks, the same setting (utsd's default for every domain until 2026-12-25)
+  made a PAIRED round take 1.56x the process time of glibc's own, a quarter to a third of it in
+  the kernel, for the same training; that domain leaves glibc's threshold alone.
 
 Off glibc (macOS, musl) both are no-ops.
 """
