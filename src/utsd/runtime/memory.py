@@ -35,10 +35,6 @@ from utsd.errors import UTSDError
 
 #: glibc's ``M_MMAP_THRESHOLD`` parameter of ``mallopt``.
 M_MMAP_THRESHOLD = -3
-#: Where neither ``UTSD_MALLOC_MMAP_THRESHOLD`` nor the domain sets one: 0, glibc's own dynamic
-#: threshold. A number of bytes fixes the threshold there (blocks of that size and more are
-#: mmapped).
-DEFAULT_MMAP_THRESHOLD = 0
 
 
 @functools.cache
@@ -68,7 +64,7 @@ def configure_heap(threshold: int | None = None) -> bool:
     _trim_enabled()
     text = os.environ.get("UTSD_MALLOC_MMAP_THRESHOLD")
     if text is None:
-        text = str(threshold or DEFAULT_MMAP_THRESHOLD)
+        text = str(threshold or 0)
     try:
         value = int(text)
     except ValueError:
