@@ -20,7 +20,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import resource
 import time
 from typing import Any
 
@@ -28,17 +27,8 @@ from utsd.experiments.compare import CompareConfig
 from utsd.experiments.jobs import sequence_job
 from utsd.runtime import derive_seed
 from utsd.runtime.executor import make_executor
-from utsd.runtime.memory import proc_status_mib
+from utsd.runtime.memory import peak_rss_mib
 from utsd.students import parse_spec
-
-
-def peak_rss_mib() -> float:
-    """This process's peak resident memory: Linux's VmHWM (a spawned worker's own peak), else
-    ``getrusage``'s ru_maxrss (KiB on Linux)."""
-    status = proc_status_mib("VmHWM")
-    if status:
-        return status["VmHWM"]
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
 def timed_job(job: dict[str, Any]) -> dict[str, Any]:

@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import resource
 import statistics
 import sys
 import time
@@ -48,7 +47,7 @@ from utsd.domains import make_family
 from utsd.experiments.run import run_sequence
 from utsd.runtime import derive_seed, setup_process
 from utsd.runtime.executor import ProcessExecutor
-from utsd.runtime.memory import proc_status_mib
+from utsd.runtime.memory import peak_rss_mib
 from utsd.students import SB3Student, parse_spec, resolve_algorithm
 from utsd.students.batched import (
     PPOPopulation,
@@ -65,18 +64,6 @@ from utsd.vec_teacher_mdp import VecTeacherMDP
 
 FINAL_EPISODES = 100  # episodes per test env of the final normalized score (not timed)
 FINAL_SEED = 777
-
-
-def peak_rss_mib() -> float:
-    """Peak resident memory of this process in MiB.
-
-    Linux's VmHWM where there is one: ``getrusage``'s ru_maxrss survives fork + exec, so a
-    spawned worker would report its parent's peak if that was larger.
-    """
-    status = proc_status_mib("VmHWM")
-    if status:
-        return status["VmHWM"]
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB on Linux
 
 
 def final_test_score(family, policy) -> float:

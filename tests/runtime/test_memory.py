@@ -166,4 +166,7 @@ def test_proc_status_mib_reads_this_process():
     assert after["VmHWM"] >= after["VmRSS"] > 0
     assert proc_status_mib("NoSuchLine") == {}
     assert proc_status_mib("VmRSS", pid=2**30) is None
+    from utsd.runtime.memory import peak_rss_mib
+
+    assert peak_rss_mib() == pytest.approx(proc_status_mib("VmHWM")["VmHWM"], abs=1)
     del block

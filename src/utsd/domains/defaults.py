@@ -23,8 +23,15 @@ from utsd.errors import UTSDError
 CONFIG_ROOTS = (Path("configs"), Path(__file__).resolve().parents[3] / "configs")
 FAMILY_FILE = "family.yaml"
 KEYS = (
-    *("mdp", "students", "references", "paper", "populations", "fixed_best", "validation"),
-    *("qd", "heap"),
+    "mdp",
+    "students",
+    "references",
+    "paper",
+    "populations",
+    "fixed_best",
+    "validation",
+    "qd",
+    "heap",
 )
 #: Keys of ``qd`` in ``family.yaml``: settings of the QD validation-set builder.
 QD_KEYS = ("difficulty",)

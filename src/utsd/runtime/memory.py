@@ -30,6 +30,7 @@ import ctypes
 import ctypes.util
 import functools
 import os
+import resource
 
 from utsd.errors import UTSDError
 
@@ -124,6 +125,15 @@ def proc_status_mib(*keys: str, pid: int | str = "self") -> dict[str, float] | N
     except (OSError, ValueError, IndexError):
         return None
     return found
+
+
+def peak_rss_mib() -> float:
+    """This process's peak resident memory in MiB: Linux's VmHWM (a spawned worker's own
+    peak; :func:`proc_status_mib`), else ``getrusage``'s ru_maxrss (KiB on Linux)."""
+    status = proc_status_mib("VmHWM")
+    if status:
+        return status["VmHWM"]
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
 def trim_heap() -> bool:
