@@ -7,6 +7,15 @@ from utsd.domains import make_family
 torch.set_num_threads(1)
 
 
+@pytest.fixture(autouse=True)
+def _process_seeding_scheme():
+    """A test that sets the process's seeding scheme (a training does) leaves it behind."""
+    from utsd.runtime.seeding import set_seeding_scheme
+
+    yield
+    set_seeding_scheme(None)
+
+
 @pytest.fixture
 def bitflip():
     return make_family("bitflip")

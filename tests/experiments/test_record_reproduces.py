@@ -29,6 +29,7 @@ from utsd.experiments.compare import (
     run_comparison,
     run_job,
 )
+from utsd.runtime.seeding import LEGACY_SEEDING, using_seeding
 from utsd.teachers import is_trainable
 
 REPO = Path(__file__).resolve().parents[2]
@@ -145,6 +146,14 @@ def _cheapest(jobs: list[dict[str, Any]], root: Path) -> dict[str, dict[str, Any
 @pytest.mark.slow
 def test_one_run_per_teacher_reproduces(record, tmp_path):
     config = _config()
+    # the record's config names no seeding scheme: it was made with the legacy one, and its
+    # jobs are planned and run here (not through run_comparison) under that scheme
+    assert config.seeding == LEGACY_SEEDING
+    with using_seeding(config.seeding):
+        _reproduce_one_run_per_teacher(record, tmp_path, config)
+
+
+def _reproduce_one_run_per_teacher(record: Path, tmp_path: Path, config: CompareConfig) -> None:
     family = make_family(config.domain, **config.domain_options)
     validation_set = [family.theta_to_json(t) for t in config.validation_set(family)]
     checkpoints = {

@@ -67,6 +67,7 @@ def fixed_search(
     from utsd.experiments.fixed_search import candidate_sequences, evaluate_candidates
     from utsd.experiments.train import batchable
     from utsd.runtime import setup_process, write_json_atomic
+    from utsd.runtime.seeding import seeding_scheme
     from utsd.students.population import load_population
     from utsd.teacher_mdp import TeacherMDPConfig
     from utsd.validation.store import resolve_validation
@@ -105,6 +106,7 @@ def fixed_search(
             "members": [spec.to_string() for spec in pop.members],
             "seeds": seeds,
             "seed": seed,
+            "seeding": seeding_scheme(),
             "validation": validation,
             "mdp": dataclasses.asdict(mdp),
             "best": ranked[0].sequence,

@@ -18,6 +18,7 @@ from utsd.domains import DEFAULT_DOMAIN
 from utsd.errors import UTSDError
 from utsd.experiments.train import TrainConfig, train_teacher
 from utsd.experiments.train_config import load_train_config
+from utsd.runtime.seeding import set_seeding_scheme
 
 #: --track-test's words for the values of ``TeacherMDPConfig.track_test``.
 TRACK_TEST_FLAG = {"every": True, "final": "final", "none": False}
@@ -160,6 +161,7 @@ def train_teacher_cmd(
             setattr(config, key, val)
     apply_executor(config, executor, address)
     config.__post_init__()
+    set_seeding_scheme(config.seeding)  # a validation set built before training uses it too
     result = train_teacher(config, out, resume=resume, progress=progress, tensorboard=tensorboard)
     click.echo(
         f"trained {result['episodes_done']} episodes ({result['teacher_steps']} teacher "

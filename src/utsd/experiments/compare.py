@@ -42,6 +42,7 @@ from utsd.runtime import derive_seed, prepare_run_dir, setup_process
 from utsd.runtime.config import load_yaml_mapping
 from utsd.runtime.executor import check_workers, executor_workers, make_executor
 from utsd.runtime.rundir import finish_run_dir, write_yaml_atomic
+from utsd.runtime.seeding import LEGACY_SEEDING, seeded_by_config
 from utsd.teachers import is_trainable
 
 __all__ = ["CompareConfig", "checkpoint_for", "plan_runs", "run_comparison", "run_job"]
@@ -158,6 +159,7 @@ def comparison_training(
         validation=validation,
         mdp={**config.mdp_for(teacher), **track},
         seed=seed,
+        seeding=config.seeding,
         executor=config.executor,
         address=config.address,
         **train,
@@ -212,6 +214,7 @@ def train_job(job: dict[str, Any]) -> str:
     )
 
 
+@seeded_by_config
 def run_comparison(
     config: CompareConfig,
     root: str,
@@ -249,7 +252,8 @@ def run_comparison(
                 f"{', '.join(conflicts)}); resume it with the same settings or choose another "
                 "--out"
             )
-        unchanged = {**json.loads(json.dumps(CompareConfig().to_dict())), **earlier} == now
+        defaults = {**json.loads(json.dumps(CompareConfig().to_dict())), "seeding": LEGACY_SEEDING}
+        unchanged = {**defaults, **earlier} == now
     else:
         if resume and overwrite:
             raise UTSDError("--resume continues a comparison and --overwrite replaces it: give one")

@@ -11,6 +11,7 @@ from typing import Any
 
 from utsd.errors import UTSDError
 from utsd.experiments.compare_config import CompareConfig
+from utsd.runtime.seeding import LEGACY_SEEDING
 from utsd.teachers import is_trainable
 
 
@@ -48,7 +49,12 @@ def resume_conflicts(
     if not runs_made:
         added += ("student_backend", "lockstep_runs")
     # keys that a comparison written before they existed did not store hold their defaults
-    earlier = {**json.loads(json.dumps(CompareConfig().to_dict())), **earlier}
+    # (a comparison stored without ``seeding`` was seeded by the legacy scheme)
+    earlier = {
+        **json.loads(json.dumps(CompareConfig().to_dict())),
+        "seeding": LEGACY_SEEDING,
+        **earlier,
+    }
     changed = [
         _changed_key(k, earlier.get(k), now.get(k))
         for k in sorted(set(earlier) | set(now))

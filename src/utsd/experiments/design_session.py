@@ -27,7 +27,7 @@ from utsd.experiments.design import (
 )
 from utsd.runtime.checkpoint import META, resolve_checkpoint
 from utsd.runtime.rundir import read_json, write_json_atomic
-from utsd.runtime.seeding import derive_seed
+from utsd.runtime.seeding import derive_seed, recorded_seeding, seeding_scheme, using_seeding
 from utsd.teacher_mdp import TeacherMDPConfig, step_info, step_outcome
 from utsd.teachers import Teacher, TeachingContext, Transition
 from utsd.validation.encoding import encode
@@ -65,6 +65,8 @@ class DesignSession:
         self.history: list[dict[str, Any]] = []
         self.terminated = self.truncated = False
         self.teacher_metrics: dict[str, Any] | None = None
+        #: The seeding scheme of the session's generator (the process's when it started).
+        self.seeding = seeding_scheme()
         stand_in = ExternalStudent(self.family, student, owner.name)
         self._ctx = TeachingContext(
             self.family,
@@ -270,6 +272,7 @@ class DesignSession:
             "domain_options": owner.domain_options,
             "family": self.family.name,
             "seed": self.seed,
+            "seeding": self.seeding,
             "student": self.student,
             "mdp": dataclasses.asdict(self.config),
             "validation_set": self.validation_set,
@@ -350,12 +353,13 @@ def load_session(
             data.get("teacher_options", {}),
             checkpoint,
         )
-        session = owner.start(
-            int(data["seed"]),
-            validation_set=list(data["validation_set"]),
-            mdp=data["mdp"],
-            student=data["student"],
-        )
+        with using_seeding(recorded_seeding(data, str(file))):  # the scheme it was made with
+            session = owner.start(
+                int(data["seed"]),
+                validation_set=list(data["validation_set"]),
+                mdp=data["mdp"],
+                student=data["student"],
+            )
         if data["initial_scores"] is not None:
             session._begin(check_scores(data["initial_scores"], len(session._thetas)))
         for step in data["steps"]:

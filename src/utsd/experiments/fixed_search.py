@@ -30,7 +30,7 @@ from tqdm.auto import tqdm
 from utsd.domains.base import EnvFamily, Theta
 from utsd.errors import UTSDError
 from utsd.runtime.rundir import read_json, write_json_atomic
-from utsd.runtime.seeding import derive_seed
+from utsd.runtime.seeding import LEGACY_SEEDING, derive_seed, seeding_scheme
 from utsd.students.batched import make_population
 from utsd.students.population import Population
 from utsd.teacher_mdp import TeacherMDPConfig
@@ -109,10 +109,12 @@ def evaluate_candidates(
     returns = np.zeros((len(population.members), n, seeds))
     lengths, competent = np.zeros_like(returns), np.zeros_like(returns)
     finals = np.full_like(returns, np.nan)
+    scheme = seeding_scheme()
     key = json.dumps(
         [population.name, [m.to_string() for m in population.members], seeds, seed,
          dataclasses.asdict(mdp), [family.theta_to_json(t) for t in validation_set],
-         [[family.theta_to_json(t) for t in c] for c in thetas]],
+         [[family.theta_to_json(t) for t in c] for c in thetas]]
+        + ([] if scheme == LEGACY_SEEDING else [{"seeding": scheme}]),
         default=str,
     )  # fmt: skip
     kept = read_json(partial) if partial is not None and os.path.isfile(partial) else {}

@@ -16,6 +16,7 @@ from typing import Any, TypeVar
 from utsd.domains import DEFAULT_DOMAIN, EnvFamily, Theta, make_family
 from utsd.errors import UTSDError
 from utsd.runtime.config import dataclass_from_mapping, load_yaml_mapping
+from utsd.runtime.seeding import LEGACY_SEEDING, check_seeding, default_seeding
 from utsd.teacher_mdp import TeacherMDPConfig
 from utsd.validation.store import check_validation, resolve_validation
 
@@ -36,6 +37,10 @@ class ExperimentProtocol:
     #: Student population (a name of the domain's config folder or a YAML path; None: default).
     population: str | None = None
     seed: int = 0
+    #: How child seeds are derived from ``seed`` (:func:`~utsd.runtime.seeding.derive_seed`):
+    #: 2 for new runs; a config without the key has 1, the scheme of the records made before
+    #: schemes were versioned, so that they rerun exactly.
+    seeding: int = dataclasses.field(default_factory=default_seeding)
 
     #: Keys that older configs wrote under another name.
     LEGACY_KEYS = {"validation_set": "validation"}
@@ -47,6 +52,8 @@ class ExperimentProtocol:
             if old in data and new not in data and new in {f.name for f in dataclasses.fields(cls)}:
                 value = data.pop(old)
                 data[new] = "default" if value is None else value
+        if data.get("seeding") is None:  # a config made before seeding schemes were versioned
+            data["seeding"] = LEGACY_SEEDING
         return dataclass_from_mapping(cls, data, source)
 
     @classmethod
@@ -71,6 +78,7 @@ class ExperimentProtocol:
         """Reject a bad protocol before anything is trained or written."""
         if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
             raise UTSDError(f"seed={self.seed!r} must be a non-negative integer")
+        check_seeding(self.seeding)
         if self.population is not None and not isinstance(self.population, str):
             raise UTSDError(f"population={self.population!r} must be a name or a YAML path")
         self.mdp_config(family)

@@ -23,6 +23,7 @@ from utsd.experiments.protocol import ExperimentProtocol
 from utsd.experiments.train_config import trained_checkpoint
 from utsd.runtime import derive_seed, prepare_run_dir, setup_process, write_json_atomic
 from utsd.runtime.rundir import finish_run_dir, read_json, read_manifest, write_yaml_atomic
+from utsd.runtime.seeding import seeded_by_config
 from utsd.runtime.tensorboard import log_run, resolve_tensorboard
 from utsd.students import Student, StudentSpec, check_student, make_student, parse_spec
 from utsd.teacher_mdp import TeacherMDP, TeacherMDPConfig
@@ -238,6 +239,7 @@ def teaching_context(
     )
 
 
+@seeded_by_config
 def execute_run(
     config: RunConfig,
     out: str,

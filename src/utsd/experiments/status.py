@@ -30,6 +30,7 @@ from utsd.experiments.train_config import TrainConfig, planned_students, trainin
 from utsd.report.aggregate import cost_seconds, run_seconds
 from utsd.report.training import read_trainings
 from utsd.runtime.checkpoint import resolve_checkpoint
+from utsd.runtime.seeding import using_seeding
 from utsd.students.population import load_population
 from utsd.teachers import is_trainable
 
@@ -129,7 +130,9 @@ def students_left(
             if built is None:  # one family and population for all the seeds
                 family = plan.make_family()
                 built = family, load_population(family, "train", plan.population)
-            for label, n in planned_students(plan, state["resume_from"], built):
+            with using_seeding(plan.seeding):
+                planned = planned_students(plan, state["resume_from"], built)
+            for label, n in planned:
                 out[label] = out.get(label, 0) + n
     except UTSDError:
         return None

@@ -57,6 +57,7 @@ from utsd.runtime import (
 from utsd.runtime.checkpoint import CHECKPOINTS, LATEST, resolve_checkpoint
 from utsd.runtime.executor import executor_workers, make_executor
 from utsd.runtime.rundir import finish_run_dir
+from utsd.runtime.seeding import set_seeding_scheme
 from utsd.runtime.tensorboard import TrainingLog, closing_log, resolve_tensorboard
 from utsd.students import make_student
 from utsd.students.population import load_population
@@ -146,6 +147,7 @@ class TeacherTrainer:
         return self.out / "metrics.jsonl"
 
     def start(self) -> None:
+        set_seeding_scheme(self.config.seeding)  # every seed of this training derives by it
         prepare_run_dir(self.out, kind="train")
         write_yaml_atomic(
             self.out / "config.yaml", {**self.config.to_dict(), "mdp": dataclasses.asdict(self.mdp)}
@@ -155,6 +157,7 @@ class TeacherTrainer:
         """Load the newest checkpoint and forget metric rows written after it. A run stopped
         before its first checkpoint (its config written, no ``checkpoints/latest.json``) had
         nothing to keep: it starts again from episode 0."""
+        set_seeding_scheme(self.config.seeding)  # the scheme the training was started with
         if (self.out / "config.yaml").is_file() and not (self.out / CHECKPOINTS / LATEST).is_file():
             if self.metrics_path.is_file():
                 write_text_atomic(self.metrics_path, "")

@@ -32,6 +32,7 @@ from utsd.runtime import derive_seed, prepare_run_dir, write_json_atomic, write_
 from utsd.runtime.checkpoint import checkpoint_kind
 from utsd.runtime.executor import check_executor, check_workers, make_executor
 from utsd.runtime.rundir import finish_run_dir
+from utsd.runtime.seeding import seeded_by_config
 from utsd.students.population import load_population
 from utsd.teachers import make_teacher
 
@@ -129,6 +130,7 @@ def curves_csv(runs: list[dict[str, Any]]) -> str:
     return buf.getvalue()
 
 
+@seeded_by_config
 def run_transfer(
     config: TransferConfig,
     out: str | os.PathLike,
@@ -196,6 +198,8 @@ def run_transfer(
         "domain": family.name,
         "students": population.name,
         "seeds": config.seeds,
+        "seed": config.seed,
+        "seeding": config.seeding,
         "mdp": dataclasses.asdict(mdp),
         "overall": aggregate(done),
         "per_student": per_student,

@@ -20,6 +20,7 @@ from utsd.report.stops import validation_stops, validation_stops_lines
 from utsd.report.training import training_summary
 from utsd.runtime.config import load_yaml_mapping
 from utsd.runtime.rundir import write_json_atomic, write_text_atomic
+from utsd.runtime.seeding import recorded_seeding, using_seeding
 
 
 def paper_numbers(config: dict[str, Any]) -> dict[str, str]:
@@ -134,7 +135,9 @@ def build_report(root: str, reps: int = 2000) -> dict[str, Any]:
         config.get("mdp", {}).get("horizon")
         or max(r.get("horizon", 0) or r["sequence_length"] for r in runs)
     )
-    stats = _order(aggregate(runs, horizon), config.get("teachers"))
+    # the bootstrap's seeds derive by the comparison's scheme (none recorded: the legacy one)
+    with using_seeding(recorded_seeding(config, cfg_path)):
+        stats = _order(aggregate(runs, horizon), config.get("teachers"))
     intervals = rliable_intervals(stats, reps=reps)
     fig_dir = os.path.join(root, "figures")
     paths = {

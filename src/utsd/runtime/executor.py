@@ -71,9 +71,12 @@ def _worker_init(parent: int | None = None) -> None:
         _exit_with_parent(parent)
 
 
-def _call(payload: tuple[Callable[[Any], Any], int, Any]) -> tuple[int, Any]:
-    fn, index, job = payload
-    return index, fn(job)
+def _call(payload: tuple[Callable[[Any], Any], int, Any, int]) -> tuple[int, Any]:
+    from utsd.runtime.seeding import using_seeding
+
+    fn, index, job, scheme = payload
+    with using_seeding(scheme):  # the parent's seeding scheme, whatever the worker ran before
+        return index, fn(job)
 
 
 class ProcessExecutor:
@@ -88,7 +91,10 @@ class ProcessExecutor:
         self._pool: Any = None
 
     def map(self, fn: Callable[[Any], Any], jobs: Sequence[Any]) -> Iterator[tuple[int, Any]]:
-        payload = [(fn, i, j) for i, j in enumerate(jobs)]
+        from utsd.runtime.seeding import seeding_scheme
+
+        scheme = seeding_scheme()
+        payload = [(fn, i, j, scheme) for i, j in enumerate(jobs)]
         if self._pool is not None:
             yield from self._pool.imap_unordered(_call, payload)
             return

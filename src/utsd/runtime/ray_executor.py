@@ -67,11 +67,12 @@ def cluster_workers(address: str | None = None) -> int:
     return max(1, int(ray.cluster_resources().get("CPU", 1)))
 
 
-def _ray_call(fn: Callable[[Any], Any], job: Any) -> Any:
-    from utsd.runtime.seeding import setup_process
+def _ray_call(fn: Callable[[Any], Any], job: Any, scheme: int | None = None) -> Any:
+    from utsd.runtime.seeding import setup_process, using_seeding
 
     setup_process(1)
-    return fn(job)
+    with using_seeding(scheme):  # the caller's seeding scheme
+        return fn(job)
 
 
 class RayExecutor:
@@ -83,14 +84,17 @@ class RayExecutor:
         self.max_retries = max_retries
 
     def map(self, fn: Callable[[Any], Any], jobs: Sequence[Any]) -> Iterator[tuple[int, Any]]:
+        from utsd.runtime.seeding import seeding_scheme
+
         ray = ensure_ray(self.address)
         task = ray.remote(num_cpus=1, max_retries=self.max_retries)(_ray_call)
         fn_ref = ray.put(fn)
+        scheme = seeding_scheme()
         pending: dict[Any, int] = {}
         queue = iter(enumerate(jobs))
         try:
             for i, job in queue:
-                pending[task.remote(fn_ref, job)] = i
+                pending[task.remote(fn_ref, job, scheme)] = i
                 if len(pending) >= self.workers:
                     break
             while pending:
@@ -98,7 +102,7 @@ class RayExecutor:
                 i = pending.pop(ref)
                 result = self._get(ray, ref)
                 for j, job in queue:
-                    pending[task.remote(fn_ref, job)] = j
+                    pending[task.remote(fn_ref, job, scheme)] = j
                     break
                 yield i, result
         finally:

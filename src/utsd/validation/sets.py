@@ -25,6 +25,7 @@ from tqdm.auto import tqdm
 
 from utsd.domains.base import EnvFamily, PolicyFn, Theta
 from utsd.errors import UTSDError, unknown_name
+from utsd.runtime.seeding import LEGACY_SEEDING, recorded_seeding, seeding_scheme
 from utsd.validation.qd import (
     QDConfig,
     ReferenceEvaluator,
@@ -118,6 +119,8 @@ class ValidationSet:
     qd_score: float | None = None
     #: ``qd`` only: the whole MAP-Elites archive and its per-iteration statistics.
     archive: dict[str, Any] | None = None
+    #: The seeding scheme it was built with (a file without one: the legacy scheme).
+    seeding: int = LEGACY_SEEDING
 
     def to_json(self, family: EnvFamily) -> dict[str, Any]:
         return {
@@ -125,6 +128,7 @@ class ValidationSet:
             "method": self.method,
             "family": self.family,
             "seed": self.seed,
+            "seeding": self.seeding,
             "config": self.config.to_dict(),
             "size": len(self.thetas),
             "thetas": [family.theta_to_json(t) for t in self.thetas],
@@ -199,6 +203,7 @@ class ValidationSet:
                 coverage=_opt_float(data.get("coverage")),
                 qd_score=_opt_float(data.get("qd_score")),
                 archive=data.get("archive"),
+                seeding=recorded_seeding(data, source),
             )
         except UTSDError:
             raise
@@ -297,6 +302,7 @@ def build_validation_set(
         coverage=coverage,
         qd_score=qd_score,
         archive=archive,
+        seeding=seeding_scheme(),
     )
 
 

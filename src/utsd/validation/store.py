@@ -17,6 +17,7 @@ from typing import Any
 from utsd.domains.base import EnvFamily, Theta
 from utsd.errors import UTSDError
 from utsd.runtime.rundir import read_json, write_json_atomic
+from utsd.runtime.seeding import LEGACY_SEEDING, seeding_scheme
 from utsd.validation.qd import QDConfig
 from utsd.validation.sets import (
     FILENAME,
@@ -62,6 +63,8 @@ def cache_key(family: EnvFamily, method: str, config: QDConfig, seed: int) -> st
             "config": config.to_dict(),
             "seed": int(seed),
             "format": FORMAT,
+            # a set of another seeding scheme is another set (the legacy scheme's key is kept)
+            **({} if seeding_scheme() == LEGACY_SEEDING else {"seeding": seeding_scheme()}),
         },
         sort_keys=True,
     )
