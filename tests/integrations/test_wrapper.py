@@ -150,8 +150,8 @@ def test_a_checkpoint_of_another_domain_is_one_line():
     with pytest.raises(UTSDError, match="'bitflip'.*'reach'") as err:
         TeacherVecEnv(str(META), reach_family(), n_envs=1)
     one_line(err)
-    with pytest.raises(UTSDError, match="bitflip") as err:
-        TeacherEnv(str(META), make_family("maze"))
+    with pytest.raises(UTSDError, match="for domain 'bitflip', the family is 'minigrid'") as err:
+        TeacherEnv(str(META), make_family("minigrid"))
     one_line(err)
 
 

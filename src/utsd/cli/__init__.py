@@ -120,12 +120,13 @@ from utsd.cli import status as _status  # noqa: E402
 from utsd.cli import train_teacher as _train_teacher  # noqa: E402
 from utsd.cli import transfer as _transfer  # noqa: E402
 from utsd.cli import validation_set as _validation_set  # noqa: E402
+from utsd.cli.wandb_option import add_wandb  # noqa: E402
 
-main.add_command(_run.run)
-main.add_command(_train_teacher.train_teacher_cmd)
+main.add_command(add_wandb(_run.run))
+main.add_command(add_wandb(_train_teacher.train_teacher_cmd))
 main.add_command(_train_teacher.compact_cmd)
 main.add_command(_transfer.transfer)
-main.add_command(_compare.compare)
+main.add_command(add_wandb(_compare.compare, "each run's and training's wandb/ under OUT"))
 main.add_command(_compare.report)
 main.add_command(_status.status)
 main.add_command(_validation_set.validation_set)
