@@ -152,3 +152,20 @@ def test_utsd_run_with_wandb_writes_an_offline_run(tmp_path, monkeypatch):
     assert result.exit_code == 0, result.output
     assert "wandb (offline)" in result.output
     assert list((out / "wandb").glob("offline-run-*"))
+
+
+def test_a_sequence_of_ones_own_loop(tmp_path, fake_wandb):
+    from utsd.integrations import TeacherVecEnv
+
+    mdp = {"budget": 8, "horizon": 2, "eval_episodes": 2}
+    envs = TeacherVecEnv("human", "bitflip", n_envs=2, mdp=mdp, policy=lambda o: [0] * len(o))
+    envs.reset()
+    while not envs.done:
+        envs.step([0, 0])
+        if envs.validation_due:
+            envs.validate()
+    wandb_log.log_summary(envs.summary(), "proj", tmp_path, family=envs.family)
+    (run,) = fake_wandb
+    assert run.init["job_type"] == "sequence" and run.finished
+    assert run.scalars("curve/validation_score") == envs.summary()["validation_scores"]
+    assert run.summary["sequence_length"] == 2

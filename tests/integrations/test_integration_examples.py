@@ -1,6 +1,7 @@
-"""examples/cleanrl_ppo_teacher.py: a plain-PyTorch PPO taught through TeacherVecEnv runs with
-tiny settings, on Bit-Flipping (a teacher by name and a trained checkpoint) and on the own
-family of tests/domains/test_own_family.py; its utsd lines are few and marked."""
+"""The examples run with tiny settings: examples/cleanrl_ppo_teacher.py (a plain-PyTorch PPO
+taught through TeacherVecEnv; on Bit-Flipping with a teacher by name and a trained checkpoint,
+and on the own family of tests/domains/test_own_family.py; its utsd lines few and marked) and
+examples/sb3_teacher.py (PPO, A2C and DQN through TeacherCallback)."""
 
 from __future__ import annotations
 
@@ -54,3 +55,15 @@ def test_the_script_runs_from_the_command_line(monkeypatch, capsys):
     runpy.run_path(str(EXAMPLE), run_name="__main__")
     out = capsys.readouterr().out
     assert out.startswith("dr on bitflip: sequence [")
+
+
+SB3_EXAMPLE = ROOT / "examples" / "sb3_teacher.py"
+
+
+@pytest.mark.parametrize("algo", ["ppo", "a2c", "dqn"])
+def test_the_sb3_example_runs_with_tiny_settings(algo, monkeypatch, capsys):
+    monkeypatch.setattr(sys, "argv", [str(SB3_EXAMPLE), "--tiny", "--algo", algo])
+    runpy.run_path(str(SB3_EXAMPLE), run_name="__main__")
+    out = capsys.readouterr().out
+    assert out.startswith(f"dr + {algo} on bitflip: sequence [")
+    assert "after 2 environments" in out
