@@ -261,7 +261,9 @@ class TeacherVecEnv(gym.vector.VectorEnv):
         return self._obs
 
     def close_extras(self, **kwargs: Any) -> None:
-        self.vec.close()
+        vec = getattr(self, "vec", None)  # None where __init__ failed
+        if vec is not None:
+            vec.close()
 
 
 class TeacherEnv(gym.Env):
