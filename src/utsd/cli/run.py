@@ -5,7 +5,6 @@ from __future__ import annotations
 import click
 
 from utsd.cli.common import (
-    BACKEND_NAMES,
     DOMAIN_HELP,
     TEACHER_NAMES,
     apply_overrides,
@@ -40,9 +39,8 @@ from utsd.experiments.run import RunConfig, execute_run
 )
 @click.option(
     "--student-backend",
-    type=click.Choice(BACKEND_NAMES),
-    help="sb3 (any SB3 algorithm) or batched (utsd's own PPO and DQN: same learning, "
-    "faster) [default: sb3].",
+    help="sb3 (any SB3 algorithm), batched (utsd's own PPO and DQN: same learning, "
+    "faster) or simulator:SIM (students simulated by a fitted simulator) [default: sb3].",
 )
 @click.option("--seed", type=int, help="Seed of the student, the teacher and the run [default: 0].")
 @click.option(

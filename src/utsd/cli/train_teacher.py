@@ -82,6 +82,26 @@ TRACK_TEST_FLAG = {"every": True, "final": "final", "none": False}
     help="Episodes per training round with the batched backend, split into one "
     "lockstep batch per worker [default: 16].",
 )
+@click.option(
+    "--simulator",
+    type=click.Path(exists=True, file_okay=False),
+    default=None,
+    help="A student simulator (utsd simulator fit --out SIM): pretrain on simulated "
+    "students, then go on with real ones [default: none].",
+)
+@click.option(
+    "--sim-episodes",
+    type=int,
+    default=None,
+    help="With --simulator: teacher episodes on simulated students [default: none].",
+)
+@click.option(
+    "--real-episodes",
+    type=int,
+    default=None,
+    help="With --simulator: real teacher episodes after them; --episodes is then their sum "
+    "[default: --episodes minus --sim-episodes].",
+)
 @teacher_option_flag
 @tensorboard_flag()
 @click.option("--progress/--no-progress", default=True, help="Show a progress bar.")
@@ -106,6 +126,9 @@ def train_teacher_cmd(
     student_backend,
     batch_students,
     teacher_option_items,
+    simulator,
+    sim_episodes,
+    real_episodes,
     tensorboard,
     progress,
 ):
@@ -129,6 +152,9 @@ def train_teacher_cmd(
                 "student_backend": student_backend,
                 "batch_students": batch_students,
                 "teacher_option": teacher_option_items or None,
+                "simulator": simulator,
+                "sim_episodes": sim_episodes,
+                "real_episodes": real_episodes,
                 **mdp_flags,
             }.items()
             if v is not None
@@ -149,6 +175,7 @@ def train_teacher_cmd(
             batch_students=16 if batch_students is None else batch_students,
             teacher_options=teacher_options_from(teacher_option_items),
         )
+        apply_simulator(config, simulator, sim_episodes, real_episodes, episodes)
         for key, val in mdp_flags.items():
             if val is not None:
                 config.mdp[key] = val
@@ -167,6 +194,26 @@ def train_teacher_cmd(
         f"trained {result['episodes_done']} episodes ({result['teacher_steps']} teacher "
         f"steps) in {result['wall_seconds']:.1f} s; checkpoint {result['checkpoint']}"
     )
+
+
+def apply_simulator(config, simulator, sim_episodes, real_episodes, episodes) -> None:
+    """``--simulator``, ``--sim-episodes`` and ``--real-episodes`` into ``config``."""
+    if simulator is None:
+        if sim_episodes is not None or real_episodes is not None:
+            raise UTSDError("--sim-episodes and --real-episodes need --simulator SIM")
+        return
+    if sim_episodes is None:
+        raise UTSDError("--simulator needs --sim-episodes (teacher episodes on simulated students)")
+    config.simulator, config.sim_episodes = simulator, sim_episodes
+    if real_episodes is not None:
+        if real_episodes < 0:
+            raise UTSDError(f"--real-episodes {real_episodes} must be ≥ 0")
+        if episodes is not None and episodes != sim_episodes + real_episodes:
+            raise UTSDError(
+                f"--episodes {episodes} is not --sim-episodes {sim_episodes} + --real-episodes "
+                f"{real_episodes}; give two of the three"
+            )
+        config.episodes = sim_episodes + real_episodes
 
 
 @click.command("compact")

@@ -35,6 +35,9 @@ from utsd.teachers import Teacher, make_teacher
 
 #: Keys of a job copied into nothing but the summary (bookkeeping of the caller).
 SUMMARY_EXTRAS = "summary_extras"
+#: The key of a training episode's summary that carries its steps' rows (the teacher-MDP
+#: transitions; ``utsd train-teacher`` writes them to ``transitions.jsonl``).
+TRANSITIONS = "transitions"
 
 
 def job_checkpoint(path: str) -> str:
@@ -73,8 +76,10 @@ def sequence_job(job: dict[str, Any]) -> dict[str, Any]:
     mdp = TeacherMDPConfig.for_family(family, job.get("mdp"))
     out = job.get("out")
     log = _run_log(out)
+    rows: list[dict[str, Any]] = []
 
     def on_step(row: dict[str, Any]) -> None:
+        rows.append(row)
         if log is not None:
             log.write(json.dumps(row) + "\n")
             log.flush()
@@ -98,6 +103,7 @@ def sequence_job(job: dict[str, Any]) -> dict[str, Any]:
         write_json_atomic(os.path.join(out, "summary.json"), summary)
     if job.get("policy_state") is not None:
         summary["episode_record"] = teacher.episode_record()
+        summary[TRANSITIONS] = rows
     return summary
 
 
@@ -119,6 +125,7 @@ def lockstep_job(job: dict[str, Any]) -> list[dict[str, Any]]:
         job["episode_seeds"],
         TeacherMDPConfig.for_family(family, job.get("mdp")),
         job["validation_set"],
+        backend=job.get("student_backend", "batched"),
     )
     return [{**summary, "episode_record": record} for summary, record in results]
 

@@ -31,6 +31,7 @@ from utsd.domains.base import EnvFamily, PolicyFn, Theta
 from utsd.errors import UTSDError
 from utsd.experiments.run import SequenceRecord, teaching_context
 from utsd.runtime.seeding import derive_seed
+from utsd.students.backends import get_backend
 from utsd.students.base import Student
 from utsd.students.batched import BatchedPopulation, BatchedStudent, make_population
 from utsd.students.spec import StudentSpec
@@ -127,6 +128,17 @@ class CompanionStudent(Student):
         self.pool.member(self.index).save(path)
 
 
+def population_of(family: EnvFamily, spec: StudentSpec, seeds: list[int], backend: str):
+    """The students of ``spec``, one per seed, trained together by ``backend``'s population."""
+    if backend == "batched":
+        return make_population(family, spec, seeds)
+    impl = get_backend(backend)
+    if impl.make_population is None:
+        raise UTSDError(f"student backend {backend!r} cannot train students in lockstep")
+    impl.check(family, spec)
+    return impl.make_population(family, spec, seeds)
+
+
 def teach_lockstep(
     family: EnvFamily,
     spec: StudentSpec,
@@ -136,14 +148,16 @@ def teach_lockstep(
     mdp_config: TeacherMDPConfig,
     validation_set: Sequence[Theta],
     on_step: Callable[[int, dict[str, Any]], None] | None = None,
+    backend: str = "batched",
 ) -> list[tuple[dict[str, Any], Teacher]]:
-    """One teacher episode per member, all students of ``spec`` trained together.
+    """One teacher episode per member, all students of ``spec`` trained together by the
+    population of student backend ``backend`` (``batched``, or ``simulator:SIM``).
 
     Member i's student has seed ``student_seeds[i]`` and is taught by ``make_actor(i)`` with
     run seed ``episode_seeds[i]``; ``on_step(i, row)`` gets each of its steps as it happens.
     Returns each member's (summary, teacher) after the teacher's ``end``.
     """
-    population = make_population(family, spec, list(student_seeds))
+    population = population_of(family, spec, list(student_seeds), backend)
     vmdp = VecTeacherMDP(family, population, validation_set, mdp_config)
     obs, infos = vmdp.reset()
     n = population.size
@@ -208,9 +222,11 @@ def collect_lockstep(
     episode_seeds: Sequence[int],
     mdp_config: TeacherMDPConfig,
     validation_set: Sequence[Theta],
+    backend: str = "batched",
 ) -> list[tuple[dict[str, Any], Any]]:
     """One training episode per seed for actors of a learning teacher's acting policy, all
-    students of ``spec`` trained together: each member's (summary, episode record)."""
+    students of ``spec`` trained together: each member's (summary with its ``transitions``,
+    episode record)."""
 
     def make_actor(i: int) -> Teacher:
         actor = make_teacher(teacher_name, family, **teacher_options)
@@ -218,7 +234,19 @@ def collect_lockstep(
         actor.training = True
         return actor
 
+    rows: list[list[dict[str, Any]]] = [[] for _ in student_seeds]
     results = teach_lockstep(
-        family, spec, student_seeds, make_actor, episode_seeds, mdp_config, validation_set
+        family,
+        spec,
+        student_seeds,
+        make_actor,
+        episode_seeds,
+        mdp_config,
+        validation_set,
+        on_step=lambda i, row: rows[i].append(row),
+        backend=backend,
     )
-    return [(summary, actor.episode_record()) for summary, actor in results]
+    return [
+        ({**summary, "transitions": rows[i]}, actor.episode_record())
+        for i, (summary, actor) in enumerate(results)
+    ]

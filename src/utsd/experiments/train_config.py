@@ -20,6 +20,8 @@ from utsd.teachers import LearningTeacher, Teacher
 #: The loop's counters saved beside every checkpoint.
 TRAINER_STATE = "trainer.json"
 TRAIN_BACKENDS = ("auto", "batched", "sb3")
+#: Trainable teachers that need real students: their regret comes from returns on θ.
+SIMULATOR_REFUSED = ("paired", "minimax")
 
 
 def resolve_train_backend(
@@ -63,9 +65,32 @@ class TrainConfig(ExperimentProtocol):
     #: natively, else sb3.
     student_backend: str = "auto"
     batch_students: int = 16
+    #: A student simulator (``utsd simulator fit --out SIM``): the first ``sim_episodes`` of
+    #: the ``episodes`` are taught to simulated students (``simulator:SIM``, in lockstep
+    #: batches of ``batch_students``), the rest to real students as without one.
+    simulator: str | None = None
+    sim_episodes: int = 0
 
     def __post_init__(self) -> None:
-        if self.student_backend not in TRAIN_BACKENDS:
+        if self.simulator is None and self.sim_episodes:
+            raise UTSDError("sim_episodes needs a simulator (--simulator SIM)")
+        if self.simulator is not None:
+            if not isinstance(self.simulator, str) or not self.simulator:
+                raise UTSDError(f"simulator={self.simulator!r} must be a simulator directory")
+            n = self.sim_episodes
+            if not isinstance(n, int) or isinstance(n, bool) or not 0 < n <= self.episodes:
+                raise UTSDError(
+                    f"sim_episodes={n!r} must be a positive integer of at most episodes="
+                    f"{self.episodes!r}"
+                )
+            if self.teacher in SIMULATOR_REFUSED:
+                raise UTSDError(
+                    f"teacher {self.teacher!r} learns from its students' returns on θ, which a "
+                    "simulated student does not have: train it on real students"
+                )
+        if self.student_backend not in TRAIN_BACKENDS and not str(self.student_backend).startswith(
+            "simulator:"
+        ):
             raise UTSDError(
                 f"unknown student backend {self.student_backend!r}; choose one of: "
                 f"{', '.join(TRAIN_BACKENDS)}"
@@ -79,6 +104,14 @@ class TrainConfig(ExperimentProtocol):
         if self.workers is not None and (not isinstance(self.workers, int) or self.workers < 1):
             raise UTSDError(f"workers={self.workers!r} must be a positive integer")
         check_executor(self.executor, self.address)
+
+
+def lockstep_backend(backend: str) -> bool:
+    """True where ``backend`` trains many students of one spec together (``batched``, or a
+    backend with a population such as ``simulator:SIM``)."""
+    from utsd.students import get_backend
+
+    return backend != "sb3" and get_backend(backend).make_population is not None
 
 
 def batchable(family, population: Population, backend: str = "batched") -> Population:
@@ -126,9 +159,10 @@ def planned_students(
         family = config.make_family()
         built = family, load_population(family, "train", config.population)
     family, population = built
-    lockstep = resolve_train_backend(family, population, config.student_backend) == "batched"
+    backend = resolve_train_backend(family, population, config.student_backend)
+    lockstep = lockstep_backend(backend)
     if lockstep:
-        population = batchable(family, population)
+        population = batchable(family, population, backend)
     if config.workers is None and config.executor == "ray" and config.address is not None:
         workers = default_workers()  # the cluster's size is not asked for a plan
     else:

@@ -86,6 +86,7 @@ EPISODE_KEYS = (
     "terminated",
     "final_test_score",
     "final_validation_score",
+    "real_student_environments",
     "wall_seconds",
     "process_seconds",
 )

@@ -1,7 +1,8 @@
 """Students: the Student protocol, specs, populations and the student backends.
 
 The backends' registry lines are here: ``sb3`` (stable-baselines3, any algorithm) and
-``batched`` (utsd's population-batched PPO and DQN).
+``batched`` (utsd's population-batched PPO and DQN) and ``simulator:SIM`` (students simulated
+by a fitted student simulator).
 """
 
 from utsd.students.backends import (
@@ -15,10 +16,12 @@ from utsd.students.backends import (
 from utsd.students.base import Student
 from utsd.students.batched import BATCHED_BACKEND
 from utsd.students.sb3 import ALGORITHMS, SB3_BACKEND, SB3Student, resolve_algorithm
+from utsd.students.simulated import SIMULATOR_BACKEND
 from utsd.students.spec import StudentSpec, parse_spec
 
 register_backend(SB3_BACKEND)
 register_backend(BATCHED_BACKEND)
+register_backend(SIMULATOR_BACKEND)
 
 __all__ = [
     "Student",

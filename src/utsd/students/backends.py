@@ -33,6 +33,9 @@ class StudentBackend:
     #: (an object with ``learn([θ or None], steps)``, ``member(i)`` and ``evaluate``), or None.
     make_population: Callable[[EnvFamily, StudentSpec, Sequence[int]], Any] | None = None
     description: str = ""
+    #: ``bind("NAME:ARG")`` gives the backend for an argument (``simulator:SIM``), where a
+    #: backend takes one.
+    bind: Callable[[str], StudentBackend] | None = None
 
 
 STUDENT_BACKENDS: Registry[StudentBackend] = Registry("student backend")
@@ -44,6 +47,14 @@ def register_backend(backend: StudentBackend) -> StudentBackend:
 
 
 def get_backend(name: str) -> StudentBackend:
+    """The backend ``name``, or for ``NAME:ARG`` the backend NAME bound to ARG."""
+    if ":" in name:
+        base: StudentBackend = STUDENT_BACKENDS.get(name.split(":", 1)[0])  # type: ignore[assignment]
+        if base.bind is None:
+            from utsd.errors import UTSDError
+
+            raise UTSDError(f"student backend {base.name!r} takes no argument (got {name!r})")
+        return base.bind(name)
     return STUDENT_BACKENDS.get(name)  # type: ignore[return-value]
 
 

@@ -49,6 +49,8 @@ class Student(abc.ABC):
 
     #: True where :meth:`value` is implemented.
     has_value: bool = False
+    #: True for a simulated student (``simulator:SIM``): its transitions are never data.
+    simulated: bool = False
 
     def value(self, obs: np.ndarray) -> np.ndarray:
         """V(s) (actor-critic) or max_a Q(s, a) (value-based) per observation, shape (N,); the
