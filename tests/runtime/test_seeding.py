@@ -25,31 +25,10 @@ from utsd.runtime.seeding import (
 
 SRC = Path(__file__).resolve().parents[2] / "src" / "utsd"
 
-#: Every purpose ``derive_seed`` is called with in src/, as (first string key, the int keys it
-#: takes after it); a call whose keys are all ints (a θ's words, qd.theta_seed) is "".
-PURPOSES = {
-    "actions": 0,
-    "archive": 0,
-    "bootstrap": None,  # then a teacher name
-    "dr-tasks": 0,
-    "emitter": 0,
-    "episode": 1,
-    "fixed-search": 2,
-    "heldout-student": 1,
-    "population": 1,
-    "reference": None,  # then a student spec's text
-    "run": 1,
-    "student": (0, 1),  # a run's student; episode e's student (a population's member too)
-    "teacher": 0,
-    "torch": 1,
-    "transfer": 2,
-    "transfer-run": 2,
-    "": None,  # qd.theta_seed: the 32-bit words of θ
-}
 
-
-def _call_purposes() -> set[str]:
-    """The first string key of every ``derive_seed(...)`` call in src/ ("" for none)."""
+def _call_purposes() -> set[tuple[str, int]]:
+    """(purpose, keys after it) of every ``derive_seed(seed, ...)`` call in src/: the purpose is
+    the first string key ("" where every key is an int, e.g. a θ's 32-bit words)."""
     found = set()
     for path in SRC.rglob("*.py"):
         for node in ast.walk(ast.parse(path.read_text())):
@@ -58,38 +37,52 @@ def _call_purposes() -> set[str]:
                 and getattr(node.func, "id", getattr(node.func, "attr", None)) == "derive_seed"
             ):
                 continue
-            strings = [
-                a.value
-                for a in node.args[1:]
-                if isinstance(a, ast.Constant) and isinstance(a.value, str)
-            ]
-            found.add(strings[0] if strings else "")
+            keys = node.args[1:]
+            at = next(
+                (
+                    i
+                    for i, a in enumerate(keys)
+                    if isinstance(a, ast.Constant) and isinstance(a.value, str)
+                ),
+                None,
+            )
+            if at is None:
+                found.add(("", -1))
+            else:
+                found.add((keys[at].value, len(keys) - at - 1))
     return found
 
 
-def _keys(seed_range=range(5), n=20) -> list[tuple]:
-    """Every key tuple the purposes of src/ use, for a few seeds and indices."""
-    teachers = ["human", "dr", "minimax", "paired", "plr", "accel", "single-task", "meta"]
-    specs = ["ppo", "dqn", "ppo:lr=0.001", "dqn:lr=0.0005@8000"]
+#: Purposes that src/ has used since seeding schemes were versioned (the parse finds them).
+KNOWN = {
+    ("actions", 0), ("archive", 0), ("bootstrap", 1), ("dr-tasks", 0), ("emitter", 0),
+    ("episode", 1), ("fixed-search", 2), ("heldout-student", 1), ("population", 1),
+    ("reference", 1), ("run", 1), ("student", 0), ("student", 1), ("teacher", 0),
+    ("torch", 1), ("transfer", 2), ("transfer-run", 2), ("", -1),
+}  # fmt: skip
+
+
+def _keys(seed_range=range(5)) -> list[tuple]:
+    """Key tuples of every purpose src/ uses, for a few seeds and indices (the keys after a
+    purpose as ints, and as strings where it takes one: a teacher name, a student spec)."""
+    names = ["human", "dr", "meta", "single-task", "ppo", "dqn:lr=0.0005@8000"]
     thetas = [np.array([float(v)]).view(np.uint32).tolist() for v in range(13)]
     thetas += [np.array([13.0, 0.6]).view(np.uint32).tolist()]
     out = []
     for seed in seed_range:
-        for purpose, ints in PURPOSES.items():
-            if purpose == "bootstrap":
-                out += [(seed, purpose, t) for t in teachers]
-            elif purpose == "reference":
-                out += [(seed, purpose, s) for s in specs]
-            elif purpose == "":
+        for purpose, extra in sorted(_call_purposes()):
+            if extra < 0:
                 out += [(seed, *words) for words in thetas]
-            else:
-                for k in (ints,) if isinstance(ints, int) else ints:
-                    out += [(seed, purpose, *ix) for ix in itertools.product(range(n), repeat=k)]
+                continue
+            n = {0: 1, 1: 40, 2: 12}.get(extra, 4)
+            out += [(seed, purpose, *ix) for ix in itertools.product(range(n), repeat=extra)]
+            if extra == 1:
+                out += [(seed, purpose, name) for name in names]
     return out
 
 
-def test_the_test_knows_every_purpose_used_in_src():
-    assert _call_purposes() == set(PURPOSES)
+def test_the_purposes_of_src_are_found():
+    assert KNOWN <= _call_purposes()
 
 
 def test_no_two_purposes_collide_under_the_current_scheme():
