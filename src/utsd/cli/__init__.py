@@ -82,14 +82,22 @@ def out_dir_of(args: list[str]) -> str | None:
 
 
 def write_traceback(exc: BaseException, out_dir: str | None) -> str:
-    """Write ``exc``'s traceback to ``out_dir/error.log`` (or a temporary file); its path."""
+    """Write ``exc``'s traceback to ``out_dir/error.log`` where ``out_dir`` is a directory
+    utsd made (its manifest; a user's own folder never gets a file, nor loses one of that
+    name), else to a temporary file; its path."""
     import os
     import tempfile
     import traceback
 
+    from utsd.runtime.rundir import read_manifest
+
     text = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
     try:
-        if out_dir is not None and os.access(out_dir, os.W_OK):
+        if (
+            out_dir is not None
+            and read_manifest(out_dir) is not None
+            and os.access(out_dir, os.W_OK)
+        ):
             path = os.path.join(out_dir, "error.log")
             with open(path, "w") as fh:
                 fh.write(text)

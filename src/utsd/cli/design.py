@@ -9,6 +9,7 @@ import click
 
 from utsd.cli.common import teacher_options_from
 from utsd.errors import UTSDError
+from utsd.runtime.lock import releasing_locks
 
 
 def parse_scores(text: str, flag: str = "--scores") -> list[float]:
@@ -139,6 +140,7 @@ def _report(session, session_dir: str) -> None:
     help="PAIRED: the antagonist's (a second student of the spec, trained on the same θ) "
     "evaluation returns there [default: none].",
 )
+@releasing_locks
 def design(
     session_dir: str,
     teacher_checkpoint: str | None,
@@ -161,8 +163,11 @@ def design(
     """
     from utsd.experiments.design import load_teacher
     from utsd.experiments.design_session import SESSION_FILE, load_session
+    from utsd.runtime.lock import lock_directory
 
     path = Path(session_dir)
+    if path.is_dir():  # one call at a time on a session, from loading it to saving it
+        lock_directory(path, "session directory")
     if (path / SESSION_FILE).is_file():
         session = load_session(path, domain=domain)
         if teacher_checkpoint is not None or teacher is not None:

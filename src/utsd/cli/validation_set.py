@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import click
 
 from utsd.cli.common import DOMAIN_HELP
 from utsd.domains import DEFAULT_DOMAIN, make_family
 from utsd.errors import UTSDError
 from utsd.runtime import setup_process
+from utsd.runtime.lock import unlock_directory
+from utsd.runtime.rundir import claim_directory
 from utsd.validation.plot import HEATMAP, plot_archive
 from utsd.validation.qd import DEFAULT_CELLS, QDConfig
 from utsd.validation.sets import FILENAME, METHODS, build_validation_set
@@ -101,7 +101,11 @@ def _parse_grid(text: str | None) -> tuple[int, ...] | None:
     "but differ in difficulty get cells of their own [default: the domain's (qd: in "
     "configs/<domain>/family.yaml), else no].",
 )
-@click.option("--overwrite", is_flag=True, help=f"Replace an existing {FILENAME} in --out.")
+@click.option(
+    "--overwrite",
+    is_flag=True,
+    help=f"Replace the validation set ({FILENAME}, {HEATMAP}) that utsd wrote in --out.",
+)
 @click.option("--progress/--no-progress", default=True, help="Show a progress bar.")
 def validation_set(
     domain,
@@ -135,15 +139,16 @@ def validation_set(
         "difficulty": difficulty,
     }
     config = QDConfig(**{k: v for k, v in overrides.items() if v is not None})
-    out_dir = Path(out)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise UTSDError(f"output path {out_dir} exists and is not a directory")
-    if (out_dir / FILENAME).exists() and not overwrite:
-        raise UTSDError(f"{out_dir / FILENAME} exists; choose another --out or pass --overwrite")
-    setup_process()
-    vset = build_validation_set(family, method, config, seed, progress=progress)
-    save_validation_set(vset, out_dir / FILENAME, family)
-    plot_archive(vset, out_dir / HEATMAP)
+    # new, empty, or a validation set utsd wrote (replaced with --overwrite); never a user's
+    # own files; locked while it is built
+    out_dir, _ = claim_directory(out, "validation-set", overwrite=overwrite)
+    try:
+        setup_process()
+        vset = build_validation_set(family, method, config, seed, progress=progress)
+        save_validation_set(vset, out_dir / FILENAME, family)
+        plot_archive(vset, out_dir / HEATMAP)
+    finally:
+        unlock_directory(out_dir)
     click.echo(f"{'theta':>10}  {'objective':>9}  " + "  ".join(vset.measure_names))
     for theta, obj, meas in zip(vset.thetas, vset.objective, vset.measures):
         click.echo(

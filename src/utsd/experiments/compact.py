@@ -10,6 +10,7 @@ from utsd.errors import UTSDError
 from utsd.experiments.train_config import TRAINER_STATE, load_train_config
 from utsd.runtime import read_json, write_json_atomic
 from utsd.runtime.checkpoint import CHECKPOINTS, LATEST, policy_checkpoint_name, resolve_checkpoint
+from utsd.runtime.lock import directory_lock
 from utsd.teachers import make_teacher
 
 
@@ -24,6 +25,11 @@ def compact_training(out: str | os.PathLike) -> Path | None:
     needs its full checkpoint to resume.
     """
     out = Path(out)
+    with directory_lock(out, "training directory"):  # not while it trains or is compacted
+        return _compact(out)
+
+
+def _compact(out: Path) -> Path | None:
     config = load_train_config(out)
     ckpt = resolve_checkpoint(out)
     state = read_json(ckpt / TRAINER_STATE)

@@ -23,6 +23,7 @@ import dataclasses
 import functools
 import json
 import os
+import re
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
@@ -38,14 +39,31 @@ from utsd.experiments.compare_resume import (  # noqa: F401 (resume_conflicts: p
 )
 from utsd.experiments.jobs import SUMMARY_EXTRAS, lockstep_runs_job, sequence_job
 from utsd.experiments.train_config import TrainConfig
-from utsd.runtime import derive_seed, prepare_run_dir, setup_process
+from utsd.runtime import derive_seed, setup_process
 from utsd.runtime.config import load_yaml_mapping
 from utsd.runtime.executor import check_workers, executor_workers, make_executor
-from utsd.runtime.rundir import finish_run_dir, write_yaml_atomic
+from utsd.runtime.lock import (
+    LOCK_FILE,
+    directory_lock,
+    lock_directory,
+    releasing_locks,
+    unlock_directory,
+)
+from utsd.runtime.rundir import claim_directory, finish_run_dir, write_manifest, write_yaml_atomic
 from utsd.runtime.seeding import LEGACY_SEEDING, seeded_by_config
 from utsd.teachers import is_trainable
 
 __all__ = ["CompareConfig", "checkpoint_for", "plan_runs", "run_comparison", "run_job"]
+
+#: Seconds a call waits for another call's short hold of a comparison directory (setting it
+#: up, building its report) before it is refused.
+SETUP_WAIT = 60.0
+
+
+def teacher_lock(teacher: str) -> str:
+    """The lock file of one teacher's part of a comparison (its runs and trainings): calls
+    with ``--only`` on different teachers share the directory, two on one teacher do not."""
+    return f"{LOCK_FILE}.teacher.{re.sub(r'[^A-Za-z0-9_.-]', '_', teacher)}"
 
 
 def run_job(job: dict[str, Any]) -> dict[str, Any]:
@@ -215,6 +233,7 @@ def train_job(job: dict[str, Any]) -> str:
 
 
 @seeded_by_config
+@releasing_locks
 def run_comparison(
     config: CompareConfig,
     root: str,
@@ -241,26 +260,40 @@ def run_comparison(
     restricted = only_seeds(only, config.seed_range)
     config.validate(now=chosen)
     check_workers(workers)
+    if resume and overwrite:
+        raise UTSDError("--resume continues a comparison and --overwrite replaces it: give one")
     now = json.loads(json.dumps(config.to_dict()))
-    unchanged = False
-    if resume and os.path.isfile(os.path.join(root, "config.yaml")):
-        earlier = load_yaml_mapping(os.path.join(root, "config.yaml"), "comparison config")
-        conflicts = resume_conflicts(earlier, now, runs_made=any_run_made(root))
-        if conflicts:
-            raise UTSDError(
-                f"{root} holds a comparison with a different config (changed: "
-                f"{', '.join(conflicts)}); resume it with the same settings or choose another "
-                "--out"
-            )
-        defaults = {**json.loads(json.dumps(CompareConfig().to_dict())), "seeding": LEGACY_SEEDING}
-        unchanged = {**defaults, **earlier} == now
-    else:
-        if resume and overwrite:
-            raise UTSDError("--resume continues a comparison and --overwrite replaces it: give one")
-        # overwrite removes only what utsd wrote there (runs, trained teachers, report...)
-        prepare_run_dir(root, overwrite=overwrite, kind="compare")
-    if not unchanged:  # a record resumed as it was keeps its file as written
-        write_yaml_atomic(os.path.join(root, "config.yaml"), config.to_dict())
+    # One call at a time sets the comparison up (its directory checked, its config compared
+    # and written), holding the directory's lock; the teachers it works on stay locked until
+    # it ends (each training directory by its trainer too), so calls with --only on other
+    # teachers share the directory and a second call on the same teacher is refused.
+    # overwrite removes only what utsd wrote there (runs, trained teachers, report...)
+    claim_directory(root, "compare", overwrite=overwrite, resume=resume, wait=SETUP_WAIT)
+    try:
+        for teacher in chosen:
+            if teacher not in restricted:
+                lock_directory(root, f"{teacher}'s part of comparison", name=teacher_lock(teacher))
+        unchanged = False
+        if resume and os.path.isfile(os.path.join(root, "config.yaml")):
+            earlier = load_yaml_mapping(os.path.join(root, "config.yaml"), "comparison config")
+            conflicts = resume_conflicts(earlier, now, runs_made=any_run_made(root))
+            if conflicts:
+                raise UTSDError(
+                    f"{root} holds a comparison with a different config (changed: "
+                    f"{', '.join(conflicts)}); resume it with the same settings or choose "
+                    "another --out"
+                )
+            defaults = {
+                **json.loads(json.dumps(CompareConfig().to_dict())),
+                "seeding": LEGACY_SEEDING,
+            }
+            unchanged = {**defaults, **earlier} == now
+        else:
+            write_manifest(root, "compare", complete=False)
+        if not unchanged:  # a record resumed as it was keeps its file as written
+            write_yaml_atomic(os.path.join(root, "config.yaml"), config.to_dict())
+    finally:
+        unlock_directory(root)
     family = config.make_family()
     validation_set = [
         family.theta_to_json(t) for t in config.validation_set(family, progress=progress)
@@ -343,11 +376,12 @@ def run_comparison(
                 last=f"len {res['sequence_length']} score {res['final_test_score']:.2f}"
             )
     # The comparison as stored now: a call beside this one (``--only``) may have added teachers.
-    current = CompareConfig.from_yaml(os.path.join(root, "config.yaml"))
-    if runs_left(current, root, validation_set):
-        return None
-    results = build_report(root)
-    finish_run_dir(root, "compare")
+    with directory_lock(root, wait=SETUP_WAIT):
+        current = CompareConfig.from_yaml(os.path.join(root, "config.yaml"))
+        if runs_left(current, root, validation_set):
+            return None
+        results = build_report(root)
+        finish_run_dir(root, "compare")
     return results
 
 

@@ -8,6 +8,7 @@ import dataclasses
 import os
 import shutil
 import tempfile
+import uuid
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -25,8 +26,15 @@ from utsd.experiments.design import (
     domain_spec,
     same_action,
 )
-from utsd.runtime.checkpoint import META, resolve_checkpoint
-from utsd.runtime.rundir import read_json, write_json_atomic
+from utsd.runtime.checkpoint import META, TENSORS, resolve_checkpoint
+from utsd.runtime.lock import directory_lock
+from utsd.runtime.rundir import (
+    clear_own_entries,
+    describe_contents,
+    directory_contents,
+    read_json,
+    write_json_atomic,
+)
 from utsd.runtime.seeding import derive_seed, recorded_seeding, seeding_scheme, using_seeding
 from utsd.teacher_mdp import TeacherMDPConfig, step_info, step_outcome
 from utsd.teachers import Teacher, TeachingContext, Transition
@@ -67,6 +75,10 @@ class DesignSession:
         self.teacher_metrics: dict[str, Any] | None = None
         #: The seeding scheme of the session's generator (the process's when it started).
         self.seeding = seeding_scheme()
+        #: Tells this session's saves from another session's (``save`` replaces only its own).
+        self.id = uuid.uuid4().hex
+        #: The directory it was loaded from (a session saved before ids were recorded has none).
+        self._loaded_from: Path | None = None
         stand_in = ExternalStudent(self.family, student, owner.name)
         self._ctx = TeachingContext(
             self.family,
@@ -265,6 +277,7 @@ class DesignSession:
         return {
             "format": SESSION_FORMAT,
             "kind": "utsd-design-session",
+            "id": self.id,
             "teacher": owner.name,
             "teacher_options": owner.options,
             "teacher_checkpoint": TEACHER_DIR if owner.checkpoint is not None else None,
@@ -281,22 +294,66 @@ class DesignSession:
             "summary": self.summary(),
         }
 
-    def save(self, path: str | os.PathLike) -> Path:
+    def save(self, path: str | os.PathLike, *, overwrite: bool = False) -> Path:
         """Write ``path/session.json`` and ``path/teacher/`` (a copy of the teacher's checkpoint,
-        unless it is already there); the directory is created if missing."""
+        unless it is already there); the directory is created if missing.
+
+        ``path`` must be new or empty, or hold this session (saved before, or loaded from
+        there). Another session there is replaced only with ``overwrite``; files utsd did not
+        write (a ``session.json`` of the user's, anything of theirs under ``teacher/``) never
+        are. The directory is locked while it is written."""
         out = Path(path)
-        out.mkdir(parents=True, exist_ok=True)
-        ckpt = self.owner.checkpoint
-        if ckpt is not None:
-            dest = out / TEACHER_DIR
-            if not (dest.exists() and dest.resolve() == ckpt.resolve()):
-                _copy_checkpoint(ckpt, dest)
-        write_json_atomic(out / SESSION_FILE, self.to_dict())
+        if out.exists() and not out.is_dir():
+            raise UTSDError(f"session path {out} is a file: save(path) takes a directory")
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise UTSDError(f"cannot create session directory {out}: {exc.strerror}") from None
+        with directory_lock(out, "session directory"):
+            held = directory_contents(out)
+            if held is not None and not (held[0] == "session" and self._owns(out)):
+                if held[0] == "session" and not overwrite:
+                    raise UTSDError(
+                        f"session directory {out} holds another ask/tell session; save to a "
+                        "new directory, or pass overwrite=True to replace it"
+                    )
+                if held[0] != "session" and (held[0] in ("user", "legacy") or not overwrite):
+                    raise UTSDError(
+                        f"session directory {out} holds {describe_contents(held)}; save to a "
+                        "new or empty directory"
+                    )
+                if held[0] != "session":  # utsd's output of another kind, replaced
+                    clear_own_entries(out, held[0])
+            ckpt = self.owner.checkpoint
+            if ckpt is not None:
+                dest = out / TEACHER_DIR
+                if not (dest.exists() and dest.resolve() == ckpt.resolve()):
+                    _copy_checkpoint(ckpt, dest)
+            write_json_atomic(out / SESSION_FILE, self.to_dict())
+        self._loaded_from = out.resolve()
         return out
+
+    def _owns(self, out: Path) -> bool:
+        """Whether the session saved in ``out`` is this one."""
+        if self._loaded_from is not None and self._loaded_from == out.resolve():
+            return True
+        saved = read_json(out / SESSION_FILE)
+        return isinstance(saved, dict) and saved.get("id") == self.id
 
 
 def _copy_checkpoint(src: Path, dest: Path) -> None:
-    """Copy a checkpoint directory into ``dest`` (kept when it already holds the same one)."""
+    """Copy a checkpoint directory into ``dest`` (kept when it already holds the same one).
+    A ``dest`` that holds anything but a checkpoint's files is refused, not replaced."""
+    if dest.exists():
+        if not dest.is_dir():
+            raise UTSDError(f"{dest} is a file utsd did not write; move it to save the session")
+        own = {META, TENSORS, *(p.name for p in src.iterdir())}
+        foreign = sorted(p.name for p in dest.iterdir() if p.name not in own)
+        if foreign:
+            raise UTSDError(
+                f"{dest} holds files utsd did not write ({', '.join(foreign[:3])}); move them "
+                "to save the session there"
+            )
     if (dest / META).is_file() and read_json(dest / META) == read_json(src / META):
         return
     tmp = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", dir=dest.parent))
@@ -360,6 +417,8 @@ def load_session(
                 mdp=data["mdp"],
                 student=data["student"],
             )
+        session.id = data["id"] if isinstance(data.get("id"), str) else session.id
+        session._loaded_from = root.resolve()
         if data["initial_scores"] is not None:
             session._begin(check_scores(data["initial_scores"], len(session._thetas)))
         for step in data["steps"]:

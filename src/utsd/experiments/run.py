@@ -22,6 +22,7 @@ from utsd.errors import UTSDError
 from utsd.experiments.protocol import ExperimentProtocol
 from utsd.experiments.train_config import trained_checkpoint
 from utsd.runtime import derive_seed, prepare_run_dir, setup_process, write_json_atomic
+from utsd.runtime.lock import releasing_locks
 from utsd.runtime.rundir import finish_run_dir, read_json, read_manifest, write_yaml_atomic
 from utsd.runtime.seeding import seeded_by_config
 from utsd.runtime.tensorboard import log_run, resolve_tensorboard
@@ -240,6 +241,7 @@ def teaching_context(
 
 
 @seeded_by_config
+@releasing_locks
 def execute_run(
     config: RunConfig,
     out: str,

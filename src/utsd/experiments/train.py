@@ -56,7 +56,7 @@ from utsd.runtime import (
 )
 from utsd.runtime.checkpoint import CHECKPOINTS, LATEST, resolve_checkpoint
 from utsd.runtime.executor import executor_workers, make_executor
-from utsd.runtime.rundir import finish_run_dir
+from utsd.runtime.rundir import claim_directory, finish_run_dir
 from utsd.runtime.seeding import set_seeding_scheme
 from utsd.runtime.tensorboard import TrainingLog, closing_log, resolve_tensorboard
 from utsd.students import make_student
@@ -158,6 +158,7 @@ class TeacherTrainer:
         before its first checkpoint (its config written, no ``checkpoints/latest.json``) had
         nothing to keep: it starts again from episode 0."""
         set_seeding_scheme(self.config.seeding)  # the scheme the training was started with
+        claim_directory(self.out, "train", resume=True)  # a training, and one writer only
         if (self.out / "config.yaml").is_file() and not (self.out / CHECKPOINTS / LATEST).is_file():
             if self.metrics_path.is_file():
                 write_text_atomic(self.metrics_path, "")

@@ -31,6 +31,7 @@ from utsd.experiments.train_config import trained_checkpoint
 from utsd.runtime import derive_seed, prepare_run_dir, write_json_atomic, write_text_atomic
 from utsd.runtime.checkpoint import checkpoint_kind
 from utsd.runtime.executor import check_executor, check_workers, make_executor
+from utsd.runtime.lock import releasing_locks
 from utsd.runtime.rundir import finish_run_dir
 from utsd.runtime.seeding import seeded_by_config
 from utsd.students.population import load_population
@@ -131,6 +132,7 @@ def curves_csv(runs: list[dict[str, Any]]) -> str:
 
 
 @seeded_by_config
+@releasing_locks
 def run_transfer(
     config: TransferConfig,
     out: str | os.PathLike,

@@ -19,7 +19,13 @@ from utsd.report.per_student import per_student, per_student_lines
 from utsd.report.stops import validation_stops, validation_stops_lines
 from utsd.report.training import training_summary
 from utsd.runtime.config import load_yaml_mapping
-from utsd.runtime.rundir import write_json_atomic, write_text_atomic
+from utsd.runtime.lock import directory_lock
+from utsd.runtime.rundir import (
+    describe_contents,
+    directory_contents,
+    write_json_atomic,
+    write_text_atomic,
+)
 from utsd.runtime.seeding import recorded_seeding, using_seeding
 
 
@@ -124,7 +130,20 @@ def mdp_epsilon(config: dict[str, Any], domain: str | None = None) -> float:
 
 
 def build_report(root: str, reps: int = 2000) -> dict[str, Any]:
-    """Aggregate every run under ``root`` and write the report files; return results.json."""
+    """Aggregate every run under ``root`` and write the report files; return results.json.
+    ``root`` must be a comparison (or a directory of runs without a manifest), and no other
+    process may be writing it (its lock is taken while the report is built)."""
+    held = directory_contents(root)
+    if held is not None and held[0] not in ("compare", "legacy", "user"):
+        raise UTSDError(
+            f"{root} holds {describe_contents(held)}, not a comparison: utsd report builds a "
+            "comparison's report (utsd compare --out DIR)"
+        )
+    with directory_lock(root, "comparison", wait=60.0):
+        return _build_report(root, reps)
+
+
+def _build_report(root: str, reps: int) -> dict[str, Any]:
     config: dict[str, Any] = {}
     cfg_path = os.path.join(root, "config.yaml")
     if os.path.isfile(cfg_path):
