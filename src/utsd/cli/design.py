@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import click
@@ -11,15 +12,20 @@ from utsd.cli.common import teacher_options_from
 from utsd.errors import UTSDError
 from utsd.runtime.lock import releasing_locks
 
+#: A plain decimal number: 0.5, .5, 1, -1.2, 1e-3 (no digit grouping); nan and inf pass, to
+#: be refused by name as not finite.
+NUMBER = re.compile(r"[+-]?((\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|nan|inf|infinity)", re.IGNORECASE)
+
 
 def parse_scores(text: str, flag: str = "--scores") -> list[float]:
     """``0.1,0.7,...`` as floats; a value that is not a number is a one-line UTSDError."""
     values = []
     for i, raw in enumerate(text.replace(";", ",").split(","), start=1):
-        try:
-            values.append(float(raw.strip()))
-        except ValueError:
-            raise UTSDError(f"{flag}: value {i} ({raw.strip()!r}) is not a number") from None
+        item = raw.strip()
+        # float() reads "0_1" as 1.0 (digit grouping): plain decimals only
+        if not NUMBER.fullmatch(item):
+            raise UTSDError(f"{flag}: value {i} ({item!r}) is not a number")
+        values.append(float(item))
     return values
 
 

@@ -64,7 +64,11 @@ def fixed_search(
     import dataclasses
 
     from utsd.domains import make_family
-    from utsd.experiments.fixed_search import candidate_sequences, evaluate_candidates
+    from utsd.experiments.fixed_search import (
+        candidate_sequences,
+        evaluate_candidates,
+        fitting_candidates,
+    )
     from utsd.experiments.train import batchable
     from utsd.runtime import setup_process, write_json_atomic
     from utsd.runtime.seeding import seeding_scheme
@@ -85,7 +89,14 @@ def fixed_search(
         "step_cost": step_cost,
     }
     mdp = TeacherMDPConfig.for_family(family, {k: v for k, v in mdp_keys.items() if v is not None})
-    candidates = candidate_sequences(family)
+    candidates, left_out = fitting_candidates(candidate_sequences(family), mdp.horizon)
+    if not candidates:
+        raise UTSDError(
+            f"every candidate sequence of {family.name} is longer than the horizon "
+            f"H = {mdp.horizon}: give a larger --horizon"
+        )
+    if left_out:
+        click.echo(f"left out {left_out} candidate(s) longer than the horizon H = {mdp.horizon}")
     results = evaluate_candidates(
         family,
         pop,
@@ -110,6 +121,7 @@ def fixed_search(
             "validation": validation,
             "mdp": dataclasses.asdict(mdp),
             "best": ranked[0].sequence,
+            "left_out_longer_than_horizon": left_out,
             "candidates": [dataclasses.asdict(r) for r in ranked],
         },
     )

@@ -139,6 +139,11 @@ def run(
     if sequence is not None:
         if config.teacher not in ("human", "fixed"):
             raise UTSDError("--sequence applies to the fixed teacher only")
+        if "sequence" in config.teacher_options:  # one of them would be silently ignored
+            raise UTSDError(
+                "--sequence and a sequence teacher option (--teacher-option sequence=... or "
+                "the config's teacher_options) both give the sequence: give one"
+            )
         config.teacher_options["sequence"] = parse_sequence(sequence)
     summary = execute_run(
         config, out, overwrite=overwrite, progress=progress, resume=resume, tensorboard=tensorboard

@@ -123,7 +123,21 @@ def check_scores(scores: Any, size: int, what: str = "scores") -> list[float]:
     """The told scores as floats, or a one-line :class:`UTSDError`: ``size`` numbers in [0, 1]."""
     if isinstance(scores, (str, bytes)) or not isinstance(scores, (Sequence, np.ndarray)):
         raise UTSDError(f"{what}: expected a list of {size} numbers in [0, 1], got {scores!r}")
-    values = list(np.asarray(scores, dtype=object).reshape(-1))
+    try:
+        array = np.asarray(scores, dtype=object)
+    except ValueError:  # ragged nesting
+        array = None
+    if (
+        array is None
+        or array.ndim != 1
+        or any(isinstance(v, (Sequence, np.ndarray)) and not isinstance(v, str) for v in array)
+    ):
+        shape = "nested" if array is None else "x".join(map(str, array.shape))
+        raise UTSDError(
+            f"{what}: expected a flat list of {size} numbers, one per validation environment, "
+            f"got an array of shape {shape}"
+        )
+    values = list(array)
     if len(values) != size:
         raise UTSDError(
             f"{what}: got {len(values)} value(s), the validation set has {size} environment(s)"
@@ -254,8 +268,8 @@ class DesignTeacher:
                 f"teacher {self.name!r} needs a student's value function and evaluation "
                 "rollouts (regret estimates), which ask/tell does not have: use it with utsd run"
             )
-        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-            raise UTSDError(f"seed={seed!r} must be an integer")
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise UTSDError(f"seed={seed!r} must be a non-negative integer")
         if not isinstance(student, str) or not student.strip():
             raise UTSDError(f"student={student!r} must be a non-empty name")
         config = TeacherMDPConfig.for_family(self.family, mdp)

@@ -75,6 +75,15 @@ def candidate_sequences(family: EnvFamily) -> list[list[Theta]]:
     return [[human[i] for i in seq] for seq in candidate_indices(len(human))]
 
 
+def fitting_candidates(
+    candidates: Sequence[Sequence[Theta]], horizon: int
+) -> tuple[list[Sequence[Theta]], int]:
+    """The candidates a teacher MDP of horizon ``horizon`` can teach whole (at most H θ each),
+    and how many were left out."""
+    kept = [c for c in candidates if len(c) <= horizon]
+    return kept, len(candidates) - len(kept)
+
+
 @dataclasses.dataclass
 class CandidateResult:
     sequence: list[int]
@@ -103,6 +112,12 @@ def evaluate_candidates(
     """
     if seeds < 1:
         raise UTSDError(f"seeds={seeds!r} must be at least 1")
+    too_long = [i for i, c in enumerate(candidates) if len(c) > mdp.horizon]
+    if too_long:  # it would be cut off at H, and not reach its target
+        raise UTSDError(
+            f"candidate {too_long[0]} has {len(candidates[too_long[0]])} θ, more than the "
+            f"horizon H = {mdp.horizon} can teach (fitting_candidates() leaves such out)"
+        )
     thetas = [[family.validate(t) for t in c] for c in candidates]
     n = len(thetas)
     weights = np.asarray(population.weights, float) / np.sum(population.weights)

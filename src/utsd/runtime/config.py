@@ -14,13 +14,44 @@ from utsd.errors import UTSDError
 T = TypeVar("T")
 
 
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, except that a key given twice in one mapping is an error (the
+    last one would silently win: ``seed: 1`` then ``seed: 2`` ran with seed 2)."""
+
+
+def _unique_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: bool = False) -> Any:
+    seen: set[Any] = set()
+    for key_node, _ in node.value:
+        if key_node.tag == "tag:yaml.org,2002:merge":  # ``<<: *anchor``: merged below
+            continue
+        key = loader.construct_object(key_node, deep=True)
+        try:
+            twice = key in seen
+            seen.add(key)
+        except TypeError:  # an unhashable key: the constructor below names it
+            continue
+        if twice:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"key {key!r} is given more than once", key_node.start_mark
+            )
+    return loader.construct_mapping(node, deep=deep)
+
+
+_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _unique_mapping)
+
+
+def load_yaml(stream: Any) -> Any:
+    """``yaml.safe_load``, refusing a key given twice in one mapping (a ``yaml.YAMLError``)."""
+    return yaml.load(stream, Loader=_UniqueKeyLoader)  # noqa: S506 (a SafeLoader subclass)
+
+
 def load_yaml_mapping(path: str | os.PathLike, what: str = "config file") -> dict[str, Any]:
     """The mapping a YAML file holds, with a clear error if it is missing, invalid or not one."""
     if not os.path.isfile(path):
         raise UTSDError(f"{what} {path} does not exist")
     with open(path) as fh:
         try:
-            data = yaml.safe_load(fh) or {}
+            data = load_yaml(fh) or {}
         except yaml.YAMLError as exc:
             mark = getattr(exc, "problem_mark", None)
             where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""

@@ -35,6 +35,7 @@ from typing import Any
 import yaml
 
 from utsd.errors import UTSDError
+from utsd.runtime.config import load_yaml
 
 OWN_KEYS = ("net", "lr", "pretrain", "n_envs", "explore_steps", "seed")
 ALIASES = {"batch": "batch_size", "epochs": "n_epochs", "learning_rate": "lr"}
@@ -190,7 +191,7 @@ def parse_spec(
             raise UTSDError(f"student spec file {text!r} does not exist")
         with open(text) as fh:
             try:
-                data = yaml.safe_load(fh)
+                data = load_yaml(fh)
             except yaml.YAMLError as exc:
                 raise UTSDError(f"student spec file {text!r} is not valid YAML: {exc}") from None
         if not isinstance(data, Mapping):
@@ -207,5 +208,10 @@ def parse_spec(
             raise UTSDError(f"student spec item {item!r} must look like key=value")
         key, _, raw = item.partition("=")
         key = key.strip()
-        fields[key] = _parse_value(ALIASES.get(key, key), raw.strip())
+        name = ALIASES.get(key, key)
+        given = next((k for k in fields if ALIASES.get(k, k) == name), None)
+        if given is not None:  # the last one would silently win
+            twice = key if given == key else f"{given} (as {key})"
+            raise UTSDError(f"student spec {text!r} gives {twice} more than once")
+        fields[key] = _parse_value(name, raw.strip())
     return spec_from_mapping(fields, defaults)

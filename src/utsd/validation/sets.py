@@ -164,6 +164,13 @@ class ValidationSet:
                 thetas = [family.validate(t, bounds="any") for t in raw]
             except UTSDError as exc:
                 raise UTSDError(f"{source} is corrupt: {exc}") from None
+            size = data.get("size")
+            if size is not None and (
+                isinstance(size, bool) or not isinstance(size, int) or size != len(thetas)
+            ):
+                raise UTSDError(
+                    f"{source} is corrupt: it declares size {size!r} but holds {len(thetas)} θ"
+                )
             try:
                 config = QDConfig.from_dict(data["config"])
             except UTSDError as exc:
