@@ -155,3 +155,31 @@ def test_training_transitions_are_data(tmp_path):
     assert {r["episode"] for r in steps} == {0, 1} and not any(r["simulated"] for r in steps)
     data = load_transitions([str(out)])
     assert len(data.transitions) == len(steps) and data.transitions[0].budget == 64
+
+
+def test_collect_is_resumable_and_refuses_changed_settings(tmp_path):
+    from utsd.errors import UTSDError
+    from utsd.simulator.collect import CollectConfig, collect
+
+    def config(seeds=1):
+        return CollectConfig(
+            domain="bitflip",
+            teachers=["human", "random"],
+            random_sequences=1,
+            seeds=seeds,
+            mdp={"budget": 64, "horizon": 2, "eval_episodes": 3},
+        )
+
+    out = tmp_path / "c"
+    first = collect(config(), str(out), progress=False)
+    assert first["runs"] == 12  # 2 teachers x 6 training members
+    runs = sorted(out.glob("runs/*/seed0/*/summary.json"))
+    assert len(runs) == 12 and {p.parts[-4] for p in runs} == {"human", "random0"}
+    kept = runs[0].read_text()
+    runs[1].unlink()
+    again = collect(config(), str(out), resume=True, progress=False)
+    assert again == first and runs[1].is_file() and runs[0].read_text() == kept
+    with pytest.raises(UTSDError, match="other settings.*seeds"):
+        collect(config(seeds=2), str(out), resume=True, progress=False)
+    data = load_transitions([str(out)])
+    assert len(data.transitions) == first["student_environments"]

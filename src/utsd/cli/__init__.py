@@ -6,6 +6,7 @@ import sys
 
 import click
 
+from utsd import __version__
 from utsd.errors import UTSDError
 
 
@@ -20,7 +21,11 @@ class UTSDGroup(click.Group):
     """
 
     def add_command(self, cmd: click.Command, name: str | None = None) -> None:
-        """Register ``cmd`` with every option's default shown in its ``--help``."""
+        """Register ``cmd`` with ``--config-dir`` and every option's default shown in its
+        ``--help``."""
+        from utsd.cli.config_dir import add_config_dir
+
+        add_config_dir(cmd)
         for param in cmd.params:
             if isinstance(param, click.Option):
                 if "[default:" in (param.help or ""):
@@ -114,7 +119,7 @@ def write_traceback(exc: BaseException, out_dir: str | None) -> str:
     cls=UTSDGroup,
     context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100},
 )
-@click.version_option(package_name="utsd")
+@click.version_option(__version__, prog_name="utsd")
 def main() -> None:
     """utsd — design short, efficient training sequences for RL students."""
 
@@ -124,6 +129,7 @@ from utsd.cli import demo as _demo  # noqa: E402
 from utsd.cli import design as _design  # noqa: E402
 from utsd.cli import fixed_search as _fixed_search  # noqa: E402
 from utsd.cli import run as _run  # noqa: E402
+from utsd.cli import simulator as _simulator  # noqa: E402
 from utsd.cli import status as _status  # noqa: E402
 from utsd.cli import train_teacher as _train_teacher  # noqa: E402
 from utsd.cli import transfer as _transfer  # noqa: E402
@@ -141,5 +147,6 @@ main.add_command(_validation_set.validation_set)
 main.add_command(_demo.demo)
 main.add_command(_design.design)
 main.add_command(_fixed_search.fixed_search)
+main.add_command(_simulator.simulator)
 
 __all__ = ["main"]

@@ -96,6 +96,11 @@ def collect_cmd(
 @click.option(
     "--members", type=int, default=5, help="Ensemble members (one per simulated student)."
 )
+@click.option(
+    "--residual/--absolute",
+    default=False,
+    help="logit-normal head: learn the change of each validation logit, or the score itself.",
+)
 @click.option("--hidden", default="128x128", help="Hidden layer sizes of each member.")
 @click.option("--epochs", type=int, default=300, help="Most training epochs (early stopping).")
 @click.option("--seed", type=int, default=0, help="Seed of the fit.")
@@ -105,7 +110,9 @@ def collect_cmd(
     help="Fit on held-out or stress students too (leaks the evaluation).",
 )
 @click.option("--overwrite", is_flag=True, help="Replace the simulator in --out.")
-def fit_cmd(domain, sources, out, head, members, hidden, epochs, seed, allow_heldout, overwrite):
+def fit_cmd(
+    domain, sources, out, head, members, residual, hidden, epochs, seed, allow_heldout, overwrite
+):
     """Fit a student simulator on recorded transitions (training-population students only)."""
     from utsd.domains import DEFAULT_DOMAIN, make_family
     from utsd.errors import UTSDError
@@ -117,7 +124,7 @@ def fit_cmd(domain, sources, out, head, members, hidden, epochs, seed, allow_hel
         sizes = tuple(int(h) for h in hidden.lower().split("x"))
     except ValueError:
         raise UTSDError(f"--hidden {hidden!r}: give sizes like 128x128") from None
-    config = ModelConfig(head=head, members=members, hidden=sizes, epochs=epochs)
+    config = ModelConfig(head=head, members=members, hidden=sizes, epochs=epochs, residual=residual)
     family = make_family(domain or DEFAULT_DOMAIN)
     sim = fit_simulator(
         family, list(sources), config=config, seed=seed, allow_heldout=allow_heldout

@@ -38,7 +38,7 @@ from utsd.experiments.compare_resume import (  # noqa: F401 (resume_conflicts: p
     resume_conflicts,
 )
 from utsd.experiments.jobs import SUMMARY_EXTRAS, lockstep_runs_job, sequence_job
-from utsd.experiments.train_config import TrainConfig
+from utsd.experiments.train_config import SIMULATOR_REFUSED, TrainConfig
 from utsd.runtime import derive_seed, setup_process
 from utsd.runtime.config import load_yaml_mapping
 from utsd.runtime.executor import check_workers, executor_workers, make_executor
@@ -166,6 +166,9 @@ def comparison_training(
     training population, the comparison's ``train:`` settings, and ``validation`` (θ, or the
     comparison's own setting where only the plan matters)."""
     train = dict(config.train)
+    if teacher in SIMULATOR_REFUSED:  # they learn from returns on θ: real students only
+        train.pop("simulator", None)
+        train.pop("sim_episodes", None)
     # the training's own test tracking (the teacher never sees it; see TeacherMDPConfig)
     track = {"track_test": train.pop("track_test")} if "track_test" in train else {}
     return TrainConfig(

@@ -123,6 +123,8 @@ class CompareConfig(ExperimentProtocol):
             "student_backend",
             "batch_students",
             "track_test",
+            "simulator",
+            "sim_episodes",
         }
         unknown = sorted(set(self.train) - train_keys)
         if unknown:

@@ -9,6 +9,7 @@ loaded from YAML (``configs/<domain>/run.yaml``) and overridden from the command
 from __future__ import annotations
 
 import dataclasses
+import json
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -26,6 +27,7 @@ from utsd.runtime.lock import releasing_locks
 from utsd.runtime.rundir import finish_run_dir, read_json, read_manifest, write_yaml_atomic
 from utsd.runtime.seeding import seeded_by_config
 from utsd.runtime.tensorboard import log_run, resolve_tensorboard
+from utsd.simulator.records import theta_digest
 from utsd.students import Student, StudentSpec, check_student, make_student, parse_spec
 from utsd.teacher_mdp import TeacherMDP, TeacherMDPConfig
 from utsd.teachers import Teacher, TeachingContext, Transition, make_teacher
@@ -105,6 +107,10 @@ class SequenceRecord:
         )
         self.initial_validation = float(np.mean(obs))
         self.initial_test = info.get("test_score")
+        #: The state before the next step (Enc(π) and the test scores where measured): each
+        #: row records the full teacher-MDP transition (before, θ, after) for the simulator.
+        self.before = (score_list(obs), score_list(info.get("test_scores")))
+        self.initial = self.before
         self.rows: list[dict[str, Any]] = []
         self.start = time.perf_counter()
         self.start_cpu = time.process_time()
@@ -121,7 +127,15 @@ class SequenceRecord:
             "test_score": info.get("test_score"),
             "reward": float(reward),
             "student_steps": info["student_steps"],
+            "student": self.student.spec.to_string(),
+            "validation_before": self.before[0],
+            "validation_after": score_list(next_obs),
+            "test_before": self.before[1],
+            "test_after": score_list(info.get("test_scores")),
         }
+        if self.student.simulated:
+            row["simulated"] = True
+        self.before = (row["validation_after"], row["test_after"])
         self.rows.append(row)
         if self.competent is None and is_competent(next_obs, self.mdp.config.epsilon):
             self.competent = (row["step"], row["test_score"])
@@ -149,6 +163,8 @@ class SequenceRecord:
             "budget": cfg.budget,
             "initial_validation_score": self.initial_validation,
             "initial_test_score": self.initial_test,
+            "initial_validation_encoding": self.initial[0],
+            "initial_test_scores": self.initial[1],
             "validation_scores": [r["validation_score"] for r in rows],
             "validation_encoding": [float(v) for v in obs],
             "test_scores": test_scores,
@@ -165,6 +181,8 @@ class SequenceRecord:
             "return": float(sum(r["reward"] for r in rows)),
             "student_steps": self.student.steps_trained,
             "validation_set": [family.theta_to_json(t) for t in self.mdp.validation_set],
+            "validation_set_sha256": theta_digest(family, self.mdp.validation_set),
+            "test_set_sha256": theta_digest(family, self.mdp.test_set),
             "teacher_metrics": teacher_metrics,
             **self.teacher.extra_summary(),
             **self.past_competence(),
@@ -180,6 +198,14 @@ class SequenceRecord:
             return {}
         step, test = self.competent if self.competent is not None else (None, None)
         return {"stop_at_competence": False, "competent_at": step, "competent_test_score": test}
+
+
+def score_list(scores: np.ndarray | None) -> list[float] | None:
+    """A score vector as JSON (None stays None), rounded to 6 decimals: scores are means of
+    at most ``eval_episodes`` float32 values, so nothing a model could use is lost."""
+    if scores is None:
+        return None
+    return [round(float(v), 6) for v in np.asarray(scores).ravel()]
 
 
 def run_sequence(
@@ -278,16 +304,23 @@ def execute_run(
     family, spec = resolved.family, resolved.spec
     backend = config.student_backend
     student = make_student(family, spec, backend)
-    summary = run_sequence(
-        family,
-        resolved.teacher,
-        student,
-        resolved.mdp,
-        config.seed,
-        validation_set=validation_set,
-        make_student_fn=lambda s: make_student(family, spec.with_seed(s), backend),
-        progress=progress,
-    )
+    with open(out_dir / "steps.jsonl", "w") as log:
+
+        def on_step(row: dict[str, Any]) -> None:
+            log.write(json.dumps(row) + "\n")
+            log.flush()
+
+        summary = run_sequence(
+            family,
+            resolved.teacher,
+            student,
+            resolved.mdp,
+            config.seed,
+            validation_set=validation_set,
+            make_student_fn=lambda s: make_student(family, spec.with_seed(s), backend),
+            progress=progress,
+            on_step=on_step,
+        )
     write_json_atomic(out_dir / "summary.json", summary)
     if tensorboard:
         log_run(out_dir, summary)

@@ -36,12 +36,13 @@ from tqdm.auto import tqdm
 from utsd.domains.base import EnvFamily
 from utsd.errors import UTSDError
 from utsd.experiments.compact import compact_training
-from utsd.experiments.jobs import lockstep_job, sequence_job
+from utsd.experiments.jobs import TRANSITIONS, lockstep_job, sequence_job
 from utsd.experiments.run import run_sequence
 from utsd.experiments.train_config import (
     TRAINER_STATE,
     TrainConfig,
     batchable,
+    lockstep_backend,
     resolve_train_backend,
     round_jobs,
 )
@@ -59,6 +60,7 @@ from utsd.runtime.executor import executor_workers, make_executor
 from utsd.runtime.rundir import claim_directory, finish_run_dir
 from utsd.runtime.seeding import set_seeding_scheme
 from utsd.runtime.tensorboard import TrainingLog, closing_log, resolve_tensorboard
+from utsd.simulator.records import TRANSITIONS_FILE
 from utsd.students import make_student
 from utsd.students.population import load_population
 from utsd.teacher_mdp import TeacherMDPConfig
@@ -93,8 +95,10 @@ def sequence_summary(
     seed: int,
     validation_set: list,
 ) -> dict[str, Any]:
-    """One teacher episode in this process (the teacher learns in ``end()``)."""
-    return run_sequence(
+    """One teacher episode in this process (the teacher learns in ``end()``), with its
+    steps' rows under ``transitions``."""
+    rows: list[dict[str, Any]] = []
+    summary = run_sequence(
         family,
         teacher,
         make_student(family, spec),
@@ -102,7 +106,9 @@ def sequence_summary(
         seed,
         validation_set=validation_set,
         make_student_fn=lambda s: make_student(family, spec.with_seed(s)),
+        on_step=rows.append,
     )
+    return {**summary, TRANSITIONS: rows}
 
 
 class TeacherTrainer:
@@ -132,11 +138,19 @@ class TeacherTrainer:
         self.backend = resolve_train_backend(
             self.family, self.population, config.student_backend, self.teacher
         )
-        if self.backend == "batched":
+        #: Students of one spec trained together (a population backend: ``batched``, or
+        #: ``simulator:SIM``), or one per episode (``sb3``).
+        self.lockstep = lockstep_backend(self.backend)
+        if self.lockstep:
             # Each worker trains one lockstep batch of ``batch_students`` students at a time.
-            self.population = batchable(self.family, self.population)
+            self.population = batchable(self.family, self.population, self.backend)
         self.episodes_done = 0
         self.teacher_steps = 0
+        #: Real student-environments consumed: the simulator's data (collection), then every
+        #: environment of a real teacher episode.
+        self.real_envs = self.simulator_data()
+        if config.simulator:
+            self.check_simulator()
         #: Process seconds of the current round's jobs that ran in other processes (a
         #: round's own process time covers the jobs it runs itself).
         self.worker_seconds = 0.0
@@ -145,6 +159,11 @@ class TeacherTrainer:
     @property
     def metrics_path(self) -> Path:
         return self.out / "metrics.jsonl"
+
+    @property
+    def transitions_path(self) -> Path:
+        """Every teacher step's transition (``utsd simulator fit`` reads them)."""
+        return self.out / TRANSITIONS_FILE
 
     def start(self) -> None:
         set_seeding_scheme(self.config.seeding)  # every seed of this training derives by it
@@ -160,8 +179,9 @@ class TeacherTrainer:
         set_seeding_scheme(self.config.seeding)  # the scheme the training was started with
         claim_directory(self.out, "train", resume=True)  # a training, and one writer only
         if (self.out / "config.yaml").is_file() and not (self.out / CHECKPOINTS / LATEST).is_file():
-            if self.metrics_path.is_file():
-                write_text_atomic(self.metrics_path, "")
+            for path in (self.metrics_path, self.transitions_path):
+                if path.is_file():
+                    write_text_atomic(path, "")
             return
         ckpt = resolve_checkpoint(self.out)
         self.teacher.load(str(ckpt))
@@ -169,6 +189,7 @@ class TeacherTrainer:
         try:
             self.episodes_done = int(state["episodes_done"])
             self.teacher_steps = int(state["teacher_steps"])
+            self.real_envs = int(state.get("real_student_environments", self.teacher_steps))
         except (KeyError, TypeError, ValueError):
             raise UTSDError(f"{ckpt / TRAINER_STATE} is corrupt (no episode counters)") from None
         if self.teacher.policy_only and self.episodes_done < self.config.episodes:
@@ -177,16 +198,17 @@ class TeacherTrainer:
                 f"continue from episode {self.episodes_done} to "
                 f"{self.config.episodes}; keep full checkpoints to train further"
             )
-        if self.metrics_path.is_file():
-            kept = []
-            for line in self.metrics_path.read_text().splitlines():
-                try:
-                    row = json.loads(line)
-                except json.JSONDecodeError:
-                    continue  # a line cut off by the interruption
-                if row.get("episode", 0) < self.episodes_done:
-                    kept.append(line)
-            write_text_atomic(self.metrics_path, "".join(k + "\n" for k in kept))
+        for path in (self.metrics_path, self.transitions_path):
+            if path.is_file():
+                kept = []
+                for line in path.read_text().splitlines():
+                    try:
+                        row = json.loads(line)
+                    except json.JSONDecodeError:
+                        continue  # a line cut off by the interruption
+                    if row.get("episode", 0) < self.episodes_done:
+                        kept.append(line)
+                write_text_atomic(path, "".join(k + "\n" for k in kept))
 
     def checkpoint(self) -> Path:
         name = f"ep{self.episodes_done:06d}"
@@ -198,6 +220,7 @@ class TeacherTrainer:
             {
                 "episodes_done": self.episodes_done,
                 "teacher_steps": self.teacher_steps,
+                "real_student_environments": self.real_envs,
                 "teacher": self.config.teacher,
                 "seed": self.config.seed,
             },
@@ -225,7 +248,9 @@ class TeacherTrainer:
         A round of one job runs in this process.
         """
         start = self.episodes_done
-        if self.backend != "batched" and self.workers == 1:
+        backend, end = self.phase()
+        lockstep = lockstep_backend(backend)
+        if not lockstep and self.workers == 1:
             member, spec = self.population.sample(self.config.seed, start)
             summary = sequence_summary(
                 self.family,
@@ -238,13 +263,7 @@ class TeacherTrainer:
             return [start], [{**summary, "member": member}]
         self.teacher.build(len(self.validation_set))
         state = self.teacher.policy_state()
-        batches = round_jobs(
-            start,
-            self.config.episodes,
-            self.config.batch_students,
-            self.workers,
-            self.backend == "batched",
-        )
+        batches = round_jobs(start, end, self.config.batch_students, self.workers, lockstep)
         jobs, members = [], []
         for episodes in batches:
             member, spec = self.population.sample(self.config.seed, episodes[0])
@@ -259,15 +278,16 @@ class TeacherTrainer:
                 "validation_set": self.validation_set,
                 "student": spec.to_dict(),
             }
-            if self.backend == "batched":
+            if lockstep:
                 job.update(
+                    student_backend=backend,
                     student_seeds=[derive_seed(self.config.seed, "student", e) for e in episodes],
                     episode_seeds=[self.episode_seed(e) for e in episodes],
                 )
             else:
                 job.update(run_seed=self.episode_seed(episodes[0]))
             jobs.append(job)
-        fn = _lockstep_batch if self.backend == "batched" else _one_episode
+        fn = _lockstep_batch if lockstep else _one_episode
         if len(jobs) == 1:
             results = [fn(jobs[0])[0]]  # in this process: its time is the round's own
         else:
@@ -282,6 +302,41 @@ class TeacherTrainer:
             {**summary, "member": m, "teacher_metrics": metrics} for summary, m in flat
         ]
 
+    def phase(self) -> tuple[str, int]:
+        """(student backend, first episode after the phase) of the next round: simulated
+        students up to ``sim_episodes``, then the real backend up to ``episodes``."""
+        if self.config.simulator and self.episodes_done < self.config.sim_episodes:
+            return f"simulator:{self.config.simulator}", self.config.sim_episodes
+        return self.backend, self.config.episodes
+
+    def simulator_data(self) -> int:
+        """The real student-environments the simulator was fitted on (0 without one)."""
+        if not self.config.simulator:
+            return 0
+        from utsd.students.simulated import simulator_at
+
+        sim = simulator_at(self.config.simulator, self.family)
+        return int((sim.info.get("provenance") or {}).get("transitions", 0))
+
+    def check_simulator(self) -> None:
+        """Refuse a simulator that does not simulate this training's measurements."""
+        from utsd.students.simulated import simulator_at
+
+        sim = simulator_at(self.config.simulator, self.family)
+        where = f"simulator {self.config.simulator}"
+        if sim.validation_set != list(self.validation_set):
+            raise UTSDError(
+                f"{where} knows scores on another validation set (K = {sim.k}) than this "
+                f"training's (K = {len(self.validation_set)}); fit it on records of this one"
+            )
+        if sim.budget != self.mdp.budget:
+            raise UTSDError(f"{where} was fitted with B = {sim.budget}, not {self.mdp.budget}")
+        test = [self.family.theta_to_json(t) for t in self.family.test_set()]
+        if self.mdp.track_test and sim.test_set != test:
+            raise UTSDError(
+                f"{where} has no scores on this domain's test set; train with --track-test none"
+            )
+
     def episode_seed(self, episode: int) -> int:
         return derive_seed(self.config.seed, "episode", episode)
 
@@ -289,6 +344,9 @@ class TeacherTrainer:
         self, episode: int, summary: dict[str, Any], wall: float, cpu: float
     ) -> dict[str, Any]:
         self.teacher_steps += summary["sequence_length"]
+        simulated = episode < self.config.sim_episodes
+        if not simulated:
+            self.real_envs += summary["sequence_length"]
         row = {
             "episode": episode,
             "member": summary["member"],
@@ -300,12 +358,24 @@ class TeacherTrainer:
             "final_validation_score": (summary["validation_scores"] or [None])[-1],
             "final_test_score": summary["final_test_score"],
             "teacher_steps": self.teacher_steps,
+            "simulated": simulated,
+            "real_student_environments": self.real_envs,
             "wall_seconds": wall,
             "process_seconds": cpu,
             **{k: v for k, v in (summary.get("teacher_metrics") or {}).items()},
         }
         with open(self.metrics_path, "a") as fh:
             fh.write(json.dumps(row) + "\n")
+        shared = {
+            "episode": episode,
+            "simulated": simulated,
+            "budget": self.mdp.budget,
+            "validation_set_sha256": summary.get("validation_set_sha256"),
+            "test_set_sha256": summary.get("test_set_sha256"),
+        }
+        with open(self.transitions_path, "a") as fh:
+            for step in summary.get(TRANSITIONS) or []:
+                fh.write(json.dumps({**shared, **step}) + "\n")
         return row
 
     def train(self, progress: bool = True) -> dict[str, Any]:

@@ -338,6 +338,13 @@ def render_markdown(results: dict[str, Any]) -> str:
                 if "end" in t
                 else ""
             )
+            + (
+                f"; {t['simulated_episodes']} of the episodes on simulated students, real "
+                f"student-environments consumed per seed (the simulator's data counted in each): "
+                f"{', '.join(str(n) for n in t['real_student_environments'])}"
+                if "simulated_episodes" in t
+                else ""
+            )
         )
     lines += ["", "```yaml", yaml.safe_dump(results["config"], sort_keys=False).rstrip(), "```", ""]
     return "\n".join(lines)

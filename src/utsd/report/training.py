@@ -65,6 +65,15 @@ def training_summary(root: str, window: int = TRAINING_WINDOW) -> dict[str, Any]
                 else None
             ),
         }
+        if any(x.get("simulated") for r in rows_of for x in r):
+            # a training on simulated students: what it cost in real ones (its simulator's
+            # data, then its real episodes), per seed
+            out[teacher]["simulated_episodes"] = sum(
+                bool(x.get("simulated")) for r in rows_of for x in r
+            )
+            out[teacher]["real_student_environments"] = [
+                int(r[-1].get("real_student_environments", 0)) for r in rows_of if r
+            ]
         ends = [
             [float(np.mean([x.get(k, np.nan) for x in r[-window:]])) for k in CURVE_KEYS[1:]]
             for r in rows_of

@@ -148,7 +148,7 @@ def fit_simulator(
     )
     dataset = build_dataset(sim, sequences)
     sim.net, sim.norm, result = M.fit_ensemble(
-        dataset.x, dataset.y, dataset.mask, dataset.groups, config, seed
+        dataset.x, dataset.y, dataset.mask, dataset.groups, config, seed, sim.k
     )
     sim.info = {
         "domain_options": dict(domain_options or {}),

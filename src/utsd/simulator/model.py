@@ -51,6 +51,9 @@ class ModelConfig:
     weight_decay: float = 1e-4
     patience: int = 30
     holdout: float = 0.15
+    #: logit-normal only: μ of each validation score is logit(score before) + the network's
+    #: output (the network learns the change; "no change" is its zero).
+    residual: bool = False
 
     def __post_init__(self) -> None:
         if self.head not in HEADS:
@@ -59,6 +62,8 @@ class ModelConfig:
             raise UTSDError(f"members={self.members!r} must be a positive integer")
         if not 0.0 < self.holdout < 0.5:
             raise UTSDError(f"holdout={self.holdout!r} must lie in (0, 0.5)")
+        if self.residual and self.head != "logit-normal":
+            raise UTSDError("residual=True needs the logit-normal head")
 
 
 def clip_scores(s: np.ndarray | torch.Tensor):
@@ -159,11 +164,14 @@ def fit_ensemble(
     groups: np.ndarray,
     config: ModelConfig,
     seed: int,
+    residual_dims: int = 0,
 ) -> tuple[Ensemble, dict[str, np.ndarray], FitResult]:
     """Fit the ensemble to inputs ``x`` (N, I), scores ``y`` (N, O) observed where ``mask``;
     ``groups`` (N,) names each row's sequence, so the early-stopping hold-out is of whole
-    sequences. Returns the networks, the input normalizer (``x_mean``, ``x_std``) and the fit's
-    numbers. Deterministic for a seed."""
+    sequences. With ``config.residual`` the first ``residual_dims`` inputs (logits of the
+    scores before) are added to μ of the first ``residual_dims`` outputs. Returns the
+    networks, the input normalizer (``x_mean``, ``x_std``) and the fit's numbers.
+    Deterministic for a seed."""
     rng = np.random.default_rng(seed)
     torch.manual_seed(seed)
     uniq = np.unique(groups)
@@ -176,6 +184,7 @@ def fit_ensemble(
     x_mean = x[train_idx].mean(axis=0)
     x_std = x[train_idx].std(axis=0) + 1e-6
     xn = torch.as_tensor((x - x_mean) / x_std, dtype=torch.float32)
+    offset = torch.as_tensor(offsets(x, y.shape[1], config, residual_dims), dtype=torch.float32)
     yt = torch.as_tensor(y, dtype=torch.float32)
     mt = torch.as_tensor(mask, dtype=torch.float32)
     net = Ensemble(x.shape[1], y.shape[1], config, seed)
@@ -186,6 +195,7 @@ def fit_ensemble(
     def loss_of(idx: np.ndarray) -> torch.Tensor:  # idx (M, B)
         xb = xn[idx]
         p, q = head_params(config.head, *net(xb))
+        p = p + offset[idx]
         per = nll(config.head, p, q, yt[idx]) * mt[idx]
         return per.sum() / mt[idx].sum().clamp_min(1.0)
 
@@ -217,14 +227,27 @@ def fit_ensemble(
     return net, {"x_mean": x_mean.astype(np.float32), "x_std": x_std.astype(np.float32)}, result
 
 
+def offsets(x: np.ndarray, n_out: int, config: ModelConfig, residual_dims: int) -> np.ndarray:
+    """What is added to μ: the logits of the scores before on the residual outputs, else 0."""
+    out = np.zeros((len(x), n_out), dtype=np.float32)
+    if config.residual and residual_dims:
+        out[:, :residual_dims] = x[:, :residual_dims]
+    return out
+
+
 def predict(
-    net: Ensemble, norm: dict[str, np.ndarray], head: str, x: np.ndarray
+    net: Ensemble,
+    norm: dict[str, np.ndarray],
+    config: ModelConfig,
+    x: np.ndarray,
+    residual_dims: int = 0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Head parameters of every member for inputs ``x`` (N, I): two (M, N, O) arrays."""
     xn = torch.as_tensor((x - norm["x_mean"]) / norm["x_std"], dtype=torch.float32)
     with torch.no_grad():
-        p, q = head_params(head, *net(xn.unsqueeze(0).expand(len(net.out.weight), -1, -1)))
-    return p.numpy().astype(np.float64), q.numpy().astype(np.float64)
+        p, q = head_params(config.head, *net(xn.unsqueeze(0).expand(len(net.out.weight), -1, -1)))
+    p = p.numpy().astype(np.float64) + offsets(x, p.shape[-1], config, residual_dims)
+    return p, q.numpy().astype(np.float64)
 
 
 def state_arrays(net: Ensemble, norm: dict[str, np.ndarray]) -> dict[str, np.ndarray]:

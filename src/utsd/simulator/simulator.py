@@ -133,7 +133,7 @@ class Simulator:
 
     # ----------------------------------------------------------------- dynamics
     def _draw(self, x: np.ndarray, members: np.ndarray, rngs: Sequence[np.random.Generator]):
-        p, q = M.predict(self.net, self.norm, self.config.head, x)
+        p, q = M.predict(self.net, self.norm, self.config, x, self.k)
         rows = np.arange(len(x))
         p, q = p[members, rows], q[members, rows]
         out = np.stack([M.head_sample(self.config.head, p[i], q[i], r) for i, r in enumerate(rngs)])
@@ -162,7 +162,7 @@ class Simulator:
                 for b, th, t, s in zip(before, thetas, ts, spec_vecs)
             ]
         )
-        p, q = M.predict(self.net, self.norm, self.config.head, x)
+        p, q = M.predict(self.net, self.norm, self.config, x, self.k)
         return M.head_mean(self.config.head, p, q).mean(axis=0)
 
     # ----------------------------------------------------------------- files
