@@ -10,6 +10,9 @@ from typing import Any
 
 __all__ = ["load_teacher", "load_session"]
 
+#: utsd's version, kept here only (pyproject.toml reads it: ``dynamic = ["version"]``).
+__version__ = "0.1.0"
+
 
 def __getattr__(name: str) -> Any:
     if name in __all__:

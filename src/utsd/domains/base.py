@@ -71,7 +71,9 @@ class EnvFamily(abc.ABC):
 
     #: Registry name (``bitflip``, ``lunar``, ...); also the name of the config folder.
     name: str = "family"
-    #: The domain's config folder; ``None`` looks up ``configs/<name>/``.
+    #: The domain's config folder; ``None`` looks up ``<name>/`` in the user's config folder
+    #: (``--config-dir``, ``$UTSD_CONFIG_DIR``), then in the configs shipped with utsd
+    #: (:func:`~utsd.domains.defaults.find_config_dir`).
     config_dir: str | None = None
 
     def defaults(self) -> FamilyDefaults:

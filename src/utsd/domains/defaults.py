@@ -6,6 +6,10 @@ held-out populations, the paper's numbers for the report — lives in the domain
 ``configs/<domain>/`` (``family.yaml``, ``populations/*.yaml``, experiment configs) or in a
 :class:`FamilyDefaults` that the family builds in code. No generic layer has a default of its
 own for any of these: they ask ``family.defaults()``.
+
+``configs/`` ships inside the package (package data, :func:`shipped_config_root`); a user's own
+folder replaces a domain's only when it is named (``--config-dir`` or ``$UTSD_CONFIG_DIR``,
+:func:`user_config_root`).
 """
 
 from __future__ import annotations
@@ -13,14 +17,16 @@ from __future__ import annotations
 import dataclasses
 import os
 from collections.abc import Mapping
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from utsd.errors import UTSDError
 
-#: Where a domain's config folder ``<root>/<domain>/`` is looked up: the working directory's
-#: ``configs`` first, then the source tree's.
-CONFIG_ROOTS = (Path("configs"), Path(__file__).resolve().parents[3] / "configs")
+#: The environment variable naming a user's own config folder (what ``--config-dir`` sets).
+CONFIG_DIR_ENV = "UTSD_CONFIG_DIR"
+#: The package-data folder of the calibrated configs inside an installed ``utsd``.
+PACKAGED_CONFIGS = "configs"
 FAMILY_FILE = "family.yaml"
 KEYS = (
     "mdp",
@@ -37,9 +43,48 @@ KEYS = (
 QD_KEYS = ("difficulty",)
 
 
+def user_config_root() -> Path | None:
+    """The user's own config folder, ``$UTSD_CONFIG_DIR`` (``--config-dir`` sets it), if one
+    is given; it holds ``<domain>/`` folders laid out like the shipped ``configs/``. A folder
+    that is given but does not exist is an error, never silently passed over."""
+    value = os.environ.get(CONFIG_DIR_ENV, "").strip()
+    if not value:
+        return None
+    root = Path(value).expanduser().resolve()
+    if not root.is_dir():
+        raise UTSDError(
+            f"the config folder {value} ({CONFIG_DIR_ENV} or --config-dir) is not a directory"
+        )
+    return root
+
+
+def shipped_config_root() -> Path | None:
+    """The calibrated configs that come with utsd: the package data ``utsd/configs/`` of an
+    installed wheel (read with :mod:`importlib.resources`), else — a source checkout or an
+    editable install, where the package data is the repository's ``configs/`` itself — the
+    ``configs/`` folder beside ``src/``. None if neither exists (or utsd is imported from a
+    zip file, which has no folder to hand out)."""
+    packaged = resources.files("utsd") / PACKAGED_CONFIGS
+    if isinstance(packaged, Path) and packaged.is_dir():
+        return packaged
+    source = Path(__file__).resolve().parents[3] / "configs"
+    if (source.parent / "src" / "utsd").is_dir() and source.is_dir():
+        return source
+    return None
+
+
+def config_roots() -> tuple[Path, ...]:
+    """Where a domain's config folder ``<root>/<domain>/`` is looked up, in order: the user's
+    config folder (:func:`user_config_root`), if given, then the shipped one
+    (:func:`shipped_config_root`). The working directory is never searched: a ``configs/``
+    folder there is the user's business unless they name it."""
+    return tuple(r for r in (user_config_root(), shipped_config_root()) if r is not None)
+
+
 def find_config_dir(domain: str) -> Path | None:
-    """The first ``<root>/<domain>/`` folder of :data:`CONFIG_ROOTS` that exists."""
-    for root in CONFIG_ROOTS:
+    """The first ``<root>/<domain>/`` folder of :func:`config_roots` that exists: the user's
+    for a domain their config folder holds, else the calibrated one shipped with utsd."""
+    for root in config_roots():
         if (root / domain).is_dir():
             return root / domain
     return None
