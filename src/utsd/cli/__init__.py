@@ -4,10 +4,14 @@ from __future__ import annotations
 
 import sys
 
-import click
+from utsd.cli._signals import command_signals, guard_startup
 
-from utsd import __version__
-from utsd.errors import UTSDError
+guard_startup()  # before the imports that take seconds
+
+import click  # noqa: E402
+
+from utsd import __version__  # noqa: E402
+from utsd.errors import UTSDError  # noqa: E402
 
 
 class UTSDGroup(click.Group):
@@ -49,7 +53,8 @@ class UTSDGroup(click.Group):
 
     def main(self, args=None, *rest, **kwargs):
         self._argv = list(sys.argv[1:] if args is None else args)
-        return super().main(args, *rest, **kwargs)
+        with command_signals():  # Ctrl-C: one line, never a traceback
+            return super().main(args, *rest, **kwargs)
 
     def invoke(self, ctx: click.Context):
         try:

@@ -64,8 +64,10 @@ def _worker_init(parent: int | None = None) -> None:
     from utsd.runtime.seeding import setup_process
 
     # Ctrl-C reaches every process of the terminal's group: the parent stops the pool, so a
-    # worker ignores it instead of printing a traceback of its own.
+    # worker ignores it instead of printing a traceback of its own. It started with SIGINT
+    # blocked (see ProcessExecutor._new_pool): one that came in the meantime is dropped here.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     setup_process(1)
     if parent is not None:
         _exit_with_parent(parent)
@@ -108,9 +110,35 @@ class ProcessExecutor:
         return self
 
     def _new_pool(self) -> Any:
-        return mp.get_context("spawn").Pool(
-            self.workers, initializer=_worker_init, initargs=(os.getpid(),)
-        )
+        import signal
+        import threading
+
+        def start() -> Any:
+            return mp.get_context("spawn").Pool(
+                self.workers, initializer=_worker_init, initargs=(os.getpid(),)
+            )
+
+        if threading.current_thread() is not threading.main_thread():
+            return start()
+        # A Ctrl-C while the workers are being started waits until they are: interrupted
+        # half-way, a worker would read its start-up data from a closed pipe and print a
+        # traceback. The workers start with SIGINT blocked (a signal mask survives fork and
+        # exec), so one sent to the whole process group meanwhile cannot reach them either.
+        pending: list[int] = []
+        handler = signal.signal(signal.SIGINT, lambda signum, frame: pending.append(signum))
+        mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        try:
+            pool = start()
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+            signal.signal(signal.SIGINT, handler)
+        if pending:
+            pool.terminate()
+            pool.join()
+            if callable(handler):
+                handler(signal.SIGINT, None)  # the process's own handler (it raises)
+            raise KeyboardInterrupt
+        return pool
 
     def __exit__(self, *exc: Any) -> None:
         self._pool.terminate()
