@@ -138,6 +138,8 @@ class FamilyDefaults:
     def from_mapping(
         cls, data: Mapping[str, Any], source: str, config_dir: Path | None = None
     ) -> FamilyDefaults:
+        """The settings of a ``family.yaml`` mapping (keys: :data:`KEYS`), each checked;
+        ``source`` names it in errors."""
         unknown = sorted(set(data) - set(KEYS))
         if unknown:
             raise UTSDError(
@@ -199,6 +201,7 @@ class FamilyDefaults:
         return cls.from_mapping(load_yaml_mapping(path, "domain settings"), str(path), config_dir)
 
     def student_defaults(self, algo: str) -> dict[str, Any]:
+        """The spec keys a student spec of algorithm ``algo`` does not set (``students``)."""
         return dict(self.students.get(algo.lower(), {}))
 
     def population(self, name: str) -> tuple[Mapping[str, Any], str]:
@@ -222,6 +225,7 @@ class FamilyDefaults:
         )
 
     def population_names_on_disk(self) -> list[str]:
+        """The names of the population files in ``config_dir/populations/``."""
         folder = self.config_dir / "populations" if self.config_dir else None
         if folder is None or not folder.is_dir():
             return []

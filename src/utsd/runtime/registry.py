@@ -53,6 +53,7 @@ class Registry(Generic[T]):
             raise UTSDError(f"{self.kind} {name!r}: bad option ({exc})") from None
 
     def names(self) -> list[str]:
+        """The registered names, in the order they were registered."""
         return list(self._factories)
 
     def __contains__(self, name: object) -> bool:
