@@ -157,7 +157,7 @@ def _build_report(root: str, reps: int) -> dict[str, Any]:
     # the bootstrap's seeds derive by the comparison's scheme (none recorded: the legacy one)
     with using_seeding(recorded_seeding(config, cfg_path)):
         stats = _order(aggregate(runs, horizon), config.get("teachers"))
-    intervals = rliable_intervals(stats, reps=reps)
+        intervals = rliable_intervals(stats, reps=reps)
     fig_dir = os.path.join(root, "figures")
     paths = {
         "generalization": figures.generalization_bars(
