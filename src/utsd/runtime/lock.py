@@ -80,7 +80,10 @@ def process_alive(pid: int, started: str | None = None) -> bool:
 
 
 def _holder_record(token: str) -> dict[str, Any]:
-    argv = [os.path.basename(sys.argv[0] or "python"), *sys.argv[1:3]] if sys.argv else []
+    prog = os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0] else "python"
+    if prog in ("__main__.py", "-m", "-c"):  # python -m utsd.cli, or a script given inline
+        prog = "utsd" if prog == "__main__.py" else "python"
+    argv = [prog, *sys.argv[1:3]] if sys.argv else []
     return {
         "utsd": "directory lock",
         "pid": os.getpid(),
