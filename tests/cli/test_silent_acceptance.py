@@ -141,3 +141,12 @@ def test_fixed_search_never_names_a_best_longer_than_the_horizon():
     population = load_population(family, "train", None)
     with pytest.raises(UTSDError, match="more than the horizon H = 4"):
         evaluate_candidates(family, population, candidates, 1, mdp, [], progress=False)
+
+
+def test_design_with_a_negative_seed_is_one_line(tmp_path):
+    session = tmp_path / "s"
+    line = _one_line_error(
+        CliRunner().invoke(main, ["design", "--session", str(session), "--seed", "-1"])
+    )
+    assert "seed=-1 must be a non-negative integer" in line
+    assert not (session / "session.json").exists()
