@@ -37,6 +37,19 @@ RECORD = REPO / "results" / "compare-bitflip-full"
 #: Summary keys that may differ between two runs of the same job: the times it took, and the
 #: checkpoint path (the record's is relative to the repository root, a new run's is not).
 UNSTABLE = {"wall_seconds", "process_seconds", "checkpoint"}
+#: Keys utsd records since the record was made (the full teacher-MDP transitions of every
+#: step, for the student simulator): a rerun has them, the record does not.
+ADDED_SINCE = {
+    "initial_validation_encoding",
+    "initial_test_scores",
+    "validation_set_sha256",
+    "test_set_sha256",
+    "student",
+    "validation_before",
+    "validation_after",
+    "test_before",
+    "test_after",
+}
 
 
 @pytest.fixture
@@ -104,7 +117,8 @@ def _summary_diffs(stored: dict[str, Any], new: dict[str, Any]) -> list[str]:
         if key not in new:
             out.append(f"{key}: recorded, missing now")
         elif key not in stored:
-            out.append(f"{key}: new key (not in the record): {_canon(new[key])[:200]}")
+            if key not in ADDED_SINCE:
+                out.append(f"{key}: new key (not in the record): {_canon(new[key])[:200]}")
         elif _canon(stored[key]) != _canon(new[key]):
             out.append(_describe(key, stored[key], new[key]))
     return out
@@ -124,7 +138,7 @@ def _step_diffs(stored: Path, new: Path) -> list[str]:
     if len(old_rows) != len(new_rows):
         out.append(f"steps.jsonl: {len(old_rows)} rows recorded, {len(new_rows)} now")
     for j, (a, b) in enumerate(zip(old_rows, new_rows)):
-        for key in sorted(set(a) | set(b)):
+        for key in sorted(set(a) | (set(b) - ADDED_SINCE)):
             if key not in a or key not in b or _canon(a[key]) != _canon(b[key]):
                 out.append(_describe(f"steps.jsonl row {j} {key}", a.get(key), b.get(key)))
     return out

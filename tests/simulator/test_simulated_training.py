@@ -114,6 +114,7 @@ def test_training_refuses_what_the_simulator_cannot_simulate(tmp_path, sim_dir):
         (["--budget", "64", "--track-test", "none"], "B = 5000, not 64"),
         ([], "no scores on this domain's test set"),
         (["--episodes", "2"], "at most episodes=2"),
+        (["--domain", "lunar"], "of domain 'bitflip', not 'lunar'"),
     ]
     for i, (extra, message) in enumerate(cases):
         res = CliRunner().invoke(main, [*base, *extra, "--out", str(tmp_path / str(i))])

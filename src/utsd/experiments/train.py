@@ -118,6 +118,8 @@ class TeacherTrainer:
         self, config: TrainConfig, out: str | os.PathLike, tensorboard: bool | None = None
     ):
         self.config = config
+        # every seed of this training derives by its scheme, the validation set's below included
+        set_seeding_scheme(config.seeding)
         self.out = Path(out)
         #: Write ``out/tensorboard/`` (None: when the tensorboard extra is installed).
         self.tensorboard = resolve_tensorboard(tensorboard)

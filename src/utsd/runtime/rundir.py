@@ -91,9 +91,11 @@ KIND_LABELS = {
     "transfer": "transfer",
     "session": "ask/tell session",
     "validation-set": "validation set",
+    "collect": "simulator data collection",
+    "simulator": "student simulator",
 }
 #: The kinds a command continues with ``--resume`` (the others start again or are replaced).
-RESUMABLE = ("train", "compare")
+RESUMABLE = ("train", "compare", "collect")
 #: The manifest utsd writes into every directory it creates: what it is and whether it finished.
 MANIFEST = ".utsd-run.json"
 #: Entries that utsd writes into a directory of each kind (``--overwrite`` removes these, of
@@ -107,6 +109,8 @@ KIND_ENTRIES: dict[str, frozenset[str]] = {
     "transfer": frozenset({"results.json", "curves.csv"}),
     "session": frozenset({"session.json", "teacher"}),
     "validation-set": frozenset({"validation_set.json", "archive.png"}),
+    "collect": frozenset({"config.yaml", "runs"}),
+    "simulator": frozenset({"tensors.safetensors", "meta.json", "check"}),
 }
 COMMON_ENTRIES = frozenset({MANIFEST, "error.log"})
 #: Every entry utsd writes into a directory of some kind.
@@ -316,9 +320,14 @@ def write_manifest(path: str | os.PathLike, kind: str, complete: bool) -> None:
 
 def finish_run_dir(path: str | os.PathLike, kind: str = "run") -> None:
     """Mark a run directory's run as finished and give up its lock. A directory without a
-    manifest (a run made before manifests existed, resumed) is left as it is."""
+    manifest (a run made before manifests existed, resumed) is left as it is, and so is one
+    already marked finished as this kind (a ``--resume`` with nothing left to do leaves the
+    record byte for byte as it was, its ``MANIFEST.sha256`` included)."""
     from utsd.runtime.lock import unlock_directory
 
-    if read_manifest(path) is not None:
+    manifest = read_manifest(path)
+    if manifest is not None and not (
+        manifest.get("kind") == kind and manifest.get("complete") is True
+    ):
         write_manifest(path, kind, complete=True)
     unlock_directory(path)

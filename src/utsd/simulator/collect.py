@@ -31,7 +31,8 @@ from utsd.experiments.jobs import SUMMARY_EXTRAS, lockstep_runs_job, sequence_jo
 from utsd.experiments.protocol import ExperimentProtocol
 from utsd.runtime import derive_seed, prepare_run_dir, setup_process
 from utsd.runtime.executor import make_executor
-from utsd.runtime.rundir import finish_run_dir, read_json, write_yaml_atomic
+from utsd.runtime.rundir import claim_directory, finish_run_dir, read_json, write_yaml_atomic
+from utsd.runtime.seeding import seeded_by_config
 from utsd.students import check_student
 from utsd.students.population import load_population
 
@@ -141,12 +142,14 @@ def _run_group(group: list[dict[str, Any]]) -> list[int]:
     return [s["sequence_length"] for s in lockstep_runs_job(group)]
 
 
+@seeded_by_config
 def collect(config: CollectConfig, out: str, resume: bool = False, progress: bool = True) -> dict:
     """Run (or, with ``resume``, finish) the collection in ``out``; returns its totals."""
     family = config.make_family()
     config.check(family)
     root = Path(out)
     if resume and (root / "config.yaml").is_file():
+        claim_directory(out, "collect", resume=True)
         old = CollectConfig.from_yaml(str(root / "config.yaml")).to_dict()
         changed = sorted(k for k, v in config.to_dict().items() if old.get(k) != v)
         if changed:
