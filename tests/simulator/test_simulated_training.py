@@ -101,9 +101,21 @@ def test_teacher_trains_on_the_simulator_without_a_real_student(tmp_path, sim_di
     assert same[0] == same[1]  # the same seed: the same training, bit for bit
     ck = [(o / "checkpoints" / "ep000008" / "tensors.safetensors").read_bytes() for o in outs]
     assert ck[0] == ck[1]
-    # simulated transitions are recorded, but never read back as data
-    assert len(rows(outs[0] / "transitions.jsonl")) == sum(r["sequence_length"] for r in metrics[0])
-    data = load_transitions([str(outs[0])])
+    # a simulated student's steps are no data: a training writes only its real episodes'
+    assert not (outs[0] / "transitions.jsonl").exists()
+    assert load_transitions([str(outs[0])]).transitions == []
+
+
+def test_simulated_steps_of_a_run_are_marked_and_never_read(tmp_path, sim_dir):
+    out = tmp_path / "r"
+    config = tmp_path / "run.yaml"
+    config.write_text(f"student_backend: 'simulator:{sim_dir}'\nmdp: {{track_test: false}}\n")
+    res = CliRunner().invoke(
+        main, ["run", "--config", str(config), "--out", str(out), "--no-progress"]
+    )
+    assert res.exit_code == 0, res.output
+    assert all(r["simulated"] for r in rows(out / "steps.jsonl"))
+    data = load_transitions([str(tmp_path)])
     assert data.transitions == [] and data.skipped["transitions of simulated students"] > 0
 
 

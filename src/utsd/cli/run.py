@@ -149,9 +149,10 @@ def run(
         config, out, overwrite=overwrite, progress=progress, resume=resume, tensorboard=tensorboard
     )
     print_sequence_table(summary)
+    final = summary["final_test_score"]
     click.echo(
-        f"sequence length {summary['sequence_length']} "
-        f"({status_words(summary)}), final test score {summary['final_test_score']:.3f}, "
+        f"sequence length {summary['sequence_length']} ({status_words(summary)}), final test "
+        f"score {'not measured' if final is None else f'{final:.3f}'}, "
         f"{summary['wall_seconds']:.1f} s"
     )
     if summary.get("stop_at_competence") is False:

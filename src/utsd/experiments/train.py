@@ -375,9 +375,10 @@ class TeacherTrainer:
             "validation_set_sha256": summary.get("validation_set_sha256"),
             "test_set_sha256": summary.get("test_set_sha256"),
         }
-        with open(self.transitions_path, "a") as fh:
-            for step in summary.get(TRANSITIONS) or []:
-                fh.write(json.dumps({**shared, **step}) + "\n")
+        if not simulated:  # a simulated student's steps are no data (and would be most rows)
+            with open(self.transitions_path, "a") as fh:
+                for step in summary.get(TRANSITIONS) or []:
+                    fh.write(json.dumps({**shared, **step}) + "\n")
         return row
 
     def train(self, progress: bool = True) -> dict[str, Any]:
