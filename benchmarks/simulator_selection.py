@@ -57,7 +57,10 @@ def main() -> None:
         sim.save(where)
         fit_seconds = time.process_time() - start
         report = check_simulator(
-            str(where), args.against, str(where / "check"), rollouts=args.rollouts,
+            str(where),
+            args.against,
+            str(where / "check"),
+            rollouts=args.rollouts,
             per_spec=args.per_spec,
         )
         one = report["one_step"]

@@ -7,6 +7,7 @@ any population's ``heldout`` or ``stress`` list that no ``train`` list has) is r
 
 from __future__ import annotations
 
+import time
 from collections import Counter
 from pathlib import Path
 from typing import Any
@@ -146,6 +147,7 @@ def fit_simulator(
         algos=algos,
         config=config,
     )
+    start = time.process_time()
     dataset = build_dataset(sim, sequences)
     sim.net, sim.norm, result = M.fit_ensemble(
         dataset.x, dataset.y, dataset.mask, dataset.groups, config, seed, sim.k
@@ -158,6 +160,7 @@ def fit_simulator(
             "epochs": result.epochs,
             "train_nll": result.train_nll,
             "holdout_nll": result.holdout_nll,
+            "process_seconds": time.process_time() - start,
         },
         "provenance": {
             "sources": [str(Path(s)) for s in sources],
