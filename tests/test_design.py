@@ -387,6 +387,6 @@ def test_cli_design_help_shows_defaults(cli):
     assert res.exit_code == 0
     options = ("\n" + res.output.split("Options:", 1)[1]).split("\n  --")[1:]
     options = [block for block in options if not block.startswith("help")]
-    assert len(options) == 12
+    assert len(options) == 13  # --config-dir included
     for block in options:
         assert "[default:" in block or "[required]" in block, block

@@ -78,6 +78,57 @@ def _report(session, session_dir: str) -> None:
     click.echo(f"and run: {again}")
 
 
+def session_conflicts(
+    session,
+    *,
+    seed: int | None = None,
+    horizon: int | None = None,
+    epsilon: float | None = None,
+    validation: str | None = None,
+    teacher_options: dict | None = None,
+    teacher_checkpoint: str | None = None,
+) -> list[str]:
+    """The settings given to ``utsd design`` (None: not given) that differ from those of the
+    existing ``session``, as ``key (was → given)``: a session keeps the settings it started
+    with, so a call that gives others is refused rather than run with the old ones."""
+    from utsd.experiments.design import jsonable_options
+    from utsd.experiments.train_config import trained_checkpoint
+    from utsd.runtime.seeding import using_seeding
+    from utsd.validation.store import resolve_validation
+
+    changed = []
+    for key, was, given in (
+        ("seed", session.seed, seed),
+        ("horizon", session.config.horizon, horizon),
+        ("epsilon", session.config.epsilon, epsilon),
+    ):
+        if given is not None and given != was:
+            changed.append(f"{key} ({was} → {given})")
+    if validation is not None:
+        with using_seeding(session.seeding):
+            thetas = resolve_validation(session.family, validation)
+        if [session.family.theta_to_json(t) for t in thetas] != session.validation_set:
+            changed.append(f"validation ({validation} is not the session's set)")
+    stored = session.owner.options
+    for key, value in sorted(jsonable_options(teacher_options or {}).items()):
+        if stored.get(key, "(not set)") != value:
+            changed.append(f"teacher option {key} ({stored.get(key, 'not set')} → {value})")
+    if teacher_checkpoint is not None:
+        own = session.owner.checkpoint
+        given_ckpt = trained_checkpoint(teacher_checkpoint)
+        same = own is not None and (
+            given_ckpt.resolve() == own.resolve() or _files(given_ckpt) == _files(own)
+        )
+        if not same:
+            changed.append(f"teacher checkpoint ({teacher_checkpoint} is not the session's)")
+    return changed
+
+
+def _files(folder: Path) -> dict[str, bytes]:
+    """A checkpoint's files and their bytes (the session's copy of it is compared whole)."""
+    return {p.name: p.read_bytes() for p in sorted(Path(folder).iterdir()) if p.is_file()}
+
+
 @click.command("design")
 @click.option(
     "--session",
@@ -111,13 +162,11 @@ def _report(session, session_dir: str) -> None:
     help="Environment family of a new session: a domain name or package.module:Class. "
     "[default: the checkpoint's family, else bitflip]",
 )
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the session.")
+@click.option("--seed", type=int, help="Seed of a new session. [default: 0]")
 @click.option(
     "--validation",
-    default="default",
-    show_default=True,
     help="Validation set of a new session: default, uniform, all, qd, or a "
-    "validation_set.json path.",
+    "validation_set.json path. [default: default]",
 )
 @click.option(
     "--horizon",
@@ -153,8 +202,8 @@ def design(
     teacher: str | None,
     teacher_option_items: tuple[str, ...],
     domain: str | None,
-    seed: int,
-    validation: str,
+    seed: int | None,
+    validation: str | None,
     horizon: int | None,
     epsilon: float | None,
     scores: str | None,
@@ -176,20 +225,37 @@ def design(
         lock_directory(path, "session directory")
     if (path / SESSION_FILE).is_file():
         session = load_session(path, domain=domain)
-        if teacher_checkpoint is not None or teacher is not None:
-            given = teacher or "a checkpoint"
-            if teacher is not None and teacher != session.teacher_name:
-                raise UTSDError(
-                    f"session {session_dir} is taught by {session.teacher_name!r}, not {given!r}; "
-                    "drop --teacher to continue it, or give a new --session"
-                )
+        if teacher is not None and teacher != session.teacher_name:
+            raise UTSDError(
+                f"session {session_dir} is taught by {session.teacher_name!r}, not {teacher!r}; "
+                "drop --teacher to continue it, or give a new --session"
+            )
+        changed = session_conflicts(
+            session,
+            seed=seed,
+            horizon=horizon,
+            epsilon=epsilon,
+            validation=validation,
+            teacher_options=teacher_options_from(teacher_option_items),
+            teacher_checkpoint=teacher_checkpoint,
+        )
+        if changed:
+            raise UTSDError(
+                f"session {session_dir} was started with other settings (changed: "
+                f"{', '.join(changed)}); a session keeps the settings it started with: drop "
+                "them to continue it, or give a new --session"
+            )
     else:
         if teacher_checkpoint is not None and teacher is not None:
             raise UTSDError("give --teacher-checkpoint or --teacher, not both")
         source = teacher_checkpoint if teacher_checkpoint is not None else (teacher or "human")
         owner = load_teacher(source, domain=domain, **teacher_options_from(teacher_option_items))
         mdp = {k: v for k, v in (("horizon", horizon), ("epsilon", epsilon)) if v is not None}
-        session = owner.start(seed=seed, validation_set=validation, mdp=mdp)
+        session = owner.start(
+            seed=0 if seed is None else seed,
+            validation_set="default" if validation is None else validation,
+            mdp=mdp,
+        )
     returns = {
         role: parse_scores(text, RETURN_FLAGS[role])
         for role, text in (("student", student_returns), ("antagonist", antagonist_returns))

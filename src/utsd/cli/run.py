@@ -16,6 +16,7 @@ from utsd.cli.common import (
 )
 from utsd.errors import UTSDError
 from utsd.experiments.run import RunConfig, execute_run
+from utsd.runtime.rundir import read_manifest
 
 
 @click.command("run")
@@ -145,6 +146,8 @@ def run(
                 "the config's teacher_options) both give the sequence: give one"
             )
         config.teacher_options["sequence"] = parse_sequence(sequence)
+    manifest = read_manifest(out)
+    kept = resume and manifest is not None and bool(manifest.get("complete"))
     summary = execute_run(
         config, out, overwrite=overwrite, progress=progress, resume=resume, tensorboard=tensorboard
     )
@@ -163,7 +166,7 @@ def run(
             else f"first competent after {at} environments"
             + ("" if test is None else f", test score there {test:.3f}")
         )
-    click.echo(f"wrote {out}/summary.json")
+    click.echo(f"{'kept (finished before)' if kept else 'wrote'} {out}/summary.json")
 
 
 def status_words(summary: dict) -> str:

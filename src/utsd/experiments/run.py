@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -20,12 +21,14 @@ from tqdm.auto import tqdm
 
 from utsd.domains import EnvFamily
 from utsd.errors import UTSDError
+from utsd.experiments.compare_resume import _changed_key
 from utsd.experiments.protocol import ExperimentProtocol
 from utsd.experiments.train_config import trained_checkpoint
 from utsd.runtime import derive_seed, prepare_run_dir, setup_process, write_json_atomic
+from utsd.runtime.config import load_yaml_mapping
 from utsd.runtime.lock import releasing_locks
 from utsd.runtime.rundir import finish_run_dir, read_json, read_manifest, write_yaml_atomic
-from utsd.runtime.seeding import seeded_by_config
+from utsd.runtime.seeding import LEGACY_SEEDING, seeded_by_config
 from utsd.runtime.tensorboard import log_run, resolve_tensorboard
 from utsd.simulator.records import theta_digest
 from utsd.students import Student, StudentSpec, check_student, make_student, parse_spec
@@ -266,6 +269,46 @@ def teaching_context(
     )
 
 
+def run_config_dict(config: RunConfig, resolved: ResolvedRun) -> dict[str, Any]:
+    """A run's ``config.yaml``: its config with the student and the teacher MDP resolved."""
+    return {
+        **config.to_dict(),
+        "student": resolved.spec.to_dict(),
+        "mdp": dataclasses.asdict(resolved.mdp),
+    }
+
+
+def run_resume_conflicts(
+    earlier: dict[str, Any], now: dict[str, Any], resolved: ResolvedRun
+) -> list[str]:
+    """The settings of a stored run (its ``config.yaml``) that ``now`` changes (none: it may
+    be resumed). Every key of a run changes its result. Keys that a run written before they
+    existed did not store hold their defaults (a config without ``seeding`` was seeded by the
+    legacy scheme); a checkpoint path is compared as the directory it names."""
+    earlier = dict(earlier)
+    try:  # keys added to the MDP and the student spec since the run was written
+        earlier["mdp"] = dataclasses.asdict(TeacherMDPConfig(**earlier.get("mdp", {})))
+    except TypeError:
+        pass
+    if isinstance(earlier.get("student"), dict):
+        try:
+            earlier["student"] = parse_spec(
+                earlier["student"], resolved.family.student_defaults
+            ).to_dict()
+        except UTSDError:
+            pass
+    earlier = json.loads(json.dumps({**RunConfig(seeding=LEGACY_SEEDING).to_dict(), **earlier}))
+    now = json.loads(json.dumps(now))
+    for side in (earlier, now):
+        if isinstance(side.get("teacher_checkpoint"), str):
+            side["teacher_checkpoint"] = os.path.realpath(side["teacher_checkpoint"])
+    return [
+        _changed_key(k, earlier.get(k), now.get(k))
+        for k in sorted(set(earlier) | set(now))
+        if earlier.get(k) != now.get(k)
+    ]
+
+
 @seeded_by_config
 @releasing_locks
 def execute_run(
@@ -288,19 +331,23 @@ def execute_run(
     resolved = config.resolve()
     tensorboard = resolve_tensorboard(tensorboard)
     manifest = read_manifest(out)
+    stored = run_config_dict(config, resolved)
+    if resume and (Path(out) / "config.yaml").is_file():
+        conflicts = run_resume_conflicts(
+            load_yaml_mapping(str(Path(out) / "config.yaml"), "run config"), stored, resolved
+        )
+        if conflicts:
+            raise UTSDError(
+                f"{out} holds a run with other settings (changed: {', '.join(conflicts)}); "
+                "resume it with the same settings, or choose another --out (--overwrite "
+                "replaces it)"
+            )
     if resume and manifest is not None and manifest.get("complete"):
         return read_json(Path(out) / "summary.json")
     out_dir = prepare_run_dir(out, overwrite, kind="run", retry=True)
     setup_process()
     validation_set = config.validation_set(resolved.family, progress=progress)
-    write_yaml_atomic(
-        out_dir / "config.yaml",
-        {
-            **config.to_dict(),
-            "student": resolved.spec.to_dict(),
-            "mdp": dataclasses.asdict(resolved.mdp),
-        },
-    )
+    write_yaml_atomic(out_dir / "config.yaml", stored)
     family, spec = resolved.family, resolved.spec
     backend = config.student_backend
     student = make_student(family, spec, backend)

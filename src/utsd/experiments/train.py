@@ -42,6 +42,8 @@ from utsd.experiments.train_config import (
     TRAINER_STATE,
     TrainConfig,
     batchable,
+    check_resume_workers,
+    load_train_config,
     lockstep_backend,
     resolve_train_backend,
     round_jobs,
@@ -194,6 +196,10 @@ class TeacherTrainer:
             self.real_envs = int(state.get("real_student_environments", self.teacher_steps))
         except (KeyError, TypeError, ValueError):
             raise UTSDError(f"{ckpt / TRAINER_STATE} is corrupt (no episode counters)") from None
+        before = state.get("workers")  # the workers it ran with (checkpoints of old: config's)
+        if not isinstance(before, int) or isinstance(before, bool):
+            before = load_train_config(self.out).workers
+        check_resume_workers(self.config, self.backend, self.episodes_done, before, self.workers)
         if self.teacher.policy_only and self.episodes_done < self.config.episodes:
             raise UTSDError(
                 f"{ckpt} is a policy-only checkpoint (utsd compact): training cannot "
@@ -225,6 +231,7 @@ class TeacherTrainer:
                 "real_student_environments": self.real_envs,
                 "teacher": self.config.teacher,
                 "seed": self.config.seed,
+                "workers": self.workers,  # a resume that splits rounds otherwise is refused
             },
         )
         write_json_atomic(folder / LATEST, {"checkpoint": name})

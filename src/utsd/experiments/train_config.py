@@ -147,6 +147,47 @@ def round_jobs(
     return [episodes[i : i + size] for i in range(0, len(episodes), size)]
 
 
+def round_plan(
+    config: TrainConfig, backend: str, workers: int, start: int
+) -> list[tuple[bool, tuple[int, ...]]]:
+    """Every job a training with ``config`` runs from episode ``start`` (a round's first) to
+    its end with ``workers`` workers and the real-student backend ``backend``, in order, each
+    as (run serially in the trainer, its episodes). Two worker counts give the same results
+    from ``start`` on exactly where their plans are the same: each job's students are of the
+    spec its first episode samples, and the teacher learns after every round."""
+    out, episode = [], start
+    while episode < config.episodes:
+        simulated = bool(config.simulator) and episode < config.sim_episodes
+        phase, end = (
+            (f"simulator:{config.simulator}", config.sim_episodes)
+            if simulated
+            else (backend, config.episodes)
+        )
+        lockstep = lockstep_backend(phase)
+        serial = not lockstep and workers == 1
+        for episodes in round_jobs(episode, end, config.batch_students, workers, lockstep):
+            out.append((serial, tuple(episodes)))
+            episode = episodes[-1] + 1
+    return out
+
+
+def check_resume_workers(
+    config: TrainConfig, backend: str, start: int, before: int | None, now: int
+) -> None:
+    """Refuse resuming a training at episode ``start`` with ``now`` workers where it ran with
+    ``before`` (None: not known, a checkpoint written before they were recorded) and the
+    change alters its results."""
+    if before is None or before == now:
+        return
+    if round_plan(config, backend, before, start) != round_plan(config, backend, now, start):
+        raise UTSDError(
+            f"resuming with {now} workers: this training ran with {before}, and with {now} its "
+            "rounds would split differently (each job trains students of the spec its first "
+            "episode draws, the teacher learns after each round), so its results would differ "
+            f"from an uninterrupted run; resume with --workers {before}"
+        )
+
+
 def planned_students(
     config: TrainConfig, start: int = 0, built: tuple[EnvFamily, Population] | None = None
 ) -> list[tuple[str, int]]:
