@@ -255,12 +255,21 @@ def compare(
     show_default=True,
     help="Bootstrap resamples for the rliable confidence intervals.",
 )
-def report(directory, reps):
+@click.option(
+    "--partial",
+    is_flag=True,
+    help="Report a comparison with runs missing (not made yet, or still running) from the "
+    "runs there; the report says it is partial [default: refuse, naming the runs missing].",
+)
+def report(directory, reps, partial):
     """Rebuild results.json, report.md and figures/ from the run directories in DIRECTORY."""
-    from utsd.report.build import build_report
+    from utsd.report.build import build_report, describe_missing
 
     if reps < 1:
         raise UTSDError(f"--reps {reps} must be a positive number of bootstrap resamples")
-    results = build_report(directory, reps=reps)
+    results = build_report(directory, reps=reps, partial=partial)
     _table(results)
+    if results.get("partial"):
+        note = results["partial"]
+        click.echo(f"partial report: {describe_missing(note['expected_runs'], note['missing'])}")
     click.echo(f"wrote {os.path.join(directory, 'report.md')}")

@@ -129,10 +129,44 @@ def mdp_epsilon(config: dict[str, Any], domain: str | None = None) -> float:
     return float(TeacherMDPConfig.epsilon)
 
 
-def build_report(root: str, reps: int = 2000) -> dict[str, Any]:
+def missing_runs(root: str) -> tuple[int, dict[str, list[str]]]:
+    """(runs the comparison in ``root`` plans, its runs without a ``summary.json`` per
+    teacher, as ``seedK/I-LABEL``): a run not made yet, or one still running. A directory of
+    runs without a comparison config plans none (nothing is known missing)."""
+    from utsd.experiments.compare import plan_runs
+    from utsd.experiments.compare_config import CompareConfig
+
+    cfg_path = os.path.join(root, "config.yaml")
+    if not os.path.isfile(cfg_path):
+        return 0, {}
+    jobs = plan_runs(CompareConfig.from_yaml(cfg_path), root, {}, [])
+    missing: dict[str, list[str]] = {}
+    for job in jobs:
+        if not os.path.isfile(os.path.join(job["out"], "summary.json")):
+            name = os.path.relpath(job["out"], os.path.join(root, "runs", job["teacher"]))
+            missing.setdefault(job["teacher"], []).append(name)
+    return len(jobs), missing
+
+
+def describe_missing(expected: int, missing: dict[str, list[str]]) -> str:
+    """``3 of 24 runs missing (dr: seed1/0-ppo, seed1/2-ppo; meta: 1 run)``: at most three
+    runs named per teacher."""
+    parts = []
+    for teacher, names in missing.items():
+        shown = ", ".join(names[:3]) + (f" and {len(names) - 3} more" if len(names) > 3 else "")
+        parts.append(f"{teacher}: {shown}")
+    n = sum(len(v) for v in missing.values())
+    return f"{n} of {expected} runs missing ({'; '.join(parts)})"
+
+
+def build_report(root: str, reps: int = 2000, partial: bool = False) -> dict[str, Any]:
     """Aggregate every run under ``root`` and write the report files; return results.json.
     ``root`` must be a comparison (or a directory of runs without a manifest), and no other
-    process may be writing it (its lock is taken while the report is built)."""
+    process may be writing it (its lock is taken while the report is built).
+
+    A comparison with runs missing (not made yet, or still running) is refused, naming them,
+    unless ``partial``: its report is then built from the runs there and says it is partial
+    (a line at the top of report.md, ``partial`` in results.json)."""
     held = directory_contents(root)
     if held is not None and held[0] not in ("compare", "legacy", "user"):
         raise UTSDError(
@@ -140,10 +174,24 @@ def build_report(root: str, reps: int = 2000) -> dict[str, Any]:
             "comparison's report (utsd compare --out DIR)"
         )
     with directory_lock(root, "comparison", wait=60.0):
-        return _build_report(root, reps)
+        expected, missing = missing_runs(root)
+        if missing and not partial:
+            raise UTSDError(
+                f"{root}: the comparison is incomplete, {describe_missing(expected, missing)}; "
+                "finish it (utsd compare --resume, or wait for the one running), or give "
+                "--partial for a report of the runs there"
+            )
+        note = None
+        if missing:
+            note = {
+                "expected_runs": expected,
+                "missing_runs": sum(len(v) for v in missing.values()),
+                "missing": missing,
+            }
+        return _build_report(root, reps, note)
 
 
-def _build_report(root: str, reps: int) -> dict[str, Any]:
+def _build_report(root: str, reps: int, partial: dict[str, Any] | None = None) -> dict[str, Any]:
     config: dict[str, Any] = {}
     cfg_path = os.path.join(root, "config.yaml")
     if os.path.isfile(cfg_path):
@@ -210,6 +258,7 @@ def _build_report(root: str, reps: int) -> dict[str, Any]:
         "per_student": per_student(runs, list(stats), reference),
         **({"past_competence": past} if past else {}),
         **({"validation_stops": stops} if stops else {}),
+        **({"partial": partial} if partial else {}),
     }
     write_json_atomic(os.path.join(root, "results.json"), results)
     write_text_atomic(os.path.join(root, "report.md"), render_markdown(results))
@@ -270,9 +319,15 @@ def _training_minutes(training: dict[str, Any]) -> str:
 def render_markdown(results: dict[str, Any]) -> str:
     domain, horizon = results["domain"], results["horizon"]
     paper = paper_numbers(results.get("config") or {})
-    lines = [
-        f"# utsd comparison — {domain}",
-        "",
+    lines = [f"# utsd comparison — {domain}", ""]
+    partial = results.get("partial")
+    if partial:
+        lines += [
+            f"**Partial report: {describe_missing(partial['expected_runs'], partial['missing'])}; "
+            "every number below is over the runs there only.**",
+            "",
+        ]
+    lines += [
         f"{results['runs']} runs; horizon H = {horizon}. Per seed the held-out students are "
         "averaged; ± is the sd over seeds. Sequence length = environments until the student "
         "is competent on every validation env (H if never).",
