@@ -52,6 +52,7 @@ markdown_extensions:
 
 nav:
   - Home: index.md
+  - Usage guide: usage.md
   - Tutorial: tutorial.md
   - Architecture: architecture.md
   - Results: results.md

@@ -33,11 +33,13 @@ MIB = 1024 * 1024
 #: policy-only checkpoints (28 MiB, which rerunning the held-out runs needs), run steps,
 #: training metrics and figures, which `utsd compact` does not shrink. So the budget is what
 #: the tree needs now plus room for a small record or two, not the 40 MB once aimed at; a large
-#: new record has to move what its report and runs do not need out of the tree first.
-BUDGET_MIB = 64
+#: new record has to move what its report and runs do not need out of the tree first. The
+#: student simulator's two records (simulator-bitflip, compare-bitflip-simulator: ten policy-only
+#: teachers, their trainings' metrics, the collection's transitions) added 10 MiB.
+BUDGET_MIB = 72
 MAX_FILE_MIB = 2
 #: Records an experiment is writing now; each gets its manifest when it is done.
-IN_PROGRESS = {"simulator-bitflip", "compare-bitflip-simulator"}
+IN_PROGRESS: set[str] = set()
 
 
 def tracked_files() -> list[Path]:
