@@ -8,6 +8,8 @@ import sys
 import textwrap
 import time
 
+import pytest
+
 from utsd.runtime.executor import ProcessExecutor, SerialExecutor, make_executor
 
 
@@ -74,3 +76,64 @@ def test_workers_exit_when_their_parent_is_killed(tmp_path):
                 os.kill(int(p.read_text()), signal.SIGKILL)
             except (ProcessLookupError, ValueError):
                 pass
+
+
+def test_workers_ask_the_kernel_to_end_them_with_their_parent(tmp_path):
+    """On Linux each worker of a pool started by the main thread has the parent-death signal
+    set (SIGKILL), so it goes at once with its parent, not at its next check."""
+    if not sys.platform.startswith("linux"):
+        pytest.skip("prctl(PR_SET_PDEATHSIG) is Linux's")
+    assert dict(ProcessExecutor(2).map(_death_signal, [0, 1])) == {
+        0: signal.SIGKILL,
+        1: signal.SIGKILL,
+    }
+
+
+def _death_signal(_):
+    import ctypes
+
+    sig = ctypes.c_int(0)
+    ctypes.CDLL(None).prctl(2, ctypes.byref(sig), 0, 0, 0)  # PR_GET_PDEATHSIG
+    return sig.value
+
+
+def test_more_workers_than_the_machine_holds_are_refused_in_one_line(monkeypatch):
+    from utsd.errors import UTSDError
+    from utsd.runtime import executor
+
+    monkeypatch.setattr(executor, "available_memory", lambda: 3 * executor.WORKER_MEMORY)
+    monkeypatch.setattr(executor, "default_workers", lambda: 2)
+    assert executor.worker_limit()[0] == 3
+    executor.check_capacity(3)
+    with pytest.raises(UTSDError, match=r"workers=4: .* at most 3 worker processes .*memory"):
+        executor.check_capacity(4)
+    executor.check_capacity(1000, "ray", "auto")  # the cluster places Ray's workers
+    assert executor.executor_workers(None) == 2  # one per core, within the memory
+    monkeypatch.setattr(executor, "available_memory", lambda: executor.WORKER_MEMORY)
+    assert executor.executor_workers(None) == 1
+    monkeypatch.setattr(executor, "available_memory", lambda: None)  # not known: CPUs only
+    assert executor.worker_limit()[0] == 2 * executor.WORKERS_PER_CPU
+    with pytest.raises(UTSDError, match="CPUs"):
+        executor.check_capacity(2 * executor.WORKERS_PER_CPU + 1)
+
+
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["compare", "--teachers", "human", "--workers", "1000"],
+        ["train-teacher", "--workers", "1000"],
+        ["transfer", "--teacher", "human", "--workers", "1000"],
+    ],
+)
+def test_the_cli_refuses_workers_beyond_the_machine_before_writing(command, tmp_path):
+    from click.testing import CliRunner
+
+    from utsd.cli import main
+
+    out = tmp_path / "out"
+    tiny = ["--budget", "64", "--horizon", "1", "--eval-episodes", "2", "--no-progress"]
+    result = CliRunner().invoke(main, [command[0], *tiny, *command[1:], "--out", str(out)])
+    assert result.exit_code != 0
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and "this machine can hold at most" in lines[0], result.stderr
+    assert not out.exists() or not any(out.iterdir())

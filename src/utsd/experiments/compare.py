@@ -41,7 +41,12 @@ from utsd.experiments.jobs import SUMMARY_EXTRAS, lockstep_runs_job, sequence_jo
 from utsd.experiments.train_config import SIMULATOR_REFUSED, TrainConfig
 from utsd.runtime import derive_seed, setup_process
 from utsd.runtime.config import load_yaml_mapping
-from utsd.runtime.executor import check_workers, executor_workers, make_executor
+from utsd.runtime.executor import (
+    check_capacity,
+    check_workers,
+    executor_workers,
+    make_executor,
+)
 from utsd.runtime.lock import (
     LOCK_FILE,
     directory_lock,
@@ -263,6 +268,7 @@ def run_comparison(
     restricted = only_seeds(only, config.seed_range)
     config.validate(now=chosen)
     check_workers(workers)
+    check_capacity(workers, config.executor, config.address)
     if resume and overwrite:
         raise UTSDError("--resume continues a comparison and --overwrite replaces it: give one")
     now = json.loads(json.dumps(config.to_dict()))

@@ -206,6 +206,8 @@ def planned_students(
         population = batchable(family, population, backend)
     if config.workers is None and config.executor == "ray" and config.address is not None:
         workers = default_workers()  # the cluster's size is not asked for a plan
+    elif config.workers is not None:
+        workers = int(config.workers)  # a plan of a training made on another machine too
     else:
         workers = executor_workers(config.workers, config.executor, config.address)
     out, episode = [], start

@@ -30,7 +30,7 @@ from utsd.experiments.protocol import ExperimentProtocol
 from utsd.experiments.train_config import trained_checkpoint
 from utsd.runtime import derive_seed, prepare_run_dir, write_json_atomic, write_text_atomic
 from utsd.runtime.checkpoint import checkpoint_kind
-from utsd.runtime.executor import check_executor, check_workers, make_executor
+from utsd.runtime.executor import check_capacity, check_executor, check_workers, make_executor
 from utsd.runtime.lock import releasing_locks
 from utsd.runtime.rundir import finish_run_dir
 from utsd.runtime.seeding import seeded_by_config
@@ -144,6 +144,7 @@ def run_transfer(
     if not isinstance(config.seeds, int) or config.seeds < 1:
         raise UTSDError(f"--seeds {config.seeds!r} must be a positive integer")
     check_workers(config.workers)
+    check_capacity(config.workers, config.executor, config.address)
     check_executor(config.executor, config.address)
     teacher_name = config.resolve_teacher()
     family = config.make_family()

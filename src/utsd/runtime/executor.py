@@ -58,7 +58,28 @@ def _exit_with_parent(parent: int, interval: float = 1.0) -> None:
     threading.Thread(target=watch, name="utsd-parent-watch", daemon=True).start()
 
 
-def _worker_init(parent: int | None = None) -> None:
+def _die_with_parent(parent: int) -> bool:
+    """On Linux, have the kernel kill this worker (SIGKILL) the moment the thread that
+    started it ends (``prctl(PR_SET_PDEATHSIG)``): the process that started it killed outright
+    included, so the worker never holds its memory on as an orphan. True where that is set."""
+    import ctypes
+    import signal
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.prctl(1, int(signal.SIGKILL), 0, 0, 0) != 0:  # PR_SET_PDEATHSIG = 1
+            return False
+    except (OSError, AttributeError):
+        return False
+    if os.getppid() != parent:  # gone before the request took effect
+        os._exit(1)
+    return True
+
+
+def _worker_init(parent: int | None = None, die_with_parent: bool = False) -> None:
     import signal
 
     from utsd.runtime.seeding import setup_process
@@ -70,7 +91,9 @@ def _worker_init(parent: int | None = None) -> None:
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     setup_process(1)
     if parent is not None:
-        _exit_with_parent(parent)
+        if die_with_parent:
+            _die_with_parent(parent)
+        _exit_with_parent(parent)  # elsewhere (and as a second guard): a check every second
 
 
 def _call(payload: tuple[Callable[[Any], Any], int, Any, int]) -> tuple[int, Any]:
@@ -113,13 +136,15 @@ class ProcessExecutor:
         import signal
         import threading
 
-        def start() -> Any:
+        def start(main: bool) -> Any:
+            # the kernel's parent-death signal follows the thread that started a worker, so it
+            # is asked for only where that is the main thread (it lives as long as the process)
             return mp.get_context("spawn").Pool(
-                self.workers, initializer=_worker_init, initargs=(os.getpid(),)
+                self.workers, initializer=_worker_init, initargs=(os.getpid(), main)
             )
 
         if threading.current_thread() is not threading.main_thread():
-            return start()
+            return start(False)
         # A Ctrl-C while the workers are being started waits until they are: interrupted
         # half-way, a worker would read its start-up data from a closed pipe and print a
         # traceback. The workers start with SIGINT blocked (a signal mask survives fork and
@@ -128,7 +153,7 @@ class ProcessExecutor:
         handler = signal.signal(signal.SIGINT, lambda signum, frame: pending.append(signum))
         mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
         try:
-            pool = start()
+            pool = start(True)
         finally:
             signal.pthread_sigmask(signal.SIG_SETMASK, mask)
             signal.signal(signal.SIGINT, handler)
@@ -151,6 +176,73 @@ def default_workers() -> int:
         1,
         len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1),
     )
+
+
+#: Memory a worker process needs: about 250 MB once torch and utsd are imported, and a
+#: student's training on top (measured on Bit-Flipping; larger students need more).
+WORKER_MEMORY = 512 * 2**20
+#: Worker processes per CPU at most. More workers than CPUs only slow each other down, but
+#: a training's results depend on its worker count, so a count above the CPUs is allowed (to
+#: redo a training made on a larger machine), up to this many per CPU.
+WORKERS_PER_CPU = 4
+
+
+def available_memory() -> int | None:
+    """Bytes of memory this process's workers could use: what the kernel reports available
+    (``MemAvailable``), within the cgroup's limit where there is one; None where unknown."""
+    sizes = []
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    sizes.append(int(line.split()[1]) * 1024)
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        with open("/sys/fs/cgroup/memory.max") as fh:
+            limit = fh.read().strip()
+        with open("/sys/fs/cgroup/memory.current") as fh:
+            current = int(fh.read().strip())
+        if limit != "max":
+            sizes.append(max(0, int(limit) - current))
+    except (OSError, ValueError):
+        pass
+    return min(sizes) if sizes else None
+
+
+def worker_limit() -> tuple[int, str]:
+    """(most worker processes this machine can hold, why, in words): :data:`WORKERS_PER_CPU`
+    per CPU, and no more than the available memory holds at :data:`WORKER_MEMORY` each."""
+    cpus = default_workers()
+    limit, why = cpus * WORKERS_PER_CPU, f"{cpus} CPUs, at most {WORKERS_PER_CPU} workers each"
+    memory = available_memory()
+    if memory is not None:
+        by_memory = max(1, memory // WORKER_MEMORY)
+        if by_memory < limit:
+            limit = by_memory
+            why = (
+                f"{memory / 2**30:.1f} GiB of memory available, about "
+                f"{WORKER_MEMORY / 2**30:.1f} GiB per worker"
+            )
+    return int(limit), why
+
+
+def check_capacity(
+    workers: int | None, executor: str = "process", address: str | None = None
+) -> None:
+    """Refuse more local worker processes than this machine can hold (:func:`worker_limit`),
+    in one line, before any is started: hundreds of them used up its memory for minutes.
+    Ray's workers (``executor="ray"``) are the cluster's to place."""
+    if workers is None or executor != "process":
+        return
+    limit, why = worker_limit()
+    if int(workers) > limit:
+        from utsd.errors import UTSDError
+
+        raise UTSDError(
+            f"workers={workers}: this machine can hold at most {limit} worker processes "
+            f"({why}); give --workers {limit} or fewer"
+        )
 
 
 def check_workers(workers: int | None) -> None:
@@ -186,12 +278,14 @@ def executor_workers(
     check_workers(workers)
     check_executor(executor, address)
     if workers is not None:
+        check_capacity(workers, executor, address)
         return int(workers)
     if executor == "ray" and address is not None:
         from utsd.runtime.ray_executor import cluster_workers
 
         return cluster_workers(address)
-    return default_workers()
+    # one per core, within what the memory holds
+    return min(default_workers(), worker_limit()[0])
 
 
 def make_executor(
