@@ -421,6 +421,10 @@ def load_session(
         session._loaded_from = root.resolve()
         if data["initial_scores"] is not None:
             session._begin(check_scores(data["initial_scores"], len(session._thetas)))
+        elif data["steps"]:  # a step is asked only after the initial scores are told
+            raise UTSDError(
+                f"{file} is damaged: it has {len(data['steps'])} step(s) but no initial_scores"
+            )
         for step in data["steps"]:
             session._act(step)
             if step.get("scores") is not None:

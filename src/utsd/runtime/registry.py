@@ -36,9 +36,14 @@ class Registry(Generic[T]):
         known ones."""
         if ":" in name and self.allow_import:
             module, _, attr = name.partition(":")
+            if not module or not attr:
+                raise UTSDError(
+                    f"{self.kind} {name!r}: give a registered name, or package.module:Name "
+                    "(both parts)"
+                )
             try:
                 return getattr(importlib.import_module(module), attr)
-            except (ImportError, AttributeError) as exc:
+            except (ImportError, AttributeError, ValueError) as exc:
                 raise UTSDError(f"cannot import {self.kind} {name!r}: {exc}") from None
         if name not in self._factories:
             raise unknown_name(self.kind, name, self.names())

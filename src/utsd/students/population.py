@@ -61,8 +61,13 @@ def _members(entries: Any, family: EnvFamily, where: str) -> tuple[list[StudentS
             raise UTSDError(f"{where}[{j}] must be a mapping like {{algo: ppo, net: [64, 64]}}")
         entry = dict(entry)
         weight = entry.pop("weight", 1.0)
-        if not isinstance(weight, (int, float)) or weight <= 0:
-            raise UTSDError(f"{where}[{j}]: weight={weight!r} must be a positive number")
+        if (
+            not isinstance(weight, (int, float))
+            or isinstance(weight, bool)
+            or not np.isfinite(weight)
+            or weight <= 0
+        ):
+            raise UTSDError(f"{where}[{j}]: weight={weight!r} must be a positive finite number")
         try:
             specs.append(spec_from_mapping(entry, family.student_defaults))
         except UTSDError as exc:
