@@ -5,9 +5,11 @@ import pytest
 from click.testing import CliRunner
 
 from utsd.cli import main
+from utsd.domains import make_family
 from utsd.errors import UTSDError
 from utsd.experiments.lockstep import collect_lockstep
 from utsd.students import parse_spec
+from utsd.students.population import load_population
 from utsd.teacher_mdp import TeacherMDPConfig
 from utsd.teachers import make_teacher
 
@@ -77,7 +79,9 @@ def test_train_teacher_with_the_batched_backend(tmp_path):
     assert res.exit_code == 0, res.output
     rows = [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
     assert [r["episode"] for r in rows] == list(range(6))
-    assert all(r["student"].startswith("ppo") for r in rows)  # DQN members are left out
+    # every member the batched backend trains (PPO and DQN: all of Bit-Flipping's) can be drawn
+    members = {m.label for m in load_population(make_family("bitflip"), "train").members}
+    assert {r["student"] for r in rows} <= members
     res = CliRunner().invoke(
         main, ["train-teacher", "--episodes", "9", "--resume", "--out", str(out), "--no-progress"]
     )
