@@ -13,6 +13,7 @@ from utsd.experiments.protocol import ExperimentProtocol
 from utsd.experiments.train_config import trained_checkpoint
 from utsd.runtime.executor import check_executor
 from utsd.students import StudentSpec, check_student, parse_spec
+from utsd.students.backends import auto_backend
 from utsd.students.population import load_population
 from utsd.teachers import is_trainable, make_teacher
 
@@ -65,13 +66,7 @@ class CompareConfig(ExperimentProtocol):
 
     def run_backend(self, family, spec) -> str:
         """The backend of the held-out runs of ``spec`` (``auto`` resolved)."""
-        if self.student_backend != "auto":
-            return self.student_backend
-        try:
-            check_student(family, spec, "batched")
-        except UTSDError:
-            return "sb3"
-        return "batched"
+        return auto_backend(family, spec, self.student_backend)
 
     @property
     def seed_range(self) -> range:

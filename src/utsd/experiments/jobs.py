@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import json
 import os
+import time
 from pathlib import Path
 from typing import Any
 
@@ -185,3 +186,19 @@ def lockstep_runs_job(jobs: list[dict[str, Any]]) -> list[dict[str, Any]]:
             write_json_atomic(os.path.join(job["out"], "summary.json"), summary)
         summaries.append(summary)
     return summaries
+
+
+def timed_sequence_job(job: dict[str, Any]) -> tuple[list[dict[str, Any]], float]:
+    """A worker's share of a training round without lockstep: one episode (a list, like a
+    lockstep batch's), and the process seconds it took."""
+    start = time.process_time()
+    summary = sequence_job(job)
+    return [summary], time.process_time() - start
+
+
+def timed_lockstep_job(job: dict[str, Any]) -> tuple[list[dict[str, Any]], float]:
+    """A worker's share of a lockstep training round: its batch's summaries, and the process
+    seconds they took together."""
+    start = time.process_time()
+    summaries = lockstep_job(job)
+    return summaries, time.process_time() - start

@@ -113,6 +113,7 @@ class SequenceRecord:
         #: The state before the next step (Enc(π) and the test scores where measured): each
         #: row records the full teacher-MDP transition (before, θ, after) for the simulator.
         self.before = (score_list(obs), score_list(info.get("test_scores")))
+        self.student_text = student.spec.to_string()
         self.initial = self.before
         self.rows: list[dict[str, Any]] = []
         self.start = time.perf_counter()
@@ -130,7 +131,7 @@ class SequenceRecord:
             "test_score": info.get("test_score"),
             "reward": float(reward),
             "student_steps": info["student_steps"],
-            "student": self.student.spec.to_string(),
+            "student": self.student_text,
             "validation_before": self.before[0],
             "validation_after": score_list(next_obs),
             "test_before": self.before[1],

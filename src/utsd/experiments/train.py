@@ -36,7 +36,7 @@ from tqdm.auto import tqdm
 from utsd.domains.base import EnvFamily
 from utsd.errors import UTSDError
 from utsd.experiments.compact import compact_training
-from utsd.experiments.jobs import TRANSITIONS, lockstep_job, sequence_job
+from utsd.experiments.jobs import TRANSITIONS, timed_lockstep_job, timed_sequence_job
 from utsd.experiments.run import run_sequence
 from utsd.experiments.train_config import (
     TRAINER_STATE,
@@ -63,6 +63,7 @@ from utsd.runtime.rundir import claim_directory, finish_run_dir
 from utsd.runtime.seeding import set_seeding_scheme
 from utsd.runtime.tensorboard import TrainingLog, closing_log, resolve_tensorboard
 from utsd.simulator.records import TRANSITIONS_FILE
+from utsd.simulator.training import check_training_simulator
 from utsd.students import make_student
 from utsd.students.population import load_population
 from utsd.teacher_mdp import TeacherMDPConfig
@@ -71,22 +72,6 @@ from utsd.teachers import TEACHERS, LearningTeacher, Teacher, is_trainable, make
 __all__ = ["TeacherTrainer", "compact_training", "train_teacher", "trainable_teachers"]
 
 KEEP_CHECKPOINTS = 2
-
-
-def _one_episode(job: dict[str, Any]) -> tuple[list[dict[str, Any]], float]:
-    """A worker's share of a round without lockstep: one episode (a list, like a lockstep
-    batch's), and the process seconds it took."""
-    start = time.process_time()
-    summary = sequence_job(job)
-    return [summary], time.process_time() - start
-
-
-def _lockstep_batch(job: dict[str, Any]) -> tuple[list[dict[str, Any]], float]:
-    """A worker's share of a lockstep round: its batch's summaries, and the process seconds
-    they took together."""
-    start = time.process_time()
-    summaries = lockstep_job(job)
-    return summaries, time.process_time() - start
 
 
 def sequence_summary(
@@ -152,9 +137,11 @@ class TeacherTrainer:
         self.teacher_steps = 0
         #: Real student-environments consumed: the simulator's data (collection), then every
         #: environment of a real teacher episode.
-        self.real_envs = self.simulator_data()
+        self.real_envs = 0
         if config.simulator:
-            self.check_simulator()
+            self.real_envs = check_training_simulator(
+                config.simulator, self.family, self.validation_set, self.mdp
+            )
         #: Process seconds of the current round's jobs that ran in other processes (a
         #: round's own process time covers the jobs it runs itself).
         self.worker_seconds = 0.0
@@ -183,9 +170,7 @@ class TeacherTrainer:
         set_seeding_scheme(self.config.seeding)  # the scheme the training was started with
         claim_directory(self.out, "train", resume=True)  # a training, and one writer only
         if (self.out / "config.yaml").is_file() and not (self.out / CHECKPOINTS / LATEST).is_file():
-            for path in (self.metrics_path, self.transitions_path):
-                if path.is_file():
-                    write_text_atomic(path, "")
+            self.drop_rows_from(0)
             return
         ckpt = resolve_checkpoint(self.out)
         self.teacher.load(str(ckpt))
@@ -206,6 +191,11 @@ class TeacherTrainer:
                 f"continue from episode {self.episodes_done} to "
                 f"{self.config.episodes}; keep full checkpoints to train further"
             )
+        self.drop_rows_from(self.episodes_done)
+
+    def drop_rows_from(self, episode: int) -> None:
+        """Forget the metric and transition rows of ``episode`` on (and lines cut off by the
+        interruption); the rows kept stay byte for byte."""
         for path in (self.metrics_path, self.transitions_path):
             if path.is_file():
                 kept = []
@@ -213,10 +203,10 @@ class TeacherTrainer:
                     try:
                         row = json.loads(line)
                     except json.JSONDecodeError:
-                        continue  # a line cut off by the interruption
-                    if row.get("episode", 0) < self.episodes_done:
-                        kept.append(line)
-                write_text_atomic(path, "".join(k + "\n" for k in kept))
+                        continue
+                    if row.get("episode", 0) < episode:
+                        kept.append(line + "\n")
+                write_text_atomic(path, "".join(kept))
 
     def checkpoint(self) -> Path:
         name = f"ep{self.episodes_done:06d}"
@@ -296,7 +286,7 @@ class TeacherTrainer:
             else:
                 job.update(run_seed=self.episode_seed(episodes[0]))
             jobs.append(job)
-        fn = _lockstep_batch if lockstep else _one_episode
+        fn = timed_lockstep_job if lockstep else timed_sequence_job
         if len(jobs) == 1:
             results = [fn(jobs[0])[0]]  # in this process: its time is the round's own
         else:
@@ -317,34 +307,6 @@ class TeacherTrainer:
         if self.config.simulator and self.episodes_done < self.config.sim_episodes:
             return f"simulator:{self.config.simulator}", self.config.sim_episodes
         return self.backend, self.config.episodes
-
-    def simulator_data(self) -> int:
-        """The real student-environments the simulator was fitted on (0 without one)."""
-        if not self.config.simulator:
-            return 0
-        from utsd.students.simulated import simulator_at
-
-        sim = simulator_at(self.config.simulator, self.family)
-        return int((sim.info.get("provenance") or {}).get("transitions", 0))
-
-    def check_simulator(self) -> None:
-        """Refuse a simulator that does not simulate this training's measurements."""
-        from utsd.students.simulated import simulator_at
-
-        sim = simulator_at(self.config.simulator, self.family)
-        where = f"simulator {self.config.simulator}"
-        if sim.validation_set != list(self.validation_set):
-            raise UTSDError(
-                f"{where} knows scores on another validation set (K = {sim.k}) than this "
-                f"training's (K = {len(self.validation_set)}); fit it on records of this one"
-            )
-        if sim.budget != self.mdp.budget:
-            raise UTSDError(f"{where} was fitted with B = {sim.budget}, not {self.mdp.budget}")
-        test = [self.family.theta_to_json(t) for t in self.family.test_set()]
-        if self.mdp.track_test and sim.test_set != test:
-            raise UTSDError(
-                f"{where} has no scores on this domain's test set; train with --track-test none"
-            )
 
     def episode_seed(self, episode: int) -> int:
         return derive_seed(self.config.seed, "episode", episode)

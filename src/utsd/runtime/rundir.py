@@ -117,6 +117,24 @@ COMMON_ENTRIES = frozenset({MANIFEST, "error.log"})
 OWN_ENTRIES = COMMON_ENTRIES.union(*KIND_ENTRIES.values())
 
 
+def read_jsonl(path: str | os.PathLike) -> list[dict[str, Any]]:
+    """The object rows of a JSONL file ([] where it is missing); a line cut off by an
+    interruption, or one that is not an object, is skipped."""
+    rows = []
+    try:
+        lines = Path(path).read_text().splitlines()
+    except FileNotFoundError:
+        return rows
+    for line in lines:
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        if isinstance(row, dict):
+            rows.append(row)
+    return rows
+
+
 def read_manifest(path: str | os.PathLike) -> dict[str, Any] | None:
     """The manifest of a run directory, or None if utsd did not make it (or it is unreadable)."""
     try:

@@ -185,17 +185,9 @@ def log_run_dir(out: str | os.PathLike, project: str, *, group: str | None = Non
 
 
 def _read_jsonl(path: Path) -> list[dict[str, Any]]:
-    if not path.is_file():
-        return []
-    rows = []
-    for line in path.read_text().splitlines():
-        try:
-            row = json.loads(line)
-        except json.JSONDecodeError:
-            continue  # a line cut off by an interruption
-        if isinstance(row, dict):
-            rows.append(row)
-    return rows
+    from utsd.runtime.rundir import read_jsonl
+
+    return read_jsonl(path)
 
 
 def _mean(values: Any) -> float | None:

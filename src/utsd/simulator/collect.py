@@ -33,7 +33,7 @@ from utsd.runtime import derive_seed, prepare_run_dir, setup_process
 from utsd.runtime.executor import make_executor
 from utsd.runtime.rundir import claim_directory, finish_run_dir, read_json, write_yaml_atomic
 from utsd.runtime.seeding import seeded_by_config
-from utsd.students import check_student
+from utsd.students.backends import auto_backend
 from utsd.students.population import load_population
 
 CHEAP_TEACHERS = ("human", "dr", "direct", "random")
@@ -72,16 +72,6 @@ def random_sequences(family, count: int, horizon: int, seed: int) -> list[list[A
     ]
 
 
-def _backend(config: CollectConfig, family, spec) -> str:
-    if config.student_backend != "auto":
-        return config.student_backend
-    try:
-        check_student(family, spec, "batched")
-    except UTSDError:
-        return "sb3"
-    return "batched"
-
-
 def plan_collection(config: CollectConfig, root: str, family) -> list[dict[str, Any]]:
     """Every run of the collection, as :func:`~utsd.experiments.jobs.sequence_job` jobs."""
     mdp = config.mdp_config(family)
@@ -109,7 +99,7 @@ def plan_collection(config: CollectConfig, root: str, family) -> list[dict[str, 
                         "teacher_options": options,
                         "student": spec.to_dict(),
                         "run_seed": derive_seed(k, "cl-run", i),
-                        "student_backend": _backend(config, family, spec),
+                        "student_backend": auto_backend(family, spec, config.student_backend),
                         "mdp": dataclasses.asdict(mdp),
                         "validation_set": validation_set,
                         "out": os.path.join(root, "runs", label, f"seed{k}", f"{i}-{spec.label}"),

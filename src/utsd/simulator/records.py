@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from utsd.errors import UTSDError
+from utsd.runtime.rundir import read_jsonl
 
 #: The file of a training directory's transitions.
 TRANSITIONS_FILE = "transitions.jsonl"
@@ -91,18 +92,6 @@ def _vector(value: Any) -> np.ndarray | None:
     return None if value is None else np.asarray(value, dtype=np.float64)
 
 
-def _rows(path: Path) -> list[dict[str, Any]]:
-    rows = []
-    for line in path.read_text().splitlines():
-        try:
-            row = json.loads(line)
-        except json.JSONDecodeError:
-            continue  # a line cut off by an interruption
-        if isinstance(row, dict):
-            rows.append(row)
-    return rows
-
-
 def _read_json(path: Path) -> dict[str, Any] | None:
     try:
         data = json.loads(path.read_text())
@@ -134,7 +123,7 @@ def _read_run(folder: Path, data: TransitionData) -> None:
     if summary is None:
         data.skip("run without a readable summary.json")
         return
-    rows = _rows(folder / "steps.jsonl")
+    rows = read_jsonl(folder / "steps.jsonl")
     if any(r.get("simulated") for r in rows):
         data.skip("transitions of simulated students", len(rows))
         return
@@ -169,7 +158,7 @@ def _read_training(folder: Path, data: TransitionData) -> None:
         config = {}
     vset = config.get("validation") if isinstance(config.get("validation"), list) else None
     teacher = str(config.get("teacher", "?"))
-    for row in _rows(folder / TRANSITIONS_FILE):
+    for row in read_jsonl(folder / TRANSITIONS_FILE):
         if row.get("simulated"):
             data.skip("transitions of simulated students")
             continue

@@ -63,6 +63,20 @@ def check_student(family: EnvFamily, spec: StudentSpec, backend: str = "sb3") ->
     get_backend(backend).check(family, spec)
 
 
+def auto_backend(family: EnvFamily, spec: StudentSpec, choice: str = "auto") -> str:
+    """``choice``, with ``auto`` resolved: ``batched`` where that backend trains ``spec``, else
+    ``sb3``."""
+    if choice != "auto":
+        return choice
+    from utsd.errors import UTSDError
+
+    try:
+        check_student(family, spec, "batched")
+    except UTSDError:
+        return "sb3"
+    return "batched"
+
+
 def make_student(family: EnvFamily, spec: StudentSpec, backend: str = "sb3") -> Student:
     """Build a student for ``family`` from ``spec`` with ``backend``."""
     impl = get_backend(backend)
